@@ -1,0 +1,394 @@
+//! The paper's car-like vehicle design (Section 4.2), with the terminal set
+//! completed by the lower family of semicircles and the terminal cost
+//! derived again (see `docs/src/paper/car-terminal-cost.md`).
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use rand::{Rng, RngCore};
+
+use crate::design::{BranchInfo, Design, Segment, TerminalSet};
+use crate::error::{ModelError, check_vector};
+use crate::models::CarLike;
+use crate::scalar::{Scalar, wrap, wrap_angle};
+use crate::util::{minimize_1d, sample_radius};
+
+/// The branches of the car's terminal set `S = S1 ∪ S2 ∪ S3`, with `S2` and
+/// `S3` split by the sign of `y` so that every branch is smooth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CarBranch {
+    /// `S1`: the negative x axis heading east, `(x ≤ 0, 0, 0)`.
+    S1,
+    /// `S2` upper: semicircles of radius `r ≥ Rmin` centred at `(0, r)`,
+    /// left half-plane, driven anticlockwise (`c = +1/r`), `θ ∈ [−π, 0]`.
+    S2Upper,
+    /// `S2` lower: centred at `(0, −r)`, driven clockwise (`c = −1/r`),
+    /// `θ ∈ [0, π]`. Missing from the paper's printed equation.
+    S2Lower,
+    /// `S3` upper: `x ≥ 0`, `y ≥ 2 Rmin`, heading west (`θ = π`).
+    S3Upper,
+    /// `S3` lower: `x ≥ 0`, `y ≤ −2 Rmin`, heading west.
+    S3Lower,
+}
+
+impl CarBranch {
+    /// All branches in index order.
+    pub const ALL: [CarBranch; 5] = [
+        CarBranch::S1,
+        CarBranch::S2Upper,
+        CarBranch::S2Lower,
+        CarBranch::S3Upper,
+        CarBranch::S3Lower,
+    ];
+
+    /// The branch's index in [`TerminalSet::branches`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The branch with index `i`.
+    pub fn from_index(i: usize) -> Option<Self> {
+        Self::ALL.get(i).copied()
+    }
+}
+
+const CAR_BRANCHES: [BranchInfo; 5] = [
+    BranchInfo {
+        name: "S1",
+        n_eq: 2,
+        n_ineq: 2,
+    },
+    BranchInfo {
+        name: "S2 upper",
+        n_eq: 1,
+        n_ineq: 4,
+    },
+    BranchInfo {
+        name: "S2 lower",
+        n_eq: 1,
+        n_ineq: 4,
+    },
+    BranchInfo {
+        name: "S3 upper",
+        n_eq: 1,
+        n_ineq: 3,
+    },
+    BranchInfo {
+        name: "S3 lower",
+        n_eq: 1,
+        n_ineq: 3,
+    },
+];
+
+/// The car's terminal set for a minimum turning radius `Rmin`.
+///
+/// Smooth constraints per branch (`ineq <= 0`), with `ρ² = x² + y²`:
+/// - S1: `y = 0`, `sin θ = 0`; `x <= 0`, `−cos θ <= 0`.
+/// - S2 (both): `(x² − y²) sin θ − 2xy cos θ = 0` (θ ≡ 2 atan2(y, x), the
+///   tangent of the circle through the origin centred on the y axis);
+///   `x <= 0`, `−((x² − y²) cos θ + 2xy sin θ) <= 0` (same direction),
+///   `±2 Rmin y − ρ² <= 0` (radius ≥ Rmin), `∓y <= 0` (upper / lower).
+/// - S3: `sin θ = 0`; `−x <= 0`, `2 Rmin ∓ y <= 0`, `cos θ <= 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarTerminalSet {
+    r_min: f64,
+}
+
+impl CarTerminalSet {
+    /// The set for turning radius `r_min > 0`.
+    pub fn new(r_min: f64) -> Result<Self, ModelError> {
+        Ok(Self {
+            r_min: crate::error::check_positive("r_min", r_min)?,
+        })
+    }
+
+    /// Minimum turning radius.
+    pub fn r_min(&self) -> f64 {
+        self.r_min
+    }
+}
+
+/// Distance to the lower S2 family: points `r (−sin β, cos β − 1)` with
+/// heading β, `β ∈ [0, π]`, `r ≥ Rmin`; for fixed β the best `r` is a
+/// clamped projection, then minimise over β.
+fn distance_s2_lower(r_min: f64, x: f64, y: f64, th: f64) -> f64 {
+    minimize_1d(
+        |b| {
+            let (wx, wy) = (-b.sin(), b.cos() - 1.0);
+            let w2 = wx * wx + wy * wy;
+            let r = if w2 > 0.0 {
+                ((x * wx + y * wy) / w2).max(r_min)
+            } else {
+                0.0
+            };
+            let da = wrap(th - b);
+            (x - r * wx).powi(2) + (y - r * wy).powi(2) + da * da
+        },
+        0.0,
+        PI,
+        721,
+    )
+    .sqrt()
+}
+
+impl TerminalSet for CarTerminalSet {
+    fn branches(&self) -> &[BranchInfo] {
+        &CAR_BRANCHES
+    }
+
+    fn branch_constraints<S: Scalar>(&self, branch: usize, x: &[S], eq: &mut [S], ineq: &mut [S]) {
+        let (px, py) = (x[0], x[1]);
+        let (s, c) = x[2].sin_cos();
+        let rm = self.r_min;
+        match CarBranch::from_index(branch) {
+            Some(CarBranch::S1) => {
+                eq[0] = py;
+                eq[1] = s;
+                ineq[0] = px;
+                ineq[1] = -c;
+            }
+            Some(b @ (CarBranch::S2Upper | CarBranch::S2Lower)) => {
+                let sign = if b == CarBranch::S2Upper { 1.0 } else { -1.0 };
+                let a = px * px - py * py;
+                let b2 = px * py * 2.0;
+                eq[0] = a * s - b2 * c;
+                ineq[0] = px;
+                ineq[1] = -(a * c + b2 * s);
+                ineq[2] = py * (2.0 * rm * sign) - (px * px + py * py);
+                ineq[3] = -py * sign;
+            }
+            Some(b @ (CarBranch::S3Upper | CarBranch::S3Lower)) => {
+                let sign = if b == CarBranch::S3Upper { 1.0 } else { -1.0 };
+                eq[0] = s;
+                ineq[0] = -px;
+                ineq[1] = S::cst(2.0 * rm) - py * sign;
+                ineq[2] = c;
+            }
+            None => {}
+        }
+    }
+
+    fn branch_distance(&self, branch: usize, x: &[f64]) -> f64 {
+        let (px, py, th) = (x[0], x[1], x[2]);
+        let rm = self.r_min;
+        match CarBranch::from_index(branch) {
+            Some(CarBranch::S1) => (px.max(0.0).powi(2) + py * py + wrap(th).powi(2)).sqrt(),
+            Some(CarBranch::S2Lower) => distance_s2_lower(rm, px, py, th),
+            Some(CarBranch::S2Upper) => distance_s2_lower(rm, px, -py, -th),
+            Some(b @ (CarBranch::S3Upper | CarBranch::S3Lower)) => {
+                let sy = if b == CarBranch::S3Upper { py } else { -py };
+                (px.min(0.0).powi(2) + (sy - 2.0 * rm).min(0.0).powi(2) + wrap(th - PI).powi(2))
+                    .sqrt()
+            }
+            None => f64::INFINITY,
+        }
+    }
+
+    fn sample(&self, rng: &mut dyn RngCore, radius: f64) -> Vec<f64> {
+        let rm = self.r_min;
+        if rng.random_bool(0.05) {
+            return vec![0.0, 0.0, 0.0];
+        }
+        match rng.random_range(0..5) {
+            0 => vec![-sample_radius(rng, radius), 0.0, 0.0],
+            k @ (1 | 2) => {
+                let r = rm + (0.5 * radius - rm).max(0.0) * rng.random::<f64>();
+                let b = if rng.random_bool(0.3) {
+                    PI * 10f64.powf(-3.0 * rng.random::<f64>())
+                } else {
+                    PI * rng.random::<f64>()
+                };
+                let (x, y) = (-r * b.sin(), r * (b.cos() - 1.0));
+                if k == 2 {
+                    vec![x, y, b]
+                } else {
+                    vec![x, -y, wrap(-b)]
+                }
+            }
+            k => {
+                let x = radius * rng.random::<f64>();
+                let y = 2.0 * rm + (radius - 2.0 * rm).max(0.0) * rng.random::<f64>();
+                vec![x, if k == 3 { y } else { -y }, PI]
+            }
+        }
+    }
+}
+
+/// `β − sin β`, by its Taylor series for small β (no cancellation).
+fn beta_minus_sin<S: Scalar>(b: S) -> S {
+    if b.value().abs() < 0.1 {
+        let b2 = b * b;
+        b * b2
+            * (S::cst(1.0 / 6.0)
+                - b2 * (S::cst(1.0 / 120.0) - b2 * (S::cst(1.0 / 5040.0) - b2 / 362_880.0)))
+    } else {
+        b - b.sin()
+    }
+}
+
+/// Design parameters for the [`CarLike`] vehicle: `T = 2π Rmin / vmax`,
+/// [`CarTerminalSet`], `L = x² + y² + θ²` (θ wrapped to `[−π, π]`), and `W`
+/// the cost-to-go of the auxiliary strategy (full speed along the arcs and
+/// lines of Fig. 3), in closed form per branch (`V = vmax`):
+/// - S1: `W = −x³ / (3V)`;
+/// - S2: `W = r (6 r² (β − sin β) + β³) / (3V)`, `r = ρ² / (2|y|)`, β the
+///   remaining turning angle (`θ` on the lower family, `−θ` on the upper);
+///   equal to the paper's formula (2) on the lower family;
+/// - S3: `W = (x³ + 3x (y² + π²) + 6π r³ + π³ r) / (3V)`, `r = |y| / 2`
+///   (the paper's S3 formula is wrong as printed).
+///
+/// ```
+/// use recede_models::design::{CarBranch, CarDesign, Design};
+/// use recede_models::CarLike;
+/// let d = CarDesign::new(CarLike::unit());
+/// // On S1 at x = −3: ∫ x² dt while driving in at unit speed.
+/// let w = d.terminal_cost(CarBranch::S1.index(), 0.0, &[-3.0, 0.0, 0.0]);
+/// assert!((w - 9.0).abs() < 1e-12);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct CarDesign {
+    model: CarLike,
+    horizon: f64,
+    set: CarTerminalSet,
+    membership_tol: f64,
+}
+
+impl CarDesign {
+    /// The paper's design for `model`.
+    pub fn new(model: CarLike) -> Self {
+        let r_min = model.r_min();
+        Self {
+            horizon: 2.0 * PI * r_min / model.vmax(),
+            set: CarTerminalSet { r_min },
+            model,
+            membership_tol: 1e-6,
+        }
+    }
+
+    /// Sets the horizon `T > 0`.
+    pub fn with_horizon(mut self, horizon: f64) -> Result<Self, ModelError> {
+        self.horizon = crate::error::check_positive("horizon", horizon)?;
+        Ok(self)
+    }
+
+    /// Sets how far from `S` a state may be for the auxiliary strategy to
+    /// accept it (default 1e-6).
+    pub fn with_membership_tolerance(mut self, tol: f64) -> Result<Self, ModelError> {
+        self.membership_tol = crate::error::check_positive("membership_tol", tol)?;
+        Ok(self)
+    }
+}
+
+/// `W` on the lower S2 family at `(x, y, θ)` (zero at and above the x axis,
+/// where the family has only the origin).
+fn w_s2_lower<S: Scalar>(vmax: f64, x: S, y: S, th: S) -> S {
+    let yy = -y;
+    if yy.value() <= 0.0 {
+        return S::zero();
+    }
+    let r = (x * x + y * y) / (yy * 2.0);
+    let b = wrap_angle(th - FRAC_PI_2) + FRAC_PI_2;
+    r * (r * r * beta_minus_sin(b) * 6.0 + b * b * b) / (3.0 * vmax)
+}
+
+/// `W` on the upper S3 branch (`y >= 2 Rmin`): drive west to the y axis,
+/// then the upper semicircle of radius `y / 2`.
+fn w_s3_upper<S: Scalar>(vmax: f64, x: S, y: S) -> S {
+    let r = y * 0.5;
+    (x * x * x + x * (y * y + PI * PI) * 3.0 + r * r * r * (6.0 * PI) + r * PI.powi(3))
+        / (3.0 * vmax)
+}
+
+impl Design for CarDesign {
+    type Model = CarLike;
+    type Set = CarTerminalSet;
+
+    fn describe(&self) -> String {
+        "car/paper (exact, W derived again)".to_string()
+    }
+
+    fn model(&self) -> &CarLike {
+        &self.model
+    }
+
+    fn horizon(&self) -> f64 {
+        self.horizon
+    }
+
+    fn terminal_set(&self) -> &CarTerminalSet {
+        &self.set
+    }
+
+    fn running_cost<S: Scalar>(&self, _t: S, x: &[S], _u: &[S]) -> S {
+        let th = wrap_angle(x[2]);
+        x[0] * x[0] + x[1] * x[1] + th * th
+    }
+
+    fn terminal_cost<S: Scalar>(&self, branch: usize, _t: S, x: &[S]) -> S {
+        let v = self.model.vmax();
+        match CarBranch::from_index(branch) {
+            Some(CarBranch::S1) => {
+                let m = -x[0];
+                if m.value() > 0.0 {
+                    m * m * m / (3.0 * v)
+                } else {
+                    S::zero()
+                }
+            }
+            Some(CarBranch::S2Lower) => w_s2_lower(v, x[0], x[1], x[2]),
+            Some(CarBranch::S2Upper) => w_s2_lower(v, x[0], -x[1], -x[2]),
+            Some(CarBranch::S3Upper) => w_s3_upper(v, x[0], x[1]),
+            Some(CarBranch::S3Lower) => w_s3_upper(v, x[0], -x[1]),
+            None => S::cst(f64::NAN),
+        }
+    }
+
+    fn auxiliary_plan(&self, x: &[f64]) -> Result<Vec<Segment>, ModelError> {
+        check_vector("state", x, 3)?;
+        let v = self.model.vmax();
+        let cmax = self.model.cmax();
+        let (px, py) = (x[0], x[1]);
+        let at_origin = px.hypot(py).hypot(wrap(x[2])) <= self.membership_tol;
+        if at_origin {
+            return Ok(Vec::new());
+        }
+        let (branch, dist) = self.set.nearest_branch(x);
+        if dist > self.membership_tol {
+            return Err(ModelError::OutOfDomain {
+                what: "car auxiliary strategy",
+                state: x.to_vec(),
+                reason: format!(
+                    "distance {dist:.3e} to S exceeds {:.1e}",
+                    self.membership_tol
+                ),
+            });
+        }
+        let arc = |r: f64, beta: f64, turn_left: bool| Segment {
+            duration: r * beta / v,
+            control: vec![
+                v,
+                (if turn_left { 1.0 } else { -1.0 } / r).clamp(-cmax, cmax),
+            ],
+        };
+        let straight = |d: f64| Segment {
+            duration: d.max(0.0) / v,
+            control: vec![v, 0.0],
+        };
+        let plan = match CarBranch::from_index(branch) {
+            Some(CarBranch::S1) => vec![straight(-px)],
+            Some(CarBranch::S2Lower) => {
+                let r = (px * px + py * py) / (-2.0 * py);
+                let b = (wrap(x[2] - FRAC_PI_2) + FRAC_PI_2).clamp(0.0, PI);
+                vec![arc(r, b, false)]
+            }
+            Some(CarBranch::S2Upper) => {
+                let r = (px * px + py * py) / (2.0 * py);
+                let b = (FRAC_PI_2 - wrap(x[2] + FRAC_PI_2)).clamp(0.0, PI);
+                vec![arc(r, b, true)]
+            }
+            Some(CarBranch::S3Upper) => vec![straight(px), arc(0.5 * py, PI, true)],
+            Some(CarBranch::S3Lower) => vec![straight(px), arc(-0.5 * py, PI, false)],
+            None => Vec::new(),
+        };
+        Ok(plan.into_iter().filter(|s| s.duration > 0.0).collect())
+    }
+}

@@ -1,0 +1,120 @@
+//! Design parameters of the MPC framework (Fontes 2001): horizon `T`,
+//! running cost `L`, terminal cost `W`, terminal set `S`, and the
+//! auxiliary strategy used to prove stability (Theorem 1, SC1–SC5).
+//!
+//! Terminal sets are unions of *branches*, each described by smooth
+//! constraints `eq(x) = 0`, `ineq(x) <= 0` (closed sets by construction), so
+//! a transcription can solve one NLP per branch. The terminal cost may differ
+//! per branch (the car's `W` does), so it takes the branch index.
+
+mod car;
+mod plan;
+mod unicycle;
+
+pub use car::{CarBranch, CarDesign, CarTerminalSet};
+pub use plan::{Segment, plan_cost, simulate_plan, truncate_plan};
+pub use unicycle::{UnicycleCost, UnicycleDesign, UnicycleTerminalSet, heading_error, phi};
+
+use crate::dynamics::Dynamics;
+use crate::error::ModelError;
+use crate::scalar::Scalar;
+use rand::RngCore;
+
+/// Name and constraint counts of one smooth branch of a terminal set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BranchInfo {
+    /// Human-readable name, e.g. `"S2 lower"`.
+    pub name: &'static str,
+    /// Number of equalities `eq(x) = 0`.
+    pub n_eq: usize,
+    /// Number of inequalities `ineq(x) <= 0`.
+    pub n_ineq: usize,
+}
+
+/// A closed terminal set `S`, a finite union of smooth branches.
+pub trait TerminalSet: Send + Sync {
+    /// The branches, in index order.
+    fn branches(&self) -> &[BranchInfo];
+
+    /// Writes the branch's constraint values at `x` (`eq = 0`, `ineq <= 0`).
+    fn branch_constraints<S: Scalar>(&self, branch: usize, x: &[S], eq: &mut [S], ineq: &mut [S]);
+
+    /// Euclidean distance from `x` to the branch, angle components taken
+    /// modulo 2π.
+    fn branch_distance(&self, branch: usize, x: &[f64]) -> f64;
+
+    /// A random point of `S` whose position lies within `radius` of the
+    /// origin (points close to the origin are over-represented).
+    fn sample(&self, rng: &mut dyn RngCore, radius: f64) -> Vec<f64>;
+
+    /// The nearest branch and its distance.
+    fn nearest_branch(&self, x: &[f64]) -> (usize, f64) {
+        (0..self.branches().len())
+            .map(|b| (b, self.branch_distance(b, x)))
+            .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+    }
+
+    /// Distance from `x` to `S`.
+    fn distance(&self, x: &[f64]) -> f64 {
+        self.nearest_branch(x).1
+    }
+
+    /// Whether `x` lies within `tol` of `S`.
+    fn contains(&self, x: &[f64], tol: f64) -> bool {
+        self.distance(x) <= tol
+    }
+
+    /// Largest constraint residual of `branch` at `x`: `max(|eq|, ineq⁺)`.
+    fn constraint_violation(&self, branch: usize, x: &[f64]) -> f64 {
+        let info = self.branches()[branch];
+        let mut eq = vec![0.0; info.n_eq];
+        let mut ineq = vec![0.0; info.n_ineq];
+        self.branch_constraints(branch, x, &mut eq, &mut ineq);
+        eq.iter()
+            .map(|v| v.abs())
+            .chain(ineq.iter().map(|v| v.max(0.0)))
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The design parameters of one MPC problem for one model.
+pub trait Design: Send + Sync {
+    /// The system.
+    type Model: Dynamics;
+    /// The terminal set's type.
+    type Set: TerminalSet;
+
+    /// A short description, naming any smoothing in force.
+    fn describe(&self) -> String;
+    /// The system.
+    fn model(&self) -> &Self::Model;
+    /// Prediction horizon `T`.
+    fn horizon(&self) -> f64;
+    /// Terminal set `S`.
+    fn terminal_set(&self) -> &Self::Set;
+    /// Running cost `L(t, x, u)`.
+    fn running_cost<S: Scalar>(&self, t: S, x: &[S], u: &[S]) -> S;
+    /// Terminal cost `W(t, x)` on terminal branch `branch`.
+    fn terminal_cost<S: Scalar>(&self, branch: usize, t: S, x: &[S]) -> S;
+    /// The auxiliary strategy from `x` as piecewise-constant controls with
+    /// exact switching times; may be defined on `S` only (`OutOfDomain`
+    /// elsewhere).
+    fn auxiliary_plan(&self, x: &[f64]) -> Result<Vec<Segment>, ModelError>;
+
+    /// The auxiliary feedback `k_aux(x)`: the first control of the plan
+    /// (zero input when the plan is empty, i.e. at the origin).
+    fn auxiliary_control(&self, x: &[f64], u: &mut [f64]) -> Result<(), ModelError> {
+        let plan = self.auxiliary_plan(x)?;
+        match plan.first() {
+            Some(seg) => u.copy_from_slice(&seg.control),
+            None => u.iter_mut().for_each(|v| *v = 0.0),
+        }
+        Ok(())
+    }
+
+    /// `W` at `x`, on the nearest terminal branch.
+    fn terminal_cost_at(&self, t: f64, x: &[f64]) -> f64 {
+        let (b, _) = self.terminal_set().nearest_branch(x);
+        self.terminal_cost(b, t, x)
+    }
+}

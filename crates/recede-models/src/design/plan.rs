@@ -1,0 +1,104 @@
+//! Piecewise-constant control plans (the auxiliary strategies) and their
+//! exact simulation with the adaptive integrator.
+
+use crate::design::Design;
+use crate::dynamics::Dynamics;
+use crate::error::ModelError;
+use crate::integrate::{DormandPrince, DormandPrinceSettings};
+
+/// Apply `control` for `duration` seconds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segment {
+    /// Length of the segment, `>= 0`.
+    pub duration: f64,
+    /// The constant input on it.
+    pub control: Vec<f64>,
+}
+
+/// The first `horizon` seconds of `plan` (the last segment shortened); the
+/// plan ends early if it is shorter.
+pub fn truncate_plan(plan: &[Segment], horizon: f64) -> Vec<Segment> {
+    let mut left = horizon;
+    let mut out = Vec::new();
+    for seg in plan {
+        if left <= 0.0 {
+            break;
+        }
+        let d = seg.duration.min(left);
+        out.push(Segment {
+            duration: d,
+            control: seg.control.clone(),
+        });
+        left -= d;
+    }
+    out
+}
+
+/// Simulates `plan` from `(t0, x0)` with Dormand–Prince (`settings`), one
+/// integration per segment so switches fall exactly on step boundaries.
+/// Returns the final state.
+///
+/// ```
+/// use recede_models::design::{simulate_plan, Segment};
+/// use recede_models::{integrate::DormandPrinceSettings, CarLike};
+/// let car = CarLike::unit();
+/// let plan = [Segment { duration: std::f64::consts::PI, control: vec![1.0, 1.0] }];
+/// let x = simulate_plan(&car, 0.0, &[0.0, 0.0, 0.0], &plan, &DormandPrinceSettings::default()).unwrap();
+/// assert!((x[1] - 2.0).abs() < 1e-8); // half a unit circle
+/// ```
+pub fn simulate_plan<D: Dynamics>(
+    model: &D,
+    t0: f64,
+    x0: &[f64],
+    plan: &[Segment],
+    settings: &DormandPrinceSettings,
+) -> Result<Vec<f64>, ModelError> {
+    let mut ode = DormandPrince::new(model.nx(), settings.clone())?;
+    let mut x = x0.to_vec();
+    let mut t = t0;
+    for seg in plan {
+        model.input_bounds().check("plan control", &seg.control)?;
+        ode.integrate(
+            |t, x, dx| model.rhs(t, x, &seg.control, dx),
+            t,
+            t + seg.duration,
+            &mut x,
+        )?;
+        t += seg.duration;
+    }
+    Ok(x)
+}
+
+/// `∫ L dt` along `plan` from `(t0, x0)`, by integrating the running cost as
+/// an extra state with the same adaptive integrator (numerical quadrature
+/// against which closed-form terminal costs are tested). Returns the final
+/// state and the cost.
+pub fn plan_cost<D: Design>(
+    design: &D,
+    t0: f64,
+    x0: &[f64],
+    plan: &[Segment],
+    settings: &DormandPrinceSettings,
+) -> Result<(Vec<f64>, f64), ModelError> {
+    let model = design.model();
+    let nx = model.nx();
+    let mut ode = DormandPrince::new(nx + 1, settings.clone())?;
+    let mut z = x0.to_vec();
+    z.push(0.0);
+    let mut t = t0;
+    for seg in plan {
+        ode.integrate(
+            |t, z, dz| {
+                model.rhs(t, &z[..nx], &seg.control, &mut dz[..nx]);
+                dz[nx] = design.running_cost(t, &z[..nx], &seg.control);
+            },
+            t,
+            t + seg.duration,
+            &mut z,
+        )?;
+        t += seg.duration;
+    }
+    let cost = z[nx];
+    z.truncate(nx);
+    Ok((z, cost))
+}

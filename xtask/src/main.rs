@@ -1,0 +1,96 @@
+//! Project automation. `cargo xtask test` runs exactly what CI runs;
+//! `cargo xtask paper` prints the Theorem 1 checks of the paper's designs.
+
+use std::process::{Command, ExitCode};
+
+use anyhow::{Context, Result, bail};
+
+mod system;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("test") => test(),
+        Some("paper") => paper(),
+        Some("-h" | "--help") | None => {
+            print_help();
+            Ok(())
+        }
+        Some(other) => Err(anyhow::anyhow!(
+            "unknown xtask command `{other}` (try `cargo xtask --help`)"
+        )),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn print_help() {
+    println!(
+        "cargo xtask <command>\n\n\
+         commands:\n  \
+         test    what CI runs: system packages, cargo fmt --check, clippy -D warnings, all tests\n  \
+         paper   check Theorem 1's conditions (SC1, SC2, SC3, SC5a, SC5b) for the paper's designs"
+    );
+}
+
+fn cargo() -> Command {
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string()))
+}
+
+fn run(step: &str, mut cmd: Command) -> Result<()> {
+    eprintln!("xtask: {step}: {cmd:?}");
+    let status = cmd
+        .status()
+        .with_context(|| format!("could not start {step}"))?;
+    if !status.success() {
+        bail!("{step} failed ({status})");
+    }
+    Ok(())
+}
+
+fn test() -> Result<()> {
+    system::ensure_requirements()?;
+    let mut fmt = cargo();
+    fmt.args(["fmt", "--all", "--", "--check"]);
+    run("format check", fmt)?;
+    let mut clippy = cargo();
+    clippy.args([
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--",
+        "-D",
+        "warnings",
+    ]);
+    run("clippy", clippy)?;
+    let mut tests = cargo();
+    tests.args(["test", "--workspace"]);
+    run("tests", tests)?;
+    Ok(())
+}
+
+fn paper() -> Result<()> {
+    use recede_models::check::{CheckSettings, check_design};
+    use recede_models::design::{CarDesign, UnicycleDesign};
+    use recede_models::{CarLike, Unicycle};
+    let settings = CheckSettings::default();
+    println!(
+        "Theorem 1 checks, {} samples per condition, seed {}\n",
+        settings.samples, settings.seed
+    );
+    let uni = Unicycle::paper();
+    for report in [
+        check_design(&UnicycleDesign::paper(uni.clone()), &settings)?,
+        check_design(&UnicycleDesign::full_state(uni.clone()), &settings)?,
+        check_design(&UnicycleDesign::quadratic(uni), &settings)?,
+        check_design(&CarDesign::new(CarLike::unit()), &settings)?,
+    ] {
+        println!("{report}");
+    }
+    Ok(())
+}
