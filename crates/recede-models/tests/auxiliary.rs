@@ -1,6 +1,8 @@
 //! The auxiliary strategies drive their systems to the origin, simulated
 //! with the adaptive integrator.
 
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
 use std::f64::consts::PI;
 
 use rand::SeedableRng;
@@ -31,7 +33,7 @@ fn unicycle_strategy_reaches_the_origin_from_anywhere() {
                 let (end, duration) = end_norm(&d, &[x, y, th]);
                 assert!(end < 1e-8, "from ({x}, {y}, {th}): {end}");
                 // Two turns of at most π at rate 2 plus the drive at speed 2.
-                assert!(duration <= PI + (x * x + y * y as f64).sqrt() / 2.0 + 1e-12);
+                assert!(duration <= PI + (x * x + y * y).sqrt() / 2.0 + 1e-12);
                 n += 1;
             }
         }

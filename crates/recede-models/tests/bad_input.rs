@@ -1,6 +1,8 @@
 //! Bad input gives a typed error naming the offending field and value,
 //! never a panic or a silent wrong answer.
 
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
 use recede_models::design::{
     CarDesign, CarTerminalSet, Design, Segment, UnicycleDesign, simulate_plan,
 };

@@ -1,6 +1,8 @@
 //! The Theorem 1 checker accepts the car's design and the full-state
 //! unicycle design, and refutes the designs that are wrong.
 
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
 use recede_models::check::{CheckReport, CheckSettings, Condition, check_design};
 use recede_models::design::{CarDesign, Design, Segment, UnicycleDesign};
 use recede_models::scalar::wrap;

@@ -2,6 +2,8 @@
 //! of the design costs and of the terminal-set constraints agree with
 //! central finite differences at random points.
 
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
 use proptest::prelude::*;
 use recede_models::ad::{AdFunction, AdWorkspace, DynamicsFn, Rk4StepFn};
 use recede_models::design::{CarBranch, CarDesign, Design, TerminalSet, UnicycleDesign};

@@ -2,6 +2,8 @@
 //! strategy, computed by numerical quadrature of L along the simulated
 //! auxiliary trajectory (Dormand–Prince, tolerance 1e-12), to 1e-6 relative.
 
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
 use std::f64::consts::PI;
 
 use rand::SeedableRng;
