@@ -187,7 +187,7 @@ impl fmt::Display for CheckReport {
         )?;
         writeln!(f, "|---|---:|---:|---|---|")?;
         for c in &self.conditions {
-            let state: Vec<String> = c.worst_state.iter().map(|v| format!("{v:.4}")).collect();
+            let state: Vec<String> = c.worst_state.iter().map(|&v| short(v)).collect();
             writeln!(
                 f,
                 "| {} | {} | {:.3e} | ({}) | {} |",
@@ -203,6 +203,15 @@ impl fmt::Display for CheckReport {
             )?;
         }
         Ok(())
+    }
+}
+
+/// Four decimals, or three significant digits for tiny nonzero values.
+fn short(v: f64) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.4}")
     }
 }
 
