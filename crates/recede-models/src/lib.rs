@@ -33,3 +33,8 @@ pub use dynamics::Dynamics;
 pub use error::ModelError;
 pub use models::{BrockettIntegrator, CarLike, KinematicBicycle, Unicycle};
 pub use scalar::Scalar;
+
+/// The README's examples, compiled and run as doctests.
+#[doc = include_str!("../../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
