@@ -1,0 +1,98 @@
+use thiserror::Error;
+
+/// An evaluation callback could not produce a finite value.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{what} is not finite at entry {index}")]
+pub struct EvalError {
+    /// Which callback: `"objective"`, `"gradient"`, `"constraints"`, ...
+    pub what: &'static str,
+    /// The first bad entry.
+    pub index: usize,
+}
+
+impl EvalError {
+    /// `Err` naming the first non-finite entry of `v`, else `Ok`.
+    pub fn check(what: &'static str, v: &[f64]) -> Result<(), EvalError> {
+        match v.iter().position(|a| !a.is_finite()) {
+            Some(index) => Err(EvalError { what, index }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// A malformed problem: the call cannot proceed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum NlpError {
+    /// A buffer or vector has the wrong length.
+    #[error("{what}: expected length {expected}, got {got}")]
+    DimensionMismatch {
+        /// Which one.
+        what: &'static str,
+        /// Needed length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+    /// A bound is NaN, or a lower bound exceeds its upper bound.
+    #[error("{what}[{index}]: bounds [{lower}, {upper}] are empty or NaN")]
+    InvalidBounds {
+        /// Variable or constraint bounds.
+        what: &'static str,
+        /// The entry.
+        index: usize,
+        /// Its lower bound.
+        lower: f64,
+        /// Its upper bound.
+        upper: f64,
+    },
+    /// A sparsity entry is out of range or, for the Hessian, above the diagonal.
+    #[error("{what} entry {index} = ({row}, {col}) is outside the matrix or its lower triangle")]
+    InvalidStructure {
+        /// Jacobian or Hessian.
+        what: &'static str,
+        /// Position in the triplet list.
+        index: usize,
+        /// Row.
+        row: usize,
+        /// Column.
+        col: usize,
+    },
+    /// A value that must be finite is not.
+    #[error("{what}[{index}] is not finite")]
+    NonFinite {
+        /// Which vector.
+        what: &'static str,
+        /// The entry.
+        index: usize,
+    },
+    /// An evaluation failed.
+    #[error(transparent)]
+    Eval(#[from] EvalError),
+}
+
+/// Why a solve could not be carried out (as opposed to a solve that ran and
+/// did not converge, which is a [`crate::Status`]).
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SolveError {
+    /// The problem is malformed.
+    #[error("invalid problem: {0}")]
+    InvalidProblem(#[from] NlpError),
+    /// A setting is out of range or unknown.
+    #[error("invalid setting {name} = {value}: {reason}")]
+    InvalidSetting {
+        /// Setting name.
+        name: String,
+        /// The value given.
+        value: String,
+        /// What it must satisfy.
+        reason: String,
+    },
+    /// The backend failed to start or crashed (e.g. a missing library).
+    #[error("{backend}: {message}")]
+    Backend {
+        /// Backend name.
+        backend: &'static str,
+        /// What happened.
+        message: String,
+    },
+}

@@ -1,0 +1,272 @@
+//! The [`Solver`] trait, its settings, and what a solve returns.
+
+use std::time::Duration;
+
+use crate::error::{EvalError, SolveError};
+use crate::problem::{Nlp, NlpDims};
+
+/// How a solve ended. Not converging is a status, not an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Status {
+    /// KKT conditions hold to the tolerance.
+    Solved,
+    /// Hold to a looser, "acceptable" tolerance.
+    AlmostSolved,
+    /// Stopped at the iteration limit.
+    MaxIterations,
+    /// Stopped at the time limit.
+    TimeLimit,
+    /// The problem (or its linearisation, persistently) is infeasible.
+    Infeasible,
+    /// The objective decreases without bound or iterates diverge.
+    Unbounded,
+    /// A numerical breakdown (singular system, failed line search, ...).
+    NumericalError,
+    /// A callback returned an [`EvalError`].
+    EvaluationError,
+    /// Stopped by the user (callback or cancellation).
+    Interrupted,
+}
+
+impl Status {
+    /// `Solved` or `AlmostSolved`.
+    pub fn is_success(self) -> bool {
+        matches!(self, Status::Solved | Status::AlmostSolved)
+    }
+}
+
+/// Settings every backend honours. Backend-specific settings live in the
+/// backend's own settings type.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommonSettings {
+    /// Tolerance on the KKT residuals (stationarity, complementarity).
+    pub tolerance: f64,
+    /// Tolerance on constraint and bound violation.
+    pub constraint_tolerance: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Wall-clock limit for one solve.
+    pub time_limit: Option<Duration>,
+    /// 0 = silent (the default), higher = more output.
+    pub verbosity: u8,
+}
+
+impl Default for CommonSettings {
+    /// Tolerances 1e-8, 500 iterations, no time limit, silent.
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-8,
+            constraint_tolerance: 1e-8,
+            max_iterations: 500,
+            time_limit: None,
+            verbosity: 0,
+        }
+    }
+}
+
+impl CommonSettings {
+    /// Sets the KKT and constraint tolerances.
+    pub fn with_tolerance(mut self, tol: f64) -> Self {
+        self.tolerance = tol;
+        self.constraint_tolerance = tol;
+        self
+    }
+
+    /// Sets the iteration limit.
+    pub fn with_max_iterations(mut self, n: usize) -> Self {
+        self.max_iterations = n;
+        self
+    }
+
+    /// Sets the time limit.
+    pub fn with_time_limit(mut self, limit: Duration) -> Self {
+        self.time_limit = Some(limit);
+        self
+    }
+
+    /// Checks that tolerances are positive and finite and the iteration
+    /// limit is at least 1.
+    pub fn validate(&self) -> Result<(), SolveError> {
+        for (name, v) in [
+            ("tolerance", self.tolerance),
+            ("constraint_tolerance", self.constraint_tolerance),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SolveError::InvalidSetting {
+                    name: name.to_string(),
+                    value: v.to_string(),
+                    reason: "must be finite and > 0".to_string(),
+                });
+            }
+        }
+        if self.max_iterations == 0 {
+            return Err(SolveError::InvalidSetting {
+                name: "max_iterations".to_string(),
+                value: "0".to_string(),
+                reason: "must be >= 1".to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A starting point, optionally with multipliers (primal-dual warm start).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct WarmStart {
+    /// Primal point (length `n`).
+    pub z: Vec<f64>,
+    /// Constraint multipliers (length `m`).
+    pub lambda: Option<Vec<f64>>,
+    /// Multipliers of the lower and upper variable bounds (length `n` each).
+    pub bound_multipliers: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl WarmStart {
+    /// A primal-dual warm start from a previous solution.
+    pub fn from_solution(s: &Solution) -> Self {
+        Self {
+            z: s.z.clone(),
+            lambda: Some(s.lambda.clone()),
+            bound_multipliers: Some((s.z_lower_multipliers.clone(), s.z_upper_multipliers.clone())),
+        }
+    }
+}
+
+/// Evaluation counters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EvalCounts {
+    /// Objective evaluations.
+    pub objective: usize,
+    /// Gradient evaluations.
+    pub gradient: usize,
+    /// Constraint evaluations.
+    pub constraints: usize,
+    /// Jacobian evaluations.
+    pub jacobian: usize,
+    /// Hessian evaluations.
+    pub hessian: usize,
+}
+
+/// Statistics of one solve.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SolverStats {
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Wall time of the solve.
+    pub solve_time: Duration,
+    /// Callback counts.
+    pub evaluations: EvalCounts,
+}
+
+/// The result of a solve that ran (whatever its [`Status`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// How it ended.
+    pub status: Status,
+    /// The last primal iterate.
+    pub z: Vec<f64>,
+    /// Constraint multipliers, sign convention of the Lagrangian
+    /// `σ f + λᵀ g` (Ipopt's).
+    pub lambda: Vec<f64>,
+    /// Multipliers of `z >= zl` (non-negative).
+    pub z_lower_multipliers: Vec<f64>,
+    /// Multipliers of `z <= zu` (non-negative).
+    pub z_upper_multipliers: Vec<f64>,
+    /// `f(z)`.
+    pub objective: f64,
+    /// Largest bound or constraint violation at `z`.
+    pub max_violation: f64,
+    /// Iterations, time, evaluation counts.
+    pub stats: SolverStats,
+}
+
+/// A nonlinear-programming backend.
+///
+/// ```
+/// use recede_nlp::{CommonSettings, Nlp, Solution, SolveError, Solver, WarmStart};
+/// fn solve_twice(s: &mut dyn Solver, nlp: &mut dyn Nlp) -> Result<Solution, SolveError> {
+///     let first = s.solve(nlp, None)?;
+///     s.solve(nlp, Some(&WarmStart::from_solution(&first)))
+/// }
+/// ```
+pub trait Solver: Send {
+    /// The backend's name, as the facade knows it (e.g. `"ipopt"`).
+    fn name(&self) -> &'static str;
+    /// The common settings in force.
+    fn settings(&self) -> &CommonSettings;
+    /// Mutable access to the common settings.
+    fn settings_mut(&mut self) -> &mut CommonSettings;
+    /// Solves `nlp` from `warm_start`, or from its initial point.
+    fn solve(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        warm_start: Option<&WarmStart>,
+    ) -> Result<Solution, SolveError>;
+}
+
+/// An [`Nlp`] wrapper that counts evaluations, for backends' statistics.
+pub struct Counted<'a> {
+    inner: &'a mut dyn Nlp,
+    /// The counts so far.
+    pub counts: EvalCounts,
+}
+
+impl<'a> Counted<'a> {
+    /// Wraps `inner` with zero counts.
+    pub fn new(inner: &'a mut dyn Nlp) -> Self {
+        Self {
+            inner,
+            counts: EvalCounts::default(),
+        }
+    }
+}
+
+impl Nlp for Counted<'_> {
+    fn dims(&self) -> NlpDims {
+        self.inner.dims()
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        self.inner.variable_bounds(lower, upper);
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        self.inner.constraint_bounds(lower, upper);
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        self.inner.initial_point(z);
+    }
+    fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        self.inner.jacobian_structure(rows, cols);
+    }
+    fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        self.inner.hessian_structure(rows, cols);
+    }
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        self.counts.objective += 1;
+        self.inner.objective(z)
+    }
+    fn gradient(&mut self, z: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
+        self.counts.gradient += 1;
+        self.inner.gradient(z, grad)
+    }
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        self.counts.constraints += 1;
+        self.inner.constraints(z, g)
+    }
+    fn jacobian_values(&mut self, z: &[f64], values: &mut [f64]) -> Result<(), EvalError> {
+        self.counts.jacobian += 1;
+        self.inner.jacobian_values(z, values)
+    }
+    fn hessian_values(
+        &mut self,
+        z: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), EvalError> {
+        self.counts.hessian += 1;
+        self.inner.hessian_values(z, sigma, lambda, values)
+    }
+    fn constraint_label(&self, i: usize) -> String {
+        self.inner.constraint_label(i)
+    }
+}
