@@ -138,7 +138,8 @@ fn a_nonzero_outside_the_declared_sparsity_is_reported() {
 
 #[test]
 fn malformed_problems_are_rejected() {
-    let cases: [(Planted, fn(&NlpError) -> bool); 4] = [
+    type Expect = fn(&NlpError) -> bool;
+    let cases: [(Planted, Expect); 4] = [
         (
             Planted {
                 inverted_bound: true,
