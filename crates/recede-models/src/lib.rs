@@ -31,7 +31,7 @@ mod util;
 pub use bounds::BoxBounds;
 pub use dynamics::Dynamics;
 pub use error::ModelError;
-pub use models::{BrockettIntegrator, CarLike, KinematicBicycle, Unicycle};
+pub use models::{BrockettIntegrator, CarLike, DoubleIntegrator, KinematicBicycle, Unicycle};
 pub use scalar::Scalar;
 
 /// The README's examples, compiled and run as doctests.

@@ -6,4 +6,4 @@ pub mod dopri;
 pub mod rk4;
 
 pub use dopri::{DormandPrince, DormandPrinceSettings, IntegrationStats};
-pub use rk4::{rk4_scratch_len, rk4_steps};
+pub use rk4::{rk4_integrate, rk4_scratch_len, rk4_steps};

@@ -20,13 +20,33 @@ pub const fn rk4_scratch_len(nx: usize) -> usize {
 /// rk4_steps(&car, 0.0, 0.1, 10, &mut x, &[1.0, 0.0], &mut scratch);
 /// assert!((x[0] - 1.0).abs() < 1e-12);
 /// ```
-pub fn rk4_steps<S: Scalar, D: Dynamics + ?Sized>(
+pub fn rk4_steps<S: Scalar, D: Dynamics>(
     model: &D,
     t: f64,
     h: f64,
     steps: usize,
     x: &mut [S],
     u: &[S],
+    scratch: &mut [S],
+) {
+    rk4_integrate(
+        |t, x, dx| model.rhs(S::cst(t), x, u, dx),
+        t,
+        h,
+        steps,
+        x,
+        scratch,
+    );
+}
+
+/// RK4 for any right-hand side `rhs(t, x, dx)` (for instance a model
+/// augmented with its running cost). Same contract as [`rk4_steps`].
+pub fn rk4_integrate<S: Scalar>(
+    rhs: impl Fn(f64, &[S], &mut [S]),
+    t: f64,
+    h: f64,
+    steps: usize,
+    x: &mut [S],
     scratch: &mut [S],
 ) {
     let nx = x.len();
@@ -38,21 +58,21 @@ pub fn rk4_steps<S: Scalar, D: Dynamics + ?Sized>(
     let half = 0.5 * h;
     for step in 0..steps {
         let t0 = t + h * step as f64;
-        model.rhs(S::cst(t0), x, u, k1);
-        for i in 0..nx {
-            tmp[i] = x[i] + k1[i] * half;
+        rhs(t0, x, k1);
+        for ((y, &xi), &k) in tmp.iter_mut().zip(x.iter()).zip(k1.iter()) {
+            *y = xi + k * half;
         }
-        model.rhs(S::cst(t0 + half), tmp, u, k2);
-        for i in 0..nx {
-            tmp[i] = x[i] + k2[i] * half;
+        rhs(t0 + half, tmp, k2);
+        for ((y, &xi), &k) in tmp.iter_mut().zip(x.iter()).zip(k2.iter()) {
+            *y = xi + k * half;
         }
-        model.rhs(S::cst(t0 + half), tmp, u, k3);
-        for i in 0..nx {
-            tmp[i] = x[i] + k3[i] * h;
+        rhs(t0 + half, tmp, k3);
+        for ((y, &xi), &k) in tmp.iter_mut().zip(x.iter()).zip(k3.iter()) {
+            *y = xi + k * h;
         }
-        model.rhs(S::cst(t0 + h), tmp, u, k4);
-        for i in 0..nx {
-            x[i] += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (h / 6.0);
+        rhs(t0 + h, tmp, k4);
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (h / 6.0);
         }
     }
 }

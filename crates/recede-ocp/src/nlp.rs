@@ -1,0 +1,843 @@
+//! `OcpNlp`: one terminal branch of an OCP transcribed into an [`Nlp`],
+//! assembled from element functions with exact sparse derivatives.
+
+use std::collections::HashMap;
+
+use recede_models::Dynamics;
+use recede_models::ad::{AdFunction, AdWorkspace};
+use recede_models::design::{Design, TerminalSet};
+use recede_models::integrate::{rk4_scratch_len, rk4_steps};
+use recede_nlp::{EvalError, Nlp, NlpDims};
+
+use crate::elements::{ElemKind, ElementFn, KINDS};
+use crate::error::{OcpError, check_vector};
+use crate::ocp::Ocp;
+use crate::radau::Radau;
+use crate::transcription::{Layout, Transcription};
+
+/// The element function of element `$e`, borrowing only the fields it
+/// needs (so the workspaces stay free for mutable use).
+macro_rules! element_fn {
+    ($nlp:expr, $e:expr) => {
+        ElementFn {
+            ocp: $nlp.ocp,
+            radau: $nlp.radau.as_ref(),
+            x0: &$nlp.x0,
+            t0: $nlp.t0,
+            branch: $nlp.branch,
+            kind: $e.kind,
+            k: $e.k,
+        }
+    };
+}
+
+/// A feedback `k(t, x)` writing the control into its last argument.
+pub type Feedback<'f> = dyn FnMut(f64, &[f64], &mut [f64]) + 'f;
+
+/// Hands out constraint rows with their bounds.
+#[derive(Default)]
+struct RowAlloc {
+    gl: Vec<f64>,
+    gu: Vec<f64>,
+}
+
+impl RowAlloc {
+    fn rows(&mut self, count: usize, lo: f64, hi: f64) -> Vec<Target> {
+        let start = self.gl.len();
+        self.gl.extend(std::iter::repeat_n(lo, count));
+        self.gu.extend(std::iter::repeat_n(hi, count));
+        (start..start + count).map(Target::Row).collect()
+    }
+
+    /// Terminal equalities within `±tol`, then inequalities `<= 0`.
+    fn terminal(&mut self, n_eq: usize, n_ineq: usize, tol: f64) -> Vec<Target> {
+        let mut t = self.rows(n_eq, -tol, tol);
+        t.extend(self.rows(n_ineq, f64::NEG_INFINITY, 0.0));
+        t
+    }
+}
+
+/// Where an element input comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Input {
+    /// Variable `z[i]`.
+    Var(usize),
+    /// Component `i` of the initial state (a constant).
+    Fixed(usize),
+}
+
+/// Where an element output goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target {
+    /// Added to the objective.
+    Objective,
+    /// Constraint row.
+    Row(usize),
+}
+
+/// One element: its function (kind, interval), where its inputs come from,
+/// where its outputs go, linear terms added to its rows, and the positions
+/// its derivatives scatter to (computed once).
+#[derive(Debug, Clone)]
+struct Element {
+    kind: ElemKind,
+    k: usize,
+    inputs: Vec<Input>,
+    outputs: Vec<Target>,
+    /// `(local output, input, coefficient)`: `g[row] += coefficient · input`.
+    linear: Vec<(usize, Input, f64)>,
+    /// `(local output, local input, Jacobian position)`.
+    jac_map: Vec<(usize, usize, usize)>,
+    /// `(local output, local input, variable)` for objective outputs.
+    grad_map: Vec<(usize, usize, usize)>,
+    /// `(Jacobian position, coefficient)` of the linear terms.
+    lin_jac: Vec<(usize, f64)>,
+    /// `(packed local lower-triangle index, Hessian position)`.
+    hess_map: Vec<(usize, usize)>,
+}
+
+impl Element {
+    fn new(kind: ElemKind, k: usize, inputs: Vec<Input>, outputs: Vec<Target>) -> Self {
+        Self {
+            kind,
+            k,
+            inputs,
+            outputs,
+            linear: Vec::new(),
+            jac_map: Vec::new(),
+            grad_map: Vec::new(),
+            lin_jac: Vec::new(),
+            hess_map: Vec::new(),
+        }
+    }
+    fn has_rows(&self) -> bool {
+        self.outputs.iter().any(|t| matches!(t, Target::Row(_)))
+    }
+    fn has_objective(&self) -> bool {
+        self.outputs.contains(&Target::Objective)
+    }
+}
+
+/// Per-call buffers, sized for the largest element.
+#[derive(Debug, Clone, Default)]
+struct Buffers {
+    zin: Vec<f64>,
+    out: Vec<f64>,
+    jac: Vec<f64>,
+    hess: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+/// A trajectory decoded from an NLP point: node times, node states
+/// `x_0..x_N` and the controls `u_0..u_{N−1}`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// `t_0 + k T / N`, `k = 0..=N`.
+    pub times: Vec<f64>,
+    /// Node states.
+    pub states: Vec<Vec<f64>>,
+    /// Interval controls.
+    pub controls: Vec<Vec<f64>>,
+}
+
+/// One terminal branch of an [`Ocp`] from `(t0, x0)`, transcribed.
+///
+/// Variables: single shooting `z = (u_0, …, u_{N−1})`; multiple shooting
+/// `z = (u_0, x_1, u_1, x_2, …, u_{N−1}, x_N)`; Radau collocation of degree
+/// `d` `z = (u_0, X_{0,1..d}, u_1, X_{1,1..d}, …)` with `X_{k,d} = x_{k+1}`.
+/// In all three `u_0` comes first. Constraints, per interval: continuity or
+/// collocation residuals (`= 0`), then the obstacles at the interval's end
+/// node (`>= 0`); last the terminal branch: equalities within
+/// `±terminal_tolerance`, inequalities `<= 0`.
+///
+/// The structure is built once; [`OcpNlp::set_initial_state`] re-targets the
+/// same NLP to a new measured state, as a closed loop does each step.
+///
+/// ```
+/// use recede_nlp::{check_derivatives, CheckOptions, Nlp};
+/// use recede_ocp::{paper, OcpNlp, Transcription};
+/// let ocp = paper::unicycle(10).unwrap();
+/// let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &[1.0, 1.0, 0.0]).unwrap();
+/// let z = nlp.current_guess().to_vec();
+/// let lambda = vec![0.1; nlp.dims().m];
+/// let report = check_derivatives(&mut nlp, &z, &lambda, &CheckOptions::default()).unwrap();
+/// assert!(report.passed(), "{report}");
+/// ```
+pub struct OcpNlp<'a, D> {
+    ocp: &'a Ocp<D>,
+    transcription: Transcription,
+    radau: Option<Radau>,
+    layout: Layout,
+    branch: usize,
+    t0: f64,
+    x0: Vec<f64>,
+    elements: Vec<Element>,
+    dims: NlpDims,
+    jac_rows: Vec<usize>,
+    jac_cols: Vec<usize>,
+    hess_rows: Vec<usize>,
+    hess_cols: Vec<usize>,
+    zl: Vec<f64>,
+    zu: Vec<f64>,
+    gl: Vec<f64>,
+    gu: Vec<f64>,
+    guess: Vec<f64>,
+    workspaces: [AdWorkspace; KINDS],
+    buf: Buffers,
+}
+
+impl<'a, D: Design> OcpNlp<'a, D> {
+    /// Transcribes terminal branch `branch` of `ocp` from `(t0, x0)`. The
+    /// initial guess rolls out the midpoint of the input box.
+    pub fn new(
+        ocp: &'a Ocp<D>,
+        transcription: Transcription,
+        branch: usize,
+        t0: f64,
+        x0: &[f64],
+    ) -> Result<Self, OcpError> {
+        transcription.validate()?;
+        let model = ocp.model();
+        let (nx, nu, n_int) = (model.nx(), model.nu(), ocp.intervals());
+        check_vector("initial state", x0, nx)?;
+        check_vector("initial time", &[t0], 1)?;
+        let count = ocp.branch_count();
+        if branch >= count {
+            return Err(OcpError::UnknownBranch { branch, count });
+        }
+        let radau = match transcription {
+            Transcription::Collocation { degree } => Some(Radau::new(degree)),
+            _ => None,
+        };
+        let layout = Layout::new(transcription, nx, nu, n_int);
+        let n = layout.n();
+        let n_obs = ocp.obstacles().len();
+        let info = ocp.design().terminal_set().branches()[branch];
+        let tol = ocp.terminal_tolerance();
+
+        let mut elements = Vec::new();
+        let mut alloc = RowAlloc::default();
+        let vars = |start: usize, len: usize| (start..start + len).map(Input::Var);
+
+        match transcription {
+            Transcription::SingleShooting => {
+                let mut outputs = vec![Target::Objective];
+                for _ in 0..n_int {
+                    outputs.extend(alloc.rows(n_obs, 0.0, f64::INFINITY));
+                }
+                outputs.extend(alloc.terminal(info.n_eq, info.n_ineq, tol));
+                elements.push(Element::new(
+                    ElemKind::Rollout,
+                    0,
+                    vars(0, n).collect(),
+                    outputs,
+                ));
+            }
+            Transcription::MultipleShooting | Transcription::Collocation { .. } => {
+                let d = layout.states_per_interval;
+                for k in 0..n_int {
+                    let start: Vec<Input> = if k == 0 {
+                        (0..nx).map(Input::Fixed).collect()
+                    } else {
+                        vars(layout.node(k - 1), nx).collect()
+                    };
+                    let mut outputs = vec![Target::Objective];
+                    outputs.extend(alloc.rows(d * nx, 0.0, 0.0));
+                    let mut e = if let Some(r) = &radau {
+                        let mut inputs: Vec<Input> = vars(layout.control(k), nu).collect();
+                        inputs.extend(vars(layout.state(k, 0), d * nx));
+                        let mut e = Element::new(ElemKind::Collocation, k, inputs, outputs);
+                        // Σ_j D_ij X_j: X_0 is the interval's start state.
+                        for i in 0..d {
+                            for (c, &x_start) in start.iter().enumerate() {
+                                let out = 1 + i * nx + c;
+                                e.linear.push((out, x_start, r.diff[i * (d + 1)]));
+                                for j in 1..=d {
+                                    e.linear.push((
+                                        out,
+                                        Input::Var(layout.state(k, j - 1) + c),
+                                        r.diff[i * (d + 1) + j],
+                                    ));
+                                }
+                            }
+                        }
+                        e
+                    } else {
+                        let mut inputs = start.clone();
+                        inputs.extend(vars(layout.control(k), nu));
+                        let mut e = Element::new(ElemKind::Interval, k, inputs, outputs);
+                        for c in 0..nx {
+                            e.linear.push((1 + c, Input::Var(layout.node(k) + c), 1.0));
+                        }
+                        e
+                    };
+                    e.linear.shrink_to_fit();
+                    elements.push(e);
+                    if n_obs > 0 {
+                        let outputs = alloc.rows(n_obs, 0.0, f64::INFINITY);
+                        elements.push(Element::new(
+                            ElemKind::Path,
+                            k + 1,
+                            vars(layout.node(k), nx).collect(),
+                            outputs,
+                        ));
+                    }
+                }
+                let mut outputs = vec![Target::Objective];
+                outputs.extend(alloc.terminal(info.n_eq, info.n_ineq, tol));
+                elements.push(Element::new(
+                    ElemKind::Terminal,
+                    n_int,
+                    vars(layout.node(n_int - 1), nx).collect(),
+                    outputs,
+                ));
+            }
+        }
+
+        // Sparsity, built once: (row, col) → position.
+        let mut jac_index: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut hess_index: HashMap<(usize, usize), usize> = HashMap::new();
+        let (mut jac_rows, mut jac_cols, mut hess_rows, mut hess_cols) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut jac_pos = |r: usize, c: usize| {
+            *jac_index.entry((r, c)).or_insert_with(|| {
+                jac_rows.push(r);
+                jac_cols.push(c);
+                jac_rows.len() - 1
+            })
+        };
+        for e in &mut elements {
+            for (o, &t) in e.outputs.iter().enumerate() {
+                for (i, &inp) in e.inputs.iter().enumerate() {
+                    if let Input::Var(v) = inp {
+                        match t {
+                            Target::Row(r) => e.jac_map.push((o, i, jac_pos(r, v))),
+                            Target::Objective => e.grad_map.push((o, i, v)),
+                        }
+                    }
+                }
+            }
+            for &(o, inp, coeff) in &e.linear {
+                if let (Target::Row(r), Input::Var(v)) = (e.outputs[o], inp) {
+                    e.lin_jac.push((jac_pos(r, v), coeff));
+                }
+            }
+            for i in 0..e.inputs.len() {
+                for j in 0..=i {
+                    if let (Input::Var(a), Input::Var(b)) = (e.inputs[i], e.inputs[j]) {
+                        let key = (a.max(b), a.min(b));
+                        let pos = *hess_index.entry(key).or_insert_with(|| {
+                            hess_rows.push(key.0);
+                            hess_cols.push(key.1);
+                            hess_rows.len() - 1
+                        });
+                        e.hess_map.push((i * (i + 1) / 2 + j, pos));
+                    }
+                }
+            }
+        }
+
+        let mut zl = vec![f64::NEG_INFINITY; n];
+        let mut zu = vec![f64::INFINITY; n];
+        let b = model.input_bounds();
+        for k in 0..n_int {
+            let s = layout.control(k);
+            zl[s..s + nu].copy_from_slice(b.lower());
+            zu[s..s + nu].copy_from_slice(b.upper());
+        }
+        let dims = NlpDims {
+            n,
+            m: alloc.gl.len(),
+            nnz_jacobian: jac_rows.len(),
+            nnz_hessian: hess_rows.len(),
+        };
+        let mut nlp = Self {
+            ocp,
+            transcription,
+            radau,
+            layout,
+            branch,
+            t0,
+            x0: x0.to_vec(),
+            elements,
+            dims,
+            jac_rows,
+            jac_cols,
+            hess_rows,
+            hess_cols,
+            zl,
+            zu,
+            gl: alloc.gl,
+            gu: alloc.gu,
+            guess: vec![0.0; n],
+            workspaces: Default::default(),
+            buf: Buffers::default(),
+        };
+        nlp.size_buffers();
+        let mid: Vec<f64> = b
+            .lower()
+            .iter()
+            .zip(b.upper())
+            .map(|(&l, &h)| {
+                if l.is_finite() && h.is_finite() {
+                    0.5 * (l + h)
+                } else {
+                    0.0f64.clamp(l, h)
+                }
+            })
+            .collect();
+        let controls: Vec<f64> = mid.iter().copied().cycle().take(n_int * nu).collect();
+        nlp.guess = nlp.encode_controls(&controls)?;
+        Ok(nlp)
+    }
+
+    fn size_buffers(&mut self) {
+        let kinds = [
+            ElemKind::Interval,
+            ElemKind::Collocation,
+            ElemKind::Path,
+            ElemKind::Terminal,
+            ElemKind::Rollout,
+        ];
+        let (mut n_in, mut n_out) = (0, 0);
+        for e in &self.elements {
+            let f = element_fn!(self, e);
+            n_in = n_in.max(f.n_in());
+            n_out = n_out.max(f.n_out());
+        }
+        let mut ws: [AdWorkspace; KINDS] = Default::default();
+        for kind in kinds {
+            if let Some(e) = self.elements.iter().find(|e| e.kind == kind) {
+                ws[kind as usize] = AdWorkspace::for_function(&element_fn!(self, e));
+            }
+        }
+        self.workspaces = ws;
+        self.buf = Buffers {
+            zin: vec![0.0; n_in],
+            out: vec![0.0; n_out],
+            jac: vec![0.0; n_in * n_out],
+            hess: vec![0.0; n_in * (n_in + 1) / 2],
+            weights: vec![0.0; n_out],
+        };
+    }
+
+    /// Re-targets the NLP to a new measured state (structure unchanged).
+    pub fn set_initial_state(&mut self, t0: f64, x0: &[f64]) -> Result<(), OcpError> {
+        check_vector("initial state", x0, self.layout.nx)?;
+        check_vector("initial time", &[t0], 1)?;
+        self.x0.copy_from_slice(x0);
+        self.t0 = t0;
+        Ok(())
+    }
+
+    /// Sets the point [`Nlp::initial_point`] returns.
+    pub fn set_initial_guess(&mut self, z: &[f64]) -> Result<(), OcpError> {
+        check_vector("initial guess", z, self.dims.n)?;
+        self.guess.copy_from_slice(z);
+        Ok(())
+    }
+
+    /// The point [`Nlp::initial_point`] returns.
+    pub fn current_guess(&self) -> &[f64] {
+        &self.guess
+    }
+
+    /// The OCP.
+    pub fn ocp(&self) -> &Ocp<D> {
+        self.ocp
+    }
+    /// The transcription.
+    pub fn transcription(&self) -> Transcription {
+        self.transcription
+    }
+    /// The terminal branch.
+    pub fn branch(&self) -> usize {
+        self.branch
+    }
+    /// The initial time.
+    pub fn t0(&self) -> f64 {
+        self.t0
+    }
+    /// The initial state.
+    pub fn x0(&self) -> &[f64] {
+        &self.x0
+    }
+
+    /// `u_0`, the control the sampling feedback applies.
+    pub fn first_control<'z>(&self, z: &'z [f64]) -> &'z [f64] {
+        &z[..self.layout.nu]
+    }
+
+    /// The controls `u_0..u_{N−1}`, flattened.
+    pub fn controls(&self, z: &[f64]) -> Vec<f64> {
+        let nu = self.layout.nu;
+        (0..self.layout.intervals)
+            .flat_map(|k| {
+                z[self.layout.control(k)..self.layout.control(k) + nu]
+                    .iter()
+                    .copied()
+            })
+            .collect()
+    }
+
+    /// RK4 rollout (the transcriptions' own integrator) of flattened
+    /// controls from `(t0, x0)`, clamped to `U`; returns the node states.
+    fn rollout(
+        &self,
+        controls: &[f64],
+        mut feedback: Option<&mut Feedback<'_>>,
+    ) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let (nx, nu) = (self.layout.nx, self.layout.nu);
+        let steps = self.ocp.substeps();
+        let h = self.ocp.interval_length();
+        let mut scratch = vec![0.0; rk4_scratch_len(nx)];
+        let mut x = self.x0.clone();
+        let mut states = vec![x.clone()];
+        let mut used = Vec::with_capacity(controls.len());
+        let mut u = vec![0.0; nu];
+        for k in 0..self.layout.intervals {
+            let t = self.t0 + h * k as f64;
+            match (feedback.as_deref_mut(), controls.get(k * nu..(k + 1) * nu)) {
+                (_, Some(c)) => u.copy_from_slice(c),
+                (Some(f), None) => f(t, &x, &mut u),
+                (None, None) => {}
+            }
+            self.ocp.model().input_bounds().clamp(&mut u);
+            used.extend_from_slice(&u);
+            rk4_steps(
+                self.ocp.model(),
+                t,
+                h / steps as f64,
+                steps,
+                &mut x,
+                &u,
+                &mut scratch,
+            );
+            states.push(x.clone());
+        }
+        (states, used)
+    }
+
+    /// An NLP point from flattened controls (`N · nu`), states filled by RK4
+    /// rollout from `(t0, x0)`; collocation states at the Radau points by
+    /// RK4 over the partial interval.
+    pub fn encode_controls(&self, controls: &[f64]) -> Result<Vec<f64>, OcpError> {
+        check_vector("controls", controls, self.layout.intervals * self.layout.nu)?;
+        let (states, used) = self.rollout(controls, None);
+        Ok(self.encode(&states, &used))
+    }
+
+    fn encode(&self, states: &[Vec<f64>], controls: &[f64]) -> Vec<f64> {
+        let l = self.layout;
+        let mut z = vec![0.0; l.n()];
+        let h = self.ocp.interval_length();
+        let mut scratch = vec![0.0; rk4_scratch_len(l.nx)];
+        for k in 0..l.intervals {
+            let u = &controls[k * l.nu..(k + 1) * l.nu];
+            z[l.control(k)..l.control(k) + l.nu].copy_from_slice(u);
+            match &self.radau {
+                Some(r) => {
+                    for (i, &tau) in r.nodes.iter().enumerate() {
+                        let mut x = states[k].clone();
+                        let steps = self.ocp.substeps();
+                        let t = self.t0 + h * k as f64;
+                        rk4_steps(
+                            self.ocp.model(),
+                            t,
+                            tau * h / steps as f64,
+                            steps,
+                            &mut x,
+                            u,
+                            &mut scratch,
+                        );
+                        z[l.state(k, i)..l.state(k, i) + l.nx].copy_from_slice(&x);
+                    }
+                }
+                None if l.states_per_interval == 1 => {
+                    z[l.node(k)..l.node(k) + l.nx].copy_from_slice(&states[k + 1]);
+                }
+                None => {}
+            }
+        }
+        z
+    }
+
+    /// A guess from a feedback `k(t, x)` (e.g. the auxiliary strategy)
+    /// applied at the start of each interval, clamped to `U`.
+    pub fn guess_from_feedback(&self, feedback: &mut Feedback<'_>) -> Vec<f64> {
+        let (states, used) = self.rollout(&[], Some(feedback));
+        self.encode(&states, &used)
+    }
+
+    /// The warm start of the stability proof: the previous solution `prev`
+    /// (from the previous initial state) shifted by `delta`, the intervals
+    /// beyond its horizon completed by `tail` (e.g. the auxiliary feedback;
+    /// the last control is repeated without one), states rolled out from the
+    /// current `(t0, x0)` — so call [`OcpNlp::set_initial_state`] first.
+    pub fn shifted_guess(
+        &self,
+        prev: &[f64],
+        delta: f64,
+        tail: Option<&mut Feedback<'_>>,
+    ) -> Result<Vec<f64>, OcpError> {
+        check_vector("previous solution", prev, self.dims.n)?;
+        if !(delta.is_finite() && delta >= 0.0) {
+            return Err(OcpError::InvalidParameter {
+                name: "delta",
+                value: delta,
+                reason: "must be finite and >= 0",
+            });
+        }
+        let old = self.controls(prev);
+        let (nu, n_int) = (self.layout.nu, self.layout.intervals);
+        let h = self.ocp.interval_length();
+        let mut shifted = Vec::with_capacity(n_int * nu);
+        for j in 0..n_int {
+            // The old control in force at the midpoint of new interval j.
+            let k = ((delta + (j as f64 + 0.5) * h) / h).floor() as usize;
+            if k < n_int {
+                shifted.extend_from_slice(&old[k * nu..(k + 1) * nu]);
+            } else {
+                break;
+            }
+        }
+        let last: Vec<f64> = old[(n_int - 1) * nu..].to_vec();
+        let (states, used) = match tail {
+            Some(f) => self.rollout(&shifted, Some(f)),
+            None => {
+                while shifted.len() < n_int * nu {
+                    shifted.extend_from_slice(&last);
+                }
+                self.rollout(&shifted, None)
+            }
+        };
+        Ok(self.encode(&states, &used))
+    }
+
+    /// Decodes `z` into node times, states and controls (single shooting
+    /// rolls the states out).
+    pub fn trajectory(&self, z: &[f64]) -> Result<Trajectory, OcpError> {
+        check_vector("z", z, self.dims.n)?;
+        let l = self.layout;
+        let h = self.ocp.interval_length();
+        let controls = self.controls(z);
+        let states = if l.states_per_interval == 0 {
+            self.rollout(&controls, None).0
+        } else {
+            let mut s = vec![self.x0.clone()];
+            s.extend((0..l.intervals).map(|k| z[l.node(k)..l.node(k) + l.nx].to_vec()));
+            s
+        };
+        Ok(Trajectory {
+            times: (0..=l.intervals).map(|k| self.t0 + h * k as f64).collect(),
+            states,
+            controls: controls.chunks(l.nu).map(<[f64]>::to_vec).collect(),
+        })
+    }
+
+    fn gather(buf: &mut Buffers, e: &Element, z: &[f64], x0: &[f64]) {
+        for (slot, inp) in buf.zin.iter_mut().zip(&e.inputs) {
+            *slot = match *inp {
+                Input::Var(v) => z[v],
+                Input::Fixed(c) => x0[c],
+            };
+        }
+    }
+}
+
+impl<D: Design> Nlp for OcpNlp<'_, D> {
+    fn dims(&self) -> NlpDims {
+        self.dims
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.copy_from_slice(&self.zl);
+        upper.copy_from_slice(&self.zu);
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.copy_from_slice(&self.gl);
+        upper.copy_from_slice(&self.gu);
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        z.copy_from_slice(&self.guess);
+    }
+    fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        rows.copy_from_slice(&self.jac_rows);
+        cols.copy_from_slice(&self.jac_cols);
+    }
+    fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        rows.copy_from_slice(&self.hess_rows);
+        cols.copy_from_slice(&self.hess_cols);
+    }
+
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        let mut f = 0.0;
+        for e in self.elements.iter().filter(|e| e.has_objective()) {
+            let func = element_fn!(self, e);
+            Self::gather(&mut self.buf, e, z, &self.x0);
+            let n_out = func.n_out();
+            self.workspaces[e.kind as usize].value(
+                &func,
+                &self.buf.zin[..func.n_in()],
+                &mut self.buf.out[..n_out],
+            );
+            for (o, t) in e.outputs.iter().enumerate() {
+                if *t == Target::Objective {
+                    f += self.buf.out[o];
+                }
+            }
+        }
+        if f.is_finite() {
+            Ok(f)
+        } else {
+            Err(EvalError {
+                what: "objective",
+                index: 0,
+            })
+        }
+    }
+
+    fn gradient(&mut self, z: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
+        grad.fill(0.0);
+        for e in self.elements.iter().filter(|e| e.has_objective()) {
+            let func = element_fn!(self, e);
+            Self::gather(&mut self.buf, e, z, &self.x0);
+            let (n_in, n_out) = (func.n_in(), func.n_out());
+            self.workspaces[e.kind as usize].jacobian(
+                &func,
+                &self.buf.zin[..n_in],
+                &mut self.buf.out[..n_out],
+                &mut self.buf.jac[..n_in * n_out],
+            );
+            for &(o, i, v) in &e.grad_map {
+                grad[v] += self.buf.jac[o * n_in + i];
+            }
+        }
+        EvalError::check("gradient", grad)
+    }
+
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        for e in self.elements.iter().filter(|e| e.has_rows()) {
+            let func = element_fn!(self, e);
+            Self::gather(&mut self.buf, e, z, &self.x0);
+            let n_out = func.n_out();
+            self.workspaces[e.kind as usize].value(
+                &func,
+                &self.buf.zin[..func.n_in()],
+                &mut self.buf.out[..n_out],
+            );
+            for (o, t) in e.outputs.iter().enumerate() {
+                if let Target::Row(r) = *t {
+                    g[r] = self.buf.out[o];
+                }
+            }
+            for &(o, inp, coeff) in &e.linear {
+                if let Target::Row(r) = e.outputs[o] {
+                    g[r] += coeff
+                        * match inp {
+                            Input::Var(v) => z[v],
+                            Input::Fixed(c) => self.x0[c],
+                        };
+                }
+            }
+        }
+        EvalError::check("constraints", g)
+    }
+
+    fn jacobian_values(&mut self, z: &[f64], values: &mut [f64]) -> Result<(), EvalError> {
+        values.fill(0.0);
+        for e in self.elements.iter().filter(|e| e.has_rows()) {
+            let func = element_fn!(self, e);
+            Self::gather(&mut self.buf, e, z, &self.x0);
+            let (n_in, n_out) = (func.n_in(), func.n_out());
+            self.workspaces[e.kind as usize].jacobian(
+                &func,
+                &self.buf.zin[..n_in],
+                &mut self.buf.out[..n_out],
+                &mut self.buf.jac[..n_in * n_out],
+            );
+            for &(o, i, pos) in &e.jac_map {
+                values[pos] += self.buf.jac[o * n_in + i];
+            }
+            for &(pos, coeff) in &e.lin_jac {
+                values[pos] += coeff;
+            }
+        }
+        EvalError::check("jacobian", values)
+    }
+
+    fn hessian_values(
+        &mut self,
+        z: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), EvalError> {
+        values.fill(0.0);
+        for e in &self.elements {
+            let func = element_fn!(self, e);
+            let (n_in, n_out) = (func.n_in(), func.n_out());
+            let mut any = false;
+            for (w, t) in self.buf.weights[..n_out].iter_mut().zip(&e.outputs) {
+                *w = match *t {
+                    Target::Objective => sigma,
+                    Target::Row(r) => lambda[r],
+                };
+                any |= *w != 0.0;
+            }
+            if !any {
+                continue;
+            }
+            Self::gather(&mut self.buf, e, z, &self.x0);
+            self.workspaces[e.kind as usize].weighted_hessian(
+                &func,
+                &self.buf.zin[..n_in],
+                &self.buf.weights[..n_out],
+                &mut self.buf.hess[..n_in * (n_in + 1) / 2],
+            );
+            for &(l, pos) in &e.hess_map {
+                values[pos] += self.buf.hess[l];
+            }
+        }
+        EvalError::check("hessian", values)
+    }
+
+    fn constraint_label(&self, row: usize) -> String {
+        let names = self.ocp.model().state_names();
+        for e in &self.elements {
+            if let Some(o) = e.outputs.iter().position(|t| *t == Target::Row(row)) {
+                let nx = self.layout.nx;
+                return match e.kind {
+                    ElemKind::Interval => format!("continuity[{}].{}", e.k, names[o - 1]),
+                    ElemKind::Collocation => format!(
+                        "collocation[{}][{}].{}",
+                        e.k,
+                        (o - 1) / nx,
+                        names[(o - 1) % nx]
+                    ),
+                    ElemKind::Path => format!("obstacle[{}] at node {}", o, e.k),
+                    ElemKind::Terminal | ElemKind::Rollout => {
+                        let info = self.ocp.design().terminal_set().branches()[self.branch];
+                        let first_terminal = e.outputs.len() - info.n_eq - info.n_ineq;
+                        if o < first_terminal {
+                            let n_obs = self.ocp.obstacles().len().max(1);
+                            format!(
+                                "obstacle[{}] at node {}",
+                                (o - 1) % n_obs,
+                                (o - 1) / n_obs + 1
+                            )
+                        } else if o - first_terminal < info.n_eq {
+                            format!("terminal {} eq[{}]", info.name, o - first_terminal)
+                        } else {
+                            format!(
+                                "terminal {} ineq[{}]",
+                                info.name,
+                                o - first_terminal - info.n_eq
+                            )
+                        }
+                    }
+                };
+            }
+        }
+        format!("g[{row}]")
+    }
+}

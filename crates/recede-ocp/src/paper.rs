@@ -1,0 +1,36 @@
+//! The paper's two OCPs, ready-made (with the corrections of the
+//! foundation: the full-state unicycle design, the car's completed terminal
+//! set and derived-again `W`).
+
+use recede_models::design::{CarDesign, UnicycleDesign};
+use recede_models::{CarLike, Unicycle};
+
+use crate::error::OcpError;
+use crate::ocp::Ocp;
+
+/// The unicycle (`umax = 1`, `T = π/2`) with the full-state design
+/// (`L = x² + y² + θ²`, `W` the auxiliary cost-to-go), on `intervals`.
+pub fn unicycle(intervals: usize) -> Result<Ocp<UnicycleDesign>, OcpError> {
+    Ocp::new(UnicycleDesign::full_state(Unicycle::paper()), intervals)
+}
+
+/// The unicycle with the paper's printed `L` and `W`, smoothed with `eps`
+/// (0 = exact) — fails SC2; for comparison.
+pub fn unicycle_printed(intervals: usize, eps: f64) -> Result<Ocp<UnicycleDesign>, OcpError> {
+    Ocp::new(
+        UnicycleDesign::paper(Unicycle::paper()).with_smoothing(eps)?,
+        intervals,
+    )
+}
+
+/// The unicycle with `L = W = x² + y² + θ²` and the paper's `S` (the
+/// like-for-like comparison with other tools).
+pub fn unicycle_quadratic(intervals: usize) -> Result<Ocp<UnicycleDesign>, OcpError> {
+    Ocp::new(UnicycleDesign::quadratic(Unicycle::paper()), intervals)
+}
+
+/// The car with `vmax = 1`, `cmax = 1` (`Rmin = 1`, `T = 2π`), five terminal
+/// branches, terminal equalities to 1e-6.
+pub fn car(intervals: usize) -> Result<Ocp<CarDesign>, OcpError> {
+    Ocp::new(CarDesign::new(CarLike::unit()), intervals)
+}
