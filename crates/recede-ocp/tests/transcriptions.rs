@@ -1,0 +1,271 @@
+//! The transcriptions agree with each other and with the model, guesses and
+//! shifts do what the closed loop needs, and bad input is a typed error.
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use std::f64::consts::PI;
+
+use recede_models::design::{Design, QuadraticDesign};
+use recede_models::{BoxBounds, DoubleIntegrator, ModelError};
+use recede_nlp::{Nlp, NlpProblemData};
+use recede_ocp::{Obstacle, Ocp, OcpError, OcpNlp, Transcription, paper};
+
+fn objective_and_violation(nlp: &mut OcpNlp<'_, impl Design>, z: &[f64]) -> (f64, f64) {
+    let d = NlpProblemData::read(nlp).unwrap();
+    let mut g = vec![0.0; d.dims.m];
+    nlp.constraints(z, &mut g).unwrap();
+    // Violation of the dynamics rows only (terminal rows need not hold).
+    let dyn_rows = (0..d.dims.m).filter(|&r| nlp.constraint_label(r).starts_with("co"));
+    let v = dyn_rows.map(|r| g[r].abs()).fold(0.0, f64::max);
+    (nlp.objective(z).unwrap(), v)
+}
+
+#[test]
+fn shooting_transcriptions_agree_exactly_and_collocation_to_its_order() {
+    let ocp = paper::car(40).unwrap();
+    let x0 = [-1.0, 2.0, 0.5];
+    let controls: Vec<f64> = (0..40)
+        .flat_map(|k| [0.8, (k as f64 * 0.2).sin()])
+        .collect();
+    let mut ss = OcpNlp::new(&ocp, Transcription::SingleShooting, 0, 0.0, &x0).unwrap();
+    let mut ms = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
+    let mut col = OcpNlp::new(&ocp, Transcription::COLLOCATION, 0, 0.0, &x0).unwrap();
+    let (zs, zm, zc) = (
+        ss.encode_controls(&controls).unwrap(),
+        ms.encode_controls(&controls).unwrap(),
+        col.encode_controls(&controls).unwrap(),
+    );
+    let (fs, _) = objective_and_violation(&mut ss, &zs);
+    let (fm, vm) = objective_and_violation(&mut ms, &zm);
+    let (fc, vc) = objective_and_violation(&mut col, &zc);
+    // Same RK4 rollout: identical objective, continuity satisfied exactly.
+    assert!((fs - fm).abs() <= 1e-12 * fs.abs(), "{fs} vs {fm}");
+    assert!(vm < 1e-12, "{vm}");
+    // Radau (order 5) against RK4 (order 4) on h = π/20: close, not equal.
+    assert!((fc - fm).abs() < 1e-4 * fm.abs(), "{fc} vs {fm}");
+    assert!(vc > 0.0 && vc < 1e-4, "{vc}");
+    // The decoded trajectories coincide.
+    let (ts, tm) = (ss.trajectory(&zs).unwrap(), ms.trajectory(&zm).unwrap());
+    assert_eq!(ts, tm);
+    assert_eq!(ts.states.len(), 41);
+    assert!((ts.times[40] - 2.0 * PI).abs() < 1e-12);
+    for t in [&ss, &ms, &col] {
+        assert_eq!(
+            t.first_control(if t.transcription() == Transcription::SingleShooting {
+                &zs
+            } else if t.transcription() == Transcription::MultipleShooting {
+                &zm
+            } else {
+                &zc
+            }),
+            &controls[..2]
+        );
+    }
+}
+
+#[test]
+fn rk4_substeps_converge_to_the_collocation_solution() {
+    let x0 = [-1.0, 2.0, 0.5];
+    let controls: Vec<f64> = (0..10)
+        .flat_map(|k| [1.0, 0.3 * (k as f64).cos()])
+        .collect();
+    let end = |ocp: &Ocp<_>, t| {
+        let nlp = OcpNlp::new(ocp, t, 0, 0.0, &x0).unwrap();
+        let z = nlp.encode_controls(&controls).unwrap();
+        nlp.trajectory(&z).unwrap().states[10].clone()
+    };
+    let fine = end(
+        &paper::car(10).unwrap().with_substeps(64).unwrap(),
+        Transcription::MultipleShooting,
+    );
+    let coarse = end(&paper::car(10).unwrap(), Transcription::MultipleShooting);
+    let err = |a: &[f64]| {
+        a.iter()
+            .zip(&fine)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        err(&coarse) > 1e-8 && err(&coarse) < 1e-2,
+        "{}",
+        err(&coarse)
+    );
+    // Controls are constant per interval, so the exact arc is reached by
+    // refining RK4; the coarse error shrinks about 16× per halving.
+    let half = end(
+        &paper::car(10).unwrap().with_substeps(2).unwrap(),
+        Transcription::MultipleShooting,
+    );
+    assert!(err(&half) < err(&coarse) / 8.0);
+}
+
+#[test]
+fn shifted_guess_reuses_the_previous_plan() {
+    let ocp = paper::unicycle(10).unwrap();
+    let x0 = [1.0, 1.0, 0.0];
+    let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
+    let controls: Vec<f64> = (0..10).flat_map(|k| [0.5, -0.5 + 0.1 * k as f64]).collect();
+    let z = nlp.encode_controls(&controls).unwrap();
+    let plan = nlp.trajectory(&z).unwrap();
+    let h = ocp.interval_length();
+    // The plant followed the plan for one interval: measure x_1.
+    nlp.set_initial_state(h, &plan.states[1]).unwrap();
+    let mut tail = |_t: f64, _x: &[f64], u: &mut [f64]| u.copy_from_slice(&[1.0, 1.0]);
+    let shifted = nlp.shifted_guess(&z, h, Some(&mut tail)).unwrap();
+    let next = nlp.trajectory(&shifted).unwrap();
+    for j in 0..9 {
+        assert_eq!(next.controls[j], plan.controls[j + 1]);
+        for c in 0..3 {
+            assert!((next.states[j][c] - plan.states[j + 1][c]).abs() < 1e-12);
+        }
+    }
+    assert_eq!(next.controls[9], vec![1.0, 1.0]);
+    // Without a tail feedback the last control is repeated.
+    let repeated = nlp
+        .trajectory(&nlp.shifted_guess(&z, h, None).unwrap())
+        .unwrap();
+    assert_eq!(repeated.controls[9], plan.controls[9]);
+    // A feedback guess clamps to U.
+    let mut wild = |_t: f64, _x: &[f64], u: &mut [f64]| u.copy_from_slice(&[5.0, -5.0]);
+    let g = nlp.trajectory(&nlp.guess_from_feedback(&mut wild)).unwrap();
+    assert!(g.controls.iter().all(|u| u == &vec![1.0, -1.0]));
+}
+
+#[test]
+fn re_targeting_keeps_the_structure() {
+    let ocp = paper::car(8).unwrap();
+    let mut nlp = OcpNlp::new(&ocp, Transcription::COLLOCATION, 3, 0.0, &[1.0, 3.0, PI]).unwrap();
+    let dims = nlp.dims();
+    nlp.set_initial_state(0.5, &[2.0, 2.5, 3.0]).unwrap();
+    assert_eq!(nlp.dims(), dims);
+    assert_eq!((nlp.t0(), nlp.x0()), (0.5, &[2.0, 2.5, 3.0][..]));
+    assert_eq!(nlp.branch(), 3);
+    assert!(
+        nlp.constraint_label(dims.m - 1)
+            .starts_with("terminal S3 upper ineq")
+    );
+    assert_eq!(nlp.constraint_label(0), "collocation[0][0].x");
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let ocp = paper::unicycle(10).unwrap();
+    let t = Transcription::MultipleShooting;
+    assert!(matches!(
+        OcpNlp::new(&ocp, t, 0, 0.0, &[1.0, 1.0]),
+        Err(OcpError::DimensionMismatch {
+            what: "initial state",
+            expected: 3,
+            got: 2
+        })
+    ));
+    assert!(matches!(
+        OcpNlp::new(&ocp, t, 0, 0.0, &[1.0, f64::NAN, 0.0]),
+        Err(OcpError::NonFinite {
+            what: "initial state",
+            index: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        OcpNlp::new(&ocp, t, 0, f64::INFINITY, &[1.0, 1.0, 0.0]),
+        Err(OcpError::NonFinite { .. })
+    ));
+    assert!(matches!(
+        OcpNlp::new(&ocp, t, 1, 0.0, &[1.0, 1.0, 0.0]),
+        Err(OcpError::UnknownBranch {
+            branch: 1,
+            count: 1
+        })
+    ));
+    for degree in [0, 10] {
+        let e = OcpNlp::new(
+            &ocp,
+            Transcription::Collocation { degree },
+            0,
+            0.0,
+            &[0.0; 3],
+        )
+        .err()
+        .unwrap();
+        assert!(
+            matches!(
+                e,
+                OcpError::InvalidParameter {
+                    name: "collocation degree",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
+    assert!(matches!(
+        paper::unicycle(0),
+        Err(OcpError::InvalidParameter {
+            name: "intervals",
+            ..
+        })
+    ));
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let e = paper::car(10).unwrap().with_horizon(bad).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                OcpError::InvalidParameter {
+                    name: "horizon",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("horizon"));
+        assert!(
+            paper::car(10)
+                .unwrap()
+                .with_obstacle(Obstacle {
+                    cx: 0.0,
+                    cy: 0.0,
+                    radius: bad
+                })
+                .is_err()
+        );
+    }
+    assert!(paper::car(10).unwrap().with_substeps(0).is_err());
+    assert!(
+        paper::car(10)
+            .unwrap()
+            .with_terminal_tolerance(-1e-3)
+            .is_err()
+    );
+    assert!(
+        paper::car(10)
+            .unwrap()
+            .with_obstacle(Obstacle {
+                cx: f64::NAN,
+                cy: 0.0,
+                radius: 1.0
+            })
+            .is_err()
+    );
+    // Inverted input bounds cannot even be built.
+    assert!(matches!(
+        BoxBounds::new(vec![1.0], vec![-1.0]),
+        Err(ModelError::InvalidParameter { .. })
+    ));
+    let di = DoubleIntegrator::new(1.0).unwrap();
+    assert!(QuadraticDesign::new(di.clone(), vec![1.0], vec![1.0], vec![1.0, 1.0], 1.0).is_err());
+    assert!(QuadraticDesign::new(di, vec![1.0, -1.0], vec![1.0], vec![1.0, 1.0], 1.0).is_err());
+    assert!(matches!(
+        Transcription::from_name("direct"),
+        Err(OcpError::UnknownName { .. })
+    ));
+
+    let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &[1.0, 1.0, 0.0]).unwrap();
+    assert!(nlp.set_initial_state(0.0, &[0.0; 4]).is_err());
+    assert!(nlp.set_initial_guess(&[0.0; 3]).is_err());
+    assert!(nlp.encode_controls(&[0.0; 3]).is_err());
+    let z = nlp.current_guess().to_vec();
+    assert!(nlp.shifted_guess(&z, -0.1, None).is_err());
+    assert!(nlp.shifted_guess(&z[1..], 0.1, None).is_err());
+    assert!(nlp.trajectory(&z[1..]).is_err());
+}
