@@ -87,6 +87,15 @@ pub enum SolveError {
         /// What it must satisfy.
         reason: String,
     },
+    /// A callback (the NLP's code) panicked; the solve was stopped and the
+    /// panic did not cross into the backend.
+    #[error("{backend}: an NLP callback panicked: {message}")]
+    CallbackPanicked {
+        /// Backend name.
+        backend: &'static str,
+        /// The panic message.
+        message: String,
+    },
     /// The backend failed to start or crashed (e.g. a missing library).
     #[error("{backend}: {message}")]
     Backend {

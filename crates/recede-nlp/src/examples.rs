@@ -10,8 +10,11 @@ use crate::problem::{Nlp, NlpDims};
 /// s.t. x1 x2 x3 x4 >= 25,  x1² + x2² + x3² + x4² = 40,  1 <= x <= 5,
 /// ```
 ///
-/// from `(1, 5, 5, 1)`; optimum `f* = 17.0140173` at
-/// `(1, 4.7429994, 3.8211503, 1.3794082)`.
+/// from `(1, 5, 5, 1)`; optimum `f* = 17.01401728915630` at
+/// `(1, 4.742999637, 3.821149984, 1.379408293)`, from solving the KKT system
+/// of the active set (`x1 = 1`, both constraints active) to 30 digits. (The
+/// value 17.014017145 that Ipopt's documentation prints is that of an
+/// iterate of the problem with bounds relaxed by 1e-8.)
 #[derive(Debug, Clone, Default)]
 pub struct Hs071;
 
@@ -22,10 +25,15 @@ impl Hs071 {
     }
 
     /// The known optimal value.
-    pub const OPTIMAL_VALUE: f64 = 17.014_017_145_179_164;
+    pub const OPTIMAL_VALUE: f64 = 17.014_017_289_156_302;
 
     /// The known minimiser.
-    pub const MINIMISER: [f64; 4] = [1.0, 4.742_999_64, 3.821_149_98, 1.379_408_29];
+    pub const MINIMISER: [f64; 4] = [
+        1.0,
+        4.742_999_637_264_417,
+        3.821_149_984_184_874,
+        1.379_408_293_172_672,
+    ];
 }
 
 /// Lower-triangle pattern of a dense 4 × 4 matrix, row by row.

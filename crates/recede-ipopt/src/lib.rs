@@ -1,0 +1,20 @@
+//! The Ipopt backend: [`IpoptSolver`] implements [`recede_nlp::Solver`] over
+//! the system Ipopt (Debian's `coinor-libipopt-dev`, 3.11 with MUMPS).
+//!
+//! - exact Hessian or Ipopt's limited-memory quasi-Newton ([`HessianMode`]);
+//! - typed settings for the options users change, and a pass-through for any
+//!   other option ([`OptionValue`]) with Ipopt's own rejection reported as
+//!   [`recede_nlp::SolveError::InvalidSetting`];
+//! - primal-dual warm starts (`warm_start_init_point`);
+//! - a wall-clock time limit and cancellation through the intermediate
+//!   callback;
+//! - no panic crosses the FFI boundary: callbacks catch panics and
+//!   evaluation errors and make Ipopt stop; the problem is freed on every
+//!   path; `./ipopt.opt` is never read (`option_file_name` is set to empty);
+//!   output is silent by default.
+
+mod settings;
+mod solver;
+
+pub use settings::{HessianMode, IpoptSettings, MuStrategy, OptionValue};
+pub use solver::IpoptSolver;

@@ -1,0 +1,294 @@
+//! HS071, statuses, warm starts, options and failures at the FFI boundary.
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use recede_ipopt::{HessianMode, IpoptSettings, IpoptSolver, OptionValue};
+use recede_nlp::examples::Hs071;
+use recede_nlp::{
+    CommonSettings, EvalError, Nlp, NlpDims, NlpProblemData, SolveError, Solver, Status, WarmStart,
+};
+
+#[test]
+fn hs071_reaches_the_known_optimum_with_consistent_multipliers() {
+    let mut nlp = Hs071::new();
+    let sol = IpoptSolver::default().solve(&mut nlp, None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+    assert!(
+        (sol.objective - Hs071::OPTIMAL_VALUE).abs() < 1e-7,
+        "{} {:?}",
+        sol.objective,
+        sol.z
+    );
+    for (a, b) in sol.z.iter().zip(Hs071::MINIMISER) {
+        assert!((a - b).abs() < 1e-7, "{:?}", sol.z);
+    }
+    assert!(
+        sol.max_violation < 1e-8,
+        "{} at {:?}",
+        sol.max_violation,
+        sol.z
+    );
+    assert!(sol.stats.iterations > 3 && sol.stats.evaluations.hessian > 0);
+    // Stationarity of the Lagrangian f + λᵀg − z_Lᵀ(x − xl) + z_Uᵀ(x − xu).
+    let d = NlpProblemData::read(&nlp).unwrap();
+    let mut grad = [0.0; 4];
+    nlp.gradient(&sol.z, &mut grad).unwrap();
+    let mut jac = [0.0; 8];
+    nlp.jacobian_values(&sol.z, &mut jac).unwrap();
+    for (j, &gj) in grad.iter().enumerate() {
+        let mut r = gj - sol.z_lower_multipliers[j] + sol.z_upper_multipliers[j];
+        for (k, (&row, &col)) in d.jac_rows.iter().zip(&d.jac_cols).enumerate() {
+            if col == j {
+                r += sol.lambda[row] * jac[k];
+            }
+        }
+        assert!(r.abs() < 1e-6, "stationarity residual {r} in x{j}");
+    }
+}
+
+#[test]
+fn limited_memory_mode_and_warm_start() {
+    let lm =
+        IpoptSolver::new(IpoptSettings::default().hessian(HessianMode::LimitedMemory)).unwrap();
+    let sol = lm.clone().solve(&mut Hs071::new(), None).unwrap();
+    assert!(sol.status.is_success());
+    assert!((sol.objective - Hs071::OPTIMAL_VALUE).abs() < 1e-6);
+    assert_eq!(sol.stats.evaluations.hessian, 0);
+
+    let mut solver = IpoptSolver::default();
+    let cold = solver.solve(&mut Hs071::new(), None).unwrap();
+    let warm = solver
+        .solve(&mut Hs071::new(), Some(&WarmStart::from_solution(&cold)))
+        .unwrap();
+    assert_eq!(warm.status, Status::Solved);
+    assert!(
+        warm.stats.iterations < cold.stats.iterations,
+        "{} vs {}",
+        warm.stats.iterations,
+        cold.stats.iterations
+    );
+    let bad = WarmStart {
+        z: vec![1.0; 3],
+        ..Default::default()
+    };
+    assert!(matches!(
+        solver.solve(&mut Hs071::new(), Some(&bad)),
+        Err(SolveError::InvalidProblem(_))
+    ));
+}
+
+#[test]
+fn unknown_options_and_bad_values_are_rejected_by_name() {
+    for (name, value) in [
+        ("no_such_option", OptionValue::Int(3)),
+        ("mu_strategy", OptionValue::Str("sideways".into())),
+    ] {
+        let mut s = IpoptSolver::new(IpoptSettings::default().option(name, value)).unwrap();
+        let e = s.solve(&mut Hs071::new(), None).unwrap_err();
+        assert!(
+            matches!(&e, SolveError::InvalidSetting { name: n, .. } if n == name),
+            "{e}"
+        );
+    }
+    assert!(
+        IpoptSolver::new(
+            IpoptSettings::default().common(CommonSettings::default().with_tolerance(0.0))
+        )
+        .is_err()
+    );
+    // A valid pass-through option is applied: one iteration only.
+    let mut s =
+        IpoptSolver::new(IpoptSettings::default().option("max_iter", OptionValue::Int(1))).unwrap();
+    assert_eq!(
+        s.solve(&mut Hs071::new(), None).unwrap().status,
+        Status::MaxIterations
+    );
+}
+
+/// `min x² s.t. x >= 1 and x <= 0` (as two constraints): infeasible.
+/// With `fail`, the objective returns a NaN error or panics after some calls.
+#[derive(Default)]
+struct Tiny {
+    infeasible: bool,
+    nan_after: Option<usize>,
+    panic_after: Option<usize>,
+    cancel_after: Option<(usize, Arc<AtomicBool>)>,
+    calls: usize,
+}
+
+impl Nlp for Tiny {
+    fn dims(&self) -> NlpDims {
+        NlpDims {
+            n: 1,
+            m: 2,
+            nnz_jacobian: 2,
+            nnz_hessian: 1,
+        }
+    }
+    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        l[0] = -10.0;
+        u[0] = 10.0;
+    }
+    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        l.copy_from_slice(&[1.0, f64::NEG_INFINITY]);
+        u.copy_from_slice(&[f64::INFINITY, if self.infeasible { 0.0 } else { 5.0 }]);
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        z[0] = 3.0;
+    }
+    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        r.copy_from_slice(&[0, 1]);
+        c.copy_from_slice(&[0, 0]);
+    }
+    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        r[0] = 0;
+        c[0] = 0;
+    }
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        self.calls += 1;
+        if self.nan_after.is_some_and(|k| self.calls > k) {
+            return Err(EvalError {
+                what: "objective",
+                index: 0,
+            });
+        }
+        if self.panic_after.is_some_and(|k| self.calls > k) {
+            panic!("model blew up at call {}", self.calls);
+        }
+        if let Some((k, flag)) = &self.cancel_after {
+            if self.calls > *k {
+                flag.store(true, Ordering::Relaxed);
+            }
+        }
+        Ok((z[0] - 0.2) * (z[0] - 0.2) + (z[0] * 3.0).sin())
+    }
+    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = 2.0 * (z[0] - 0.2) + 3.0 * (z[0] * 3.0).cos();
+        Ok(())
+    }
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = z[0];
+        g[1] = z[0];
+        Ok(())
+    }
+    fn jacobian_values(&mut self, _z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        v.copy_from_slice(&[1.0, 1.0]);
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        z: &[f64],
+        s: f64,
+        _l: &[f64],
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        v[0] = s * (2.0 - 9.0 * (z[0] * 3.0).sin());
+        Ok(())
+    }
+}
+
+#[test]
+fn an_infeasible_problem_returns_the_infeasible_status() {
+    let sol = IpoptSolver::default()
+        .solve(
+            &mut Tiny {
+                infeasible: true,
+                ..Default::default()
+            },
+            None,
+        )
+        .unwrap();
+    assert_eq!(sol.status, Status::Infeasible);
+    assert!(sol.max_violation > 0.1);
+    let ok = IpoptSolver::default()
+        .solve(&mut Tiny::default(), None)
+        .unwrap();
+    assert!(ok.status.is_success(), "{:?}", ok.status);
+}
+
+#[test]
+fn a_nan_in_a_callback_stops_the_solve_with_a_clear_status() {
+    let sol = IpoptSolver::default()
+        .solve(
+            &mut Tiny {
+                nan_after: Some(3),
+                ..Default::default()
+            },
+            None,
+        )
+        .unwrap();
+    assert_eq!(sol.status, Status::EvaluationError);
+    let sol = IpoptSolver::default()
+        .solve(
+            &mut Tiny {
+                nan_after: Some(0),
+                ..Default::default()
+            },
+            None,
+        )
+        .unwrap();
+    assert_eq!(sol.status, Status::EvaluationError);
+}
+
+#[test]
+fn a_panicking_callback_does_not_cross_the_ffi_boundary() {
+    let mut nlp = Tiny {
+        panic_after: Some(2),
+        ..Default::default()
+    };
+    let e = IpoptSolver::default().solve(&mut nlp, None).unwrap_err();
+    assert!(
+        matches!(&e, SolveError::CallbackPanicked { message, .. } if message.contains("blew up")),
+        "{e}"
+    );
+    // The solver is still usable afterwards.
+    assert!(
+        IpoptSolver::default()
+            .solve(&mut Hs071::new(), None)
+            .unwrap()
+            .status
+            .is_success()
+    );
+}
+
+#[test]
+fn time_limit_and_cancellation_stop_the_solve() {
+    let settings = IpoptSettings::default()
+        .common(CommonSettings::default().with_time_limit(Duration::from_nanos(1)));
+    let sol = IpoptSolver::new(settings)
+        .unwrap()
+        .solve(&mut Hs071::new(), None)
+        .unwrap();
+    assert_eq!(sol.status, Status::TimeLimit);
+
+    let mut solver = IpoptSolver::default();
+    let flag = solver.cancel_handle();
+    let mut nlp = Tiny {
+        cancel_after: Some((2, flag)),
+        ..Default::default()
+    };
+    assert_eq!(
+        solver.solve(&mut nlp, None).unwrap().status,
+        Status::Interrupted
+    );
+    // The flag is cleared at the next solve.
+    assert!(
+        solver
+            .solve(&mut Hs071::new(), None)
+            .unwrap()
+            .status
+            .is_success()
+    );
+}
+
+#[test]
+fn solver_is_send_and_named() {
+    fn is_send<T: Send>(_: &T) {}
+    let s = IpoptSolver::default();
+    is_send(&s);
+    assert_eq!(s.name(), "ipopt");
+}
