@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use recede_models::Dynamics;
 use recede_models::ad::{AdFunction, AdWorkspace};
-use recede_models::design::{Design, TerminalSet};
+use recede_models::design::{Design, Segment, TerminalSet};
 use recede_models::integrate::{rk4_scratch_len, rk4_steps};
 use recede_nlp::{EvalError, Nlp, NlpDims};
 
@@ -188,7 +188,9 @@ pub struct OcpNlp<'a, D> {
 
 impl<'a, D: Design> OcpNlp<'a, D> {
     /// Transcribes terminal branch `branch` of `ocp` from `(t0, x0)`. The
-    /// initial guess rolls out the midpoint of the input box.
+    /// initial guess follows the design's auxiliary strategy where it is
+    /// defined at `x0` ([`OcpNlp::guess_from_plan`]), else rolls out the
+    /// midpoint of the input box.
     pub fn new(
         ocp: &'a Ocp<D>,
         transcription: Transcription,
@@ -374,6 +376,13 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             buf: Buffers::default(),
         };
         nlp.size_buffers();
+        // The default guess: the auxiliary strategy where the design has one
+        // from x0 (the feasible candidate of the stability proof), else the
+        // midpoint of the input box held still.
+        if let Ok(plan) = ocp.design().auxiliary_plan(x0) {
+            nlp.guess = nlp.guess_from_plan(&plan)?;
+            return Ok(nlp);
+        }
         let mid: Vec<f64> = b
             .lower()
             .iter()
@@ -560,6 +569,33 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             }
         }
         z
+    }
+
+    /// A guess from a piecewise-constant plan with its own switching times
+    /// (e.g. the auxiliary strategy): each interval takes the time average
+    /// of the plan's controls over it (in `U`, which is convex); past the
+    /// plan's end the input is zero, clamped to `U`.
+    pub fn guess_from_plan(&self, plan: &[Segment]) -> Result<Vec<f64>, OcpError> {
+        let (nu, n_int) = (self.layout.nu, self.layout.intervals);
+        let h = self.ocp.interval_length();
+        let mut controls = vec![0.0; n_int * nu];
+        let mut seg_start = 0.0;
+        for seg in plan {
+            check_vector("plan control", &seg.control, nu)?;
+            let seg_end = seg_start + seg.duration;
+            for k in 0..n_int {
+                let (a, b) = (h * k as f64, h * (k + 1) as f64);
+                let overlap = (seg_end.min(b) - seg_start.max(a)).max(0.0);
+                for (c, &v) in controls[k * nu..(k + 1) * nu].iter_mut().zip(&seg.control) {
+                    *c += v * overlap / h;
+                }
+            }
+            seg_start = seg_end;
+        }
+        for u in controls.chunks_mut(nu) {
+            self.ocp.model().input_bounds().clamp(u);
+        }
+        self.encode_controls(&controls)
     }
 
     /// A guess from a feedback `k(t, x)` (e.g. the auxiliary strategy)

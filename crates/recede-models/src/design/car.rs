@@ -286,7 +286,10 @@ fn w_s2_lower<S: Scalar>(vmax: f64, x: S, y: S, th: S) -> S {
         return S::zero();
     }
     let r = (x * x + y * y) / (yy * 2.0);
-    let b = wrap_angle(th - FRAC_PI_2) + FRAC_PI_2;
+    // β ∈ [0, π] on the branch. Off it β may be negative, where the formula
+    // is odd in β and would run to −∞ as r grows; |β| keeps W >= 0 (and is
+    // C² there: W ~ |β|³ near β = 0), so an NLP cannot exploit it.
+    let b = (wrap_angle(th - FRAC_PI_2) + FRAC_PI_2).abs();
     r * (r * r * beta_minus_sin(b) * 6.0 + b * b * b) / (3.0 * vmax)
 }
 
