@@ -1,0 +1,49 @@
+//! Derivative evaluation per transcription and one unicycle OCP solve with
+//! Ipopt (multiple shooting, N = 20 and 50), cold and warm started.
+
+use std::hint::black_box;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use recede_benches::EvalBuffers;
+use recede_ipopt::IpoptSolver;
+use recede_nlp::{Solver, WarmStart};
+use recede_ocp::{OcpNlp, Transcription, paper};
+
+const X0: [f64; 3] = [1.0, 1.0, 0.0];
+
+fn derivatives(c: &mut Criterion) {
+    let mut group = c.benchmark_group("derivatives/unicycle");
+    for n in [20, 50] {
+        let ocp = paper::unicycle(n).expect("valid OCP");
+        for t in Transcription::ALL {
+            let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &X0).expect("valid NLP");
+            let mut bufs = EvalBuffers::new(&nlp);
+            group.bench_with_input(BenchmarkId::new(t.name(), n), &n, |b, _| {
+                b.iter(|| black_box(bufs.evaluate_all(&mut nlp)));
+            });
+        }
+    }
+    group.finish();
+}
+
+fn ipopt_solve(c: &mut Criterion) {
+    let mut group = c.benchmark_group("ipopt/unicycle/multiple-shooting");
+    group.sample_size(20);
+    for n in [20, 50] {
+        let ocp = paper::unicycle(n).expect("valid OCP");
+        let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &X0).expect("valid NLP");
+        let mut solver = IpoptSolver::default();
+        let first = solver.solve(&mut nlp, None).expect("solve runs");
+        let warm = WarmStart::from_solution(&first);
+        group.bench_with_input(BenchmarkId::new("cold", n), &n, |b, _| {
+            b.iter(|| black_box(solver.solve(&mut nlp, None).map(|s| s.objective)));
+        });
+        group.bench_with_input(BenchmarkId::new("warm", n), &n, |b, _| {
+            b.iter(|| black_box(solver.solve(&mut nlp, Some(&warm)).map(|s| s.objective)));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, derivatives, ipopt_solve);
+criterion_main!(benches);

@@ -1,0 +1,47 @@
+//! Shared set-up of the criterion benchmarks (`cargo bench -p recede-benches`).
+
+use recede_nlp::{Nlp, NlpProblemData};
+
+/// The data and buffers for evaluating every derivative of an NLP once.
+pub struct EvalBuffers {
+    /// Static problem data.
+    pub data: NlpProblemData,
+    /// Gradient buffer.
+    pub grad: Vec<f64>,
+    /// Constraint buffer.
+    pub g: Vec<f64>,
+    /// Jacobian values.
+    pub jac: Vec<f64>,
+    /// Hessian values.
+    pub hess: Vec<f64>,
+    /// Multipliers used for the Hessian.
+    pub lambda: Vec<f64>,
+}
+
+impl EvalBuffers {
+    /// Buffers sized for `nlp`.
+    pub fn new(nlp: &dyn Nlp) -> Self {
+        let data = NlpProblemData::read(nlp).expect("benchmark NLPs are valid");
+        let d = data.dims;
+        Self {
+            grad: vec![0.0; d.n],
+            g: vec![0.0; d.m],
+            jac: vec![0.0; d.nnz_jacobian],
+            hess: vec![0.0; d.nnz_hessian],
+            lambda: vec![0.1; d.m],
+            data,
+        }
+    }
+
+    /// One evaluation of f, ∇f, g, J and the Lagrangian Hessian at the
+    /// initial point; returns f.
+    pub fn evaluate_all(&mut self, nlp: &mut dyn Nlp) -> f64 {
+        let z = &self.data.z0;
+        let f = nlp.objective(z).unwrap_or(f64::NAN);
+        let ok = nlp.gradient(z, &mut self.grad).is_ok()
+            && nlp.constraints(z, &mut self.g).is_ok()
+            && nlp.jacobian_values(z, &mut self.jac).is_ok()
+            && nlp.hessian_values(z, 1.0, &self.lambda, &mut self.hess).is_ok();
+        if ok { f } else { f64::NAN }
+    }
+}
