@@ -31,7 +31,8 @@ fn ipopt_solve(c: &mut Criterion) {
     group.sample_size(20);
     for n in [20, 50] {
         let ocp = paper::unicycle(n).expect("valid OCP");
-        let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &X0).expect("valid NLP");
+        let mut nlp =
+            OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &X0).expect("valid NLP");
         let mut solver = IpoptSolver::default();
         let first = solver.solve(&mut nlp, None).expect("solve runs");
         let warm = WarmStart::from_solution(&first);

@@ -41,7 +41,9 @@ impl EvalBuffers {
         let ok = nlp.gradient(z, &mut self.grad).is_ok()
             && nlp.constraints(z, &mut self.g).is_ok()
             && nlp.jacobian_values(z, &mut self.jac).is_ok()
-            && nlp.hessian_values(z, 1.0, &self.lambda, &mut self.hess).is_ok();
+            && nlp
+                .hessian_values(z, 1.0, &self.lambda, &mut self.hess)
+                .is_ok();
         if ok { f } else { f64::NAN }
     }
 }

@@ -24,6 +24,7 @@ fn pkg_config(args: &[&str]) -> Option<String> {
 
 fn main() {
     println!("cargo:rerun-if-env-changed=PKG_CONFIG_PATH");
+    println!("cargo:rerun-if-env-changed=PKG_CONFIG_LIBDIR");
     println!("cargo:rerun-if-changed=build.rs");
     let Some(version) = pkg_config(&["--modversion"]) else {
         println!("cargo::error={HINT}");

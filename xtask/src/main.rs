@@ -10,7 +10,7 @@ mod system;
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
-        Some("test") => test(),
+        Some("test") => test(args.iter().any(|a| a == "--no-ipopt")),
         Some("paper") => paper(),
         Some("-h" | "--help") | None => {
             print_help();
@@ -33,7 +33,8 @@ fn print_help() {
     println!(
         "cargo xtask <command>\n\n\
          commands:\n  \
-         test    what CI runs: system packages, cargo fmt --check, clippy -D warnings, all tests\n  \
+         test    what CI runs: system packages, cargo fmt --check, clippy -D warnings, all tests\n          \
+         --no-ipopt: everything but the crates that link the system Ipopt\n  \
          paper   check Theorem 1's conditions (SC1, SC2, SC3, SC5a, SC5b) for the paper's designs"
     );
 }
@@ -53,24 +54,38 @@ fn run(step: &str, mut cmd: Command) -> Result<()> {
     Ok(())
 }
 
-fn test() -> Result<()> {
-    system::ensure_requirements()?;
+/// Crates that link the system Ipopt (left out by `--no-ipopt`).
+const IPOPT_CRATES: [&str; 3] = ["recede-ipopt-sys", "recede-ipopt", "recede-benches"];
+
+fn test(no_ipopt: bool) -> Result<()> {
+    if !no_ipopt {
+        system::ensure_requirements()?;
+    }
+    let scope = |cmd: &mut Command| {
+        cmd.arg("--workspace");
+        if no_ipopt {
+            for c in IPOPT_CRATES.iter().chain(&["recede"]) {
+                cmd.args(["--exclude", c]);
+            }
+        }
+    };
     let mut fmt = cargo();
     fmt.args(["fmt", "--all", "--", "--check"]);
     run("format check", fmt)?;
     let mut clippy = cargo();
-    clippy.args([
-        "clippy",
-        "--workspace",
-        "--all-targets",
-        "--",
-        "-D",
-        "warnings",
-    ]);
+    clippy.arg("clippy");
+    scope(&mut clippy);
+    clippy.args(["--all-targets", "--", "-D", "warnings"]);
     run("clippy", clippy)?;
     let mut tests = cargo();
-    tests.args(["test", "--workspace"]);
+    tests.arg("test");
+    scope(&mut tests);
     run("tests", tests)?;
+    if no_ipopt {
+        let mut facade = cargo();
+        facade.args(["test", "-p", "recede", "--no-default-features"]);
+        run("facade without ipopt", facade)?;
+    }
     Ok(())
 }
 

@@ -54,7 +54,10 @@ pub fn ensure_requirements() -> Result<()> {
     }
     let command = format!("apt-get install -y {}", missing.join(" "));
     if !(is_root() && probe_ok(&["apt-get", "--version"])) {
-        bail!("missing system packages; run: sudo apt-get update && sudo {command}");
+        bail!(
+            "missing system packages; run: sudo apt-get update && sudo {command} \
+             (or `cargo xtask test --no-ipopt` to test everything that does not link Ipopt)"
+        );
     }
     eprintln!("xtask: installing {}", missing.join(" "));
     let update = Command::new("apt-get").args(["update", "-q"]).status()?;

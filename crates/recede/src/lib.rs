@@ -1,0 +1,81 @@
+//! `recede`: nonlinear model predictive control for nonholonomic systems,
+//! after Fontes' continuous-time MPC framework with sampling feedback.
+//!
+//! This facade re-exports the workspace's crates and picks a solver backend
+//! by name:
+//!
+//! | module | crate | what |
+//! |---|---|---|
+//! | [`models`] | `recede-models` | dynamics, integrators, design parameters, Theorem 1 checker |
+//! | [`nlp`] | `recede-nlp` | the NLP interface and the `Solver` trait |
+//! | [`ocp`] | `recede-ocp` | optimal-control problems and their transcriptions |
+//! | [`ipopt`] | `recede-ipopt` | the Ipopt backend (feature `ipopt`, on by default) |
+//!
+//! ```
+//! use recede::ocp::{paper, solve_ocp, Transcription};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let ocp = paper::unicycle(20)?;
+//! # #[cfg(feature = "ipopt")] {
+//! let mut solver = recede::solver("ipopt")?;
+//! let sol = solve_ocp(&ocp, Transcription::MultipleShooting, 0.0, &[1.0, 1.0, 0.0], solver.as_mut())?;
+//! assert!(sol.solution.status.is_success());
+//! # }
+//! # Ok(()) }
+//! ```
+
+pub use recede_models as models;
+pub use recede_nlp as nlp;
+pub use recede_ocp as ocp;
+
+#[cfg(feature = "ipopt")]
+pub use recede_ipopt as ipopt;
+
+use recede_nlp::Solver;
+
+/// A solver name that no compiled-in backend has.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown solver `{name}` (available: {})", available.join(", "))]
+pub struct UnknownSolver {
+    /// The name asked for.
+    pub name: String,
+    /// The names this build knows.
+    pub available: Vec<&'static str>,
+}
+
+/// The backends compiled into this build, by name.
+pub fn solver_names() -> Vec<&'static str> {
+    let mut names = Vec::new();
+    if cfg!(feature = "ipopt") {
+        names.push("ipopt");
+    }
+    names
+}
+
+/// A backend with default settings, by name (`"ipopt"`, ...).
+pub fn solver(name: &str) -> Result<Box<dyn Solver>, UnknownSolver> {
+    match name {
+        #[cfg(feature = "ipopt")]
+        "ipopt" => Ok(Box::new(recede_ipopt::IpoptSolver::default())),
+        _ => Err(UnknownSolver {
+            name: name.to_string(),
+            available: solver_names(),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn unknown_names_list_the_available_ones() {
+        let e = super::solver("snopt").err().expect("no such backend");
+        assert_eq!(e.name, "snopt");
+        assert_eq!(e.available, super::solver_names());
+        assert!(e.to_string().contains("unknown solver `snopt`"));
+    }
+
+    #[cfg(feature = "ipopt")]
+    #[test]
+    fn ipopt_by_name() {
+        assert_eq!(super::solver("ipopt").map(|s| s.name()).ok(), Some("ipopt"));
+    }
+}
