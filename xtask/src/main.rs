@@ -90,22 +90,16 @@ fn test(no_ipopt: bool) -> Result<()> {
 }
 
 fn paper() -> Result<()> {
-    use recede_models::check::{CheckSettings, check_design};
-    use recede_models::design::{CarDesign, UnicycleDesign};
-    use recede_models::{CarLike, Unicycle};
-    let settings = CheckSettings::default();
-    println!(
-        "Theorem 1 checks, {} samples per condition, seed {}\n",
-        settings.samples, settings.seed
-    );
-    let uni = Unicycle::paper();
-    for report in [
-        check_design(&UnicycleDesign::paper(uni.clone()), &settings)?,
-        check_design(&UnicycleDesign::full_state(uni.clone()), &settings)?,
-        check_design(&UnicycleDesign::quadratic(uni), &settings)?,
-        check_design(&CarDesign::new(CarLike::unit()), &settings)?,
-    ] {
-        println!("{report}");
-    }
-    Ok(())
+    system::ensure_requirements()?;
+    let mut example = cargo();
+    example.args([
+        "run",
+        "--quiet",
+        "--release",
+        "-p",
+        "recede",
+        "--example",
+        "paper",
+    ]);
+    run("paper", example)
 }
