@@ -33,8 +33,3 @@ pub use dynamics::Dynamics;
 pub use error::ModelError;
 pub use models::{BrockettIntegrator, CarLike, DoubleIntegrator, KinematicBicycle, Unicycle};
 pub use scalar::Scalar;
-
-/// The README's examples, compiled and run as doctests.
-#[doc = include_str!("../../../README.md")]
-#[cfg(doctest)]
-pub struct ReadmeDoctests;

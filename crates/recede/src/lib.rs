@@ -63,6 +63,11 @@ pub fn solver(name: &str) -> Result<Box<dyn Solver>, UnknownSolver> {
     }
 }
 
+/// The README's examples, compiled and run as doctests.
+#[doc = include_str!("../../../README.md")]
+#[cfg(all(doctest, feature = "ipopt"))]
+pub struct ReadmeDoctests;
+
 #[cfg(test)]
 mod tests {
     #[test]
