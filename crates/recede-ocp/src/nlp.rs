@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use recede_models::Dynamics;
 use recede_models::ad::{AdFunction, AdWorkspace};
-use recede_models::design::{Design, Segment, TerminalSet};
+use recede_models::design::{Design, Segment, TerminalSet, plan_average};
 use recede_models::integrate::{rk4_scratch_len, rk4_steps};
 use recede_nlp::{EvalError, Nlp, NlpDims};
 
@@ -376,13 +376,19 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             buf: Buffers::default(),
         };
         nlp.size_buffers();
-        // The default guess: the auxiliary strategy where the design has one
-        // from x0 (the feasible candidate of the stability proof), else the
-        // midpoint of the input box held still.
-        if let Ok(plan) = ocp.design().auxiliary_plan(x0) {
-            nlp.guess = nlp.guess_from_plan(&plan)?;
-            return Ok(nlp);
+        nlp.guess = nlp.default_guess()?;
+        Ok(nlp)
+    }
+
+    /// The default guess from the current `(t0, x0)`: the auxiliary
+    /// strategy where the design has one there (the feasible candidate of
+    /// the stability proof), else the midpoint of the input box held
+    /// constant.
+    pub fn default_guess(&self) -> Result<Vec<f64>, OcpError> {
+        if let Ok(plan) = self.ocp.design().auxiliary_plan(&self.x0) {
+            return self.guess_from_plan(&plan);
         }
+        let b = self.ocp.model().input_bounds();
         let mid: Vec<f64> = b
             .lower()
             .iter()
@@ -395,9 +401,21 @@ impl<'a, D: Design> OcpNlp<'a, D> {
                 }
             })
             .collect();
-        let controls: Vec<f64> = mid.iter().copied().cycle().take(n_int * nu).collect();
-        nlp.guess = nlp.encode_controls(&controls)?;
-        Ok(nlp)
+        self.constant_guess(&mid)
+    }
+
+    /// A guess holding the control `u` (clamped to `U`) over the horizon:
+    /// with the corners of `U` these are the "full turn left / right,
+    /// straight" manoeuvres tried when the default guess fails.
+    pub fn constant_guess(&self, u: &[f64]) -> Result<Vec<f64>, OcpError> {
+        check_vector("control", u, self.layout.nu)?;
+        let controls: Vec<f64> = u
+            .iter()
+            .copied()
+            .cycle()
+            .take(self.layout.intervals * self.layout.nu)
+            .collect();
+        self.encode_controls(&controls)
     }
 
     fn size_buffers(&mut self) {
@@ -578,19 +596,12 @@ impl<'a, D: Design> OcpNlp<'a, D> {
     pub fn guess_from_plan(&self, plan: &[Segment]) -> Result<Vec<f64>, OcpError> {
         let (nu, n_int) = (self.layout.nu, self.layout.intervals);
         let h = self.ocp.interval_length();
-        let mut controls = vec![0.0; n_int * nu];
-        let mut seg_start = 0.0;
         for seg in plan {
             check_vector("plan control", &seg.control, nu)?;
-            let seg_end = seg_start + seg.duration;
-            for k in 0..n_int {
-                let (a, b) = (h * k as f64, h * (k + 1) as f64);
-                let overlap = (seg_end.min(b) - seg_start.max(a)).max(0.0);
-                for (c, &v) in controls[k * nu..(k + 1) * nu].iter_mut().zip(&seg.control) {
-                    *c += v * overlap / h;
-                }
-            }
-            seg_start = seg_end;
+        }
+        let mut controls = vec![0.0; n_int * nu];
+        for (k, u) in controls.chunks_mut(nu).enumerate() {
+            plan_average(plan, h * k as f64, h * (k + 1) as f64, u);
         }
         for u in controls.chunks_mut(nu) {
             self.ocp.model().input_bounds().clamp(u);

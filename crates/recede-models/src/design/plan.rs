@@ -34,6 +34,39 @@ pub fn truncate_plan(plan: &[Segment], horizon: f64) -> Vec<Segment> {
     out
 }
 
+/// The time average of `plan`'s controls over `[from, to)` (times from
+/// the plan's start), written into `u`; time past the plan's end counts as
+/// zero input. For convex `U` the average is admissible.
+///
+/// ```
+/// use recede_models::design::{plan_average, Segment};
+/// let plan = [
+///     Segment { duration: 1.0, control: vec![1.0] },
+///     Segment { duration: 1.0, control: vec![-1.0] },
+/// ];
+/// let mut u = [0.0];
+/// plan_average(&plan, 0.5, 1.5, &mut u);
+/// assert_eq!(u, [0.0]);
+/// ```
+pub fn plan_average(plan: &[Segment], from: f64, to: f64, u: &mut [f64]) {
+    u.iter_mut().for_each(|v| *v = 0.0);
+    let len = to - from;
+    if len.is_nan() || len <= 0.0 {
+        return;
+    }
+    let mut start = 0.0;
+    for seg in plan {
+        let end = start + seg.duration;
+        let overlap = (end.min(to) - start.max(from)).max(0.0);
+        if overlap > 0.0 {
+            for (v, &c) in u.iter_mut().zip(&seg.control) {
+                *v += c * overlap / len;
+            }
+        }
+        start = end;
+    }
+}
+
 /// Simulates `plan` from `(t0, x0)` with Dormand–Prince (`settings`), one
 /// integration per segment so switches fall exactly on step boundaries.
 /// Returns the final state.

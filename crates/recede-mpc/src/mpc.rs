@@ -1,0 +1,425 @@
+//! The loop itself.
+
+use std::time::{Duration, Instant};
+
+use recede_models::design::{Design, Segment, plan_average, truncate_plan};
+use recede_models::integrate::DormandPrince;
+use recede_models::{Dynamics, ModelError};
+use recede_nlp::{Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
+use recede_ocp::{Ocp, OcpError, OcpNlp};
+use thiserror::Error;
+
+use crate::record::{MpcRun, PlanSource, StepRecord};
+use crate::settings::MpcSettings;
+
+/// Decides, per `(step, branch)`, whether to make that solve fail — for
+/// testing that the loop survives solver failures.
+pub type FaultInjector = Box<dyn FnMut(usize, usize) -> bool + Send>;
+
+/// Why the loop cannot start or go on (a failed solve is not one of them).
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum MpcError {
+    /// A setting out of range.
+    #[error("invalid setting {name} = {value}: {reason}")]
+    InvalidSetting {
+        /// Setting name.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must satisfy.
+        reason: &'static str,
+    },
+    /// From the OCP layer (e.g. a wrong initial-state dimension).
+    #[error(transparent)]
+    Ocp(#[from] OcpError),
+    /// From the models (e.g. the plant integration failed).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// A malformed problem (not a failed solve).
+    #[error(transparent)]
+    Nlp(#[from] recede_nlp::NlpError),
+}
+
+/// The plan kept at a step, for the next step's shifted candidate.
+#[derive(Debug, Clone)]
+struct Plan {
+    branch: usize,
+    z: Vec<f64>,
+    t: f64,
+}
+
+/// The closed loop for one OCP and one solver.
+pub struct Mpc<'a, D> {
+    ocp: &'a Ocp<D>,
+    solver: Box<dyn Solver>,
+    settings: MpcSettings,
+    nlps: Vec<OcpNlp<'a, D>>,
+    data: Vec<NlpProblemData>,
+    previous: Option<Plan>,
+    last_value: Option<(f64, f64)>,
+    fault: Option<FaultInjector>,
+    plant: DormandPrince,
+    g: Vec<Vec<f64>>,
+}
+
+impl<'a, D: Design> Mpc<'a, D> {
+    /// A loop for `ocp` solved by `solver`; the NLPs (one per terminal
+    /// branch) are built here, once.
+    pub fn new(
+        ocp: &'a Ocp<D>,
+        solver: Box<dyn Solver>,
+        settings: MpcSettings,
+    ) -> Result<Self, MpcError> {
+        settings.validate(ocp.horizon())?;
+        let nx = ocp.model().nx();
+        let zero = vec![0.0; nx];
+        let nlps = (0..ocp.branch_count())
+            .map(|b| OcpNlp::new(ocp, settings.transcription, b, 0.0, &zero))
+            .collect::<Result<Vec<_>, _>>()?;
+        let data = nlps
+            .iter()
+            .map(|n| NlpProblemData::read(n))
+            .collect::<Result<Vec<_>, _>>()?;
+        let g = data.iter().map(|d| vec![0.0; d.dims.m]).collect();
+        Ok(Self {
+            ocp,
+            solver,
+            plant: DormandPrince::new(nx + 1, settings.plant.clone())?,
+            settings,
+            nlps,
+            data,
+            previous: None,
+            last_value: None,
+            fault: None,
+            g,
+        })
+    }
+
+    /// Installs a fault injector (see [`FaultInjector`]).
+    pub fn with_fault_injector(mut self, fault: FaultInjector) -> Self {
+        self.fault = Some(fault);
+        self
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &MpcSettings {
+        &self.settings
+    }
+
+    /// Runs the loop from `x0` at `t = 0` until the duration or the stop
+    /// radius; forgets any previous run's plan first.
+    pub fn run(&mut self, x0: &[f64]) -> Result<MpcRun, MpcError> {
+        let model = self.ocp.model();
+        if x0.len() != model.nx() {
+            return Err(OcpError::DimensionMismatch {
+                what: "initial state",
+                expected: model.nx(),
+                got: x0.len(),
+            }
+            .into());
+        }
+        if let Some(index) = x0.iter().position(|v| !v.is_finite()) {
+            return Err(OcpError::NonFinite {
+                what: "initial state",
+                index,
+                value: x0[index],
+            }
+            .into());
+        }
+        self.previous = None;
+        self.last_value = None;
+        let mut run = MpcRun {
+            steps: Vec::new(),
+            final_time: 0.0,
+            final_state: x0.to_vec(),
+            angle_states: model.angle_states().to_vec(),
+        };
+        let delta = self.settings.delta;
+        let mut x = x0.to_vec();
+        let mut i = 0usize;
+        loop {
+            let t = delta * i as f64;
+            if t >= self.settings.duration - 1e-12 * delta {
+                break;
+            }
+            if self.settings.stop_radius.is_some_and(|r| run.norm(&x) <= r) {
+                break;
+            }
+            let (record, next) = self.step(i, t, &x)?;
+            run.steps.push(record);
+            x = next;
+            i += 1;
+            run.final_time = delta * i as f64;
+        }
+        run.final_state = x;
+        Ok(run)
+    }
+
+    fn violation(&mut self, branch: usize, z: &[f64]) -> f64 {
+        match self.nlps[branch].constraints(z, &mut self.g[branch]) {
+            Ok(()) => self.data[branch].max_violation(z, &self.g[branch]),
+            Err(_) => f64::INFINITY,
+        }
+    }
+
+    /// One sampling step from `(t, x)`: returns its record and `x(t + δ)`.
+    fn step(&mut self, i: usize, t: f64, x: &[f64]) -> Result<(StepRecord, Vec<f64>), MpcError> {
+        let design: &'a D = self.ocp.design();
+        for nlp in &mut self.nlps {
+            nlp.set_initial_state(t, x)?;
+        }
+        let tol = self.settings.feasibility_tolerance;
+
+        // The feasible candidate of the proof: the previous plan shifted by
+        // δ, completed by the auxiliary feedback (or its last control).
+        let mut candidate: Option<(usize, Vec<f64>, f64)> = None;
+        if let Some(prev) = self.previous.take() {
+            // The auxiliary plan from the old horizon's end state, averaged
+            // over each new interval: sampling the feedback k_aux instead
+            // would turn for a whole interval on a heading error at the
+            // terminal tolerance and leave S.
+            let h = self.ocp.interval_length();
+            let mut aux_plan: Option<(f64, Vec<Segment>)> = None;
+            let mut tail = |t: f64, x: &[f64], u: &mut [f64]| {
+                if aux_plan.is_none() {
+                    aux_plan = design.auxiliary_plan(x).ok().map(|p| (t, p));
+                }
+                if let Some((t_start, plan)) = &aux_plan {
+                    plan_average(plan, t - t_start, t - t_start + h, u);
+                }
+            };
+            let nlp = &self.nlps[prev.branch];
+            if let Ok(z) = nlp.shifted_guess(&prev.z, t - prev.t, Some(&mut tail)) {
+                if let Ok(v) = self.nlps[prev.branch].objective(&z) {
+                    candidate = Some((prev.branch, z, v));
+                }
+            }
+        }
+
+        // Solve every branch within the step's budget.
+        let n_branches = self.nlps.len();
+        self.solver.settings_mut().time_limit = self
+            .settings
+            .budget_fraction
+            .map(|f| Duration::from_secs_f64(f * self.settings.delta / n_branches as f64));
+        let start = Instant::now();
+        let mut best: Option<(usize, Vec<f64>, f64, String)> = None;
+        let mut first_status: Option<String> = None;
+        let (mut iterations, mut injected) = (0, 0);
+        // First pass: each branch from the shifted candidate (its own
+        // branch) or the default guess at the measured state. Further
+        // passes try constant manoeuvres (the corners of U — full speed
+        // turning left or right, ... — and its midpoint): on every branch
+        // when there is no candidate (a cold start, where local minima bite),
+        // otherwise only while nothing is feasible.
+        let manoeuvres = self.manoeuvres();
+        let cold = candidate.is_none();
+        for pass in 0..=manoeuvres.len() {
+            if best.is_some() && !cold {
+                break;
+            }
+            for b in 0..n_branches {
+                if best.is_some() && pass > 0 && !cold {
+                    break;
+                }
+                if self.fault.as_mut().is_some_and(|f| f(i, b)) {
+                    injected += 1;
+                    continue;
+                }
+                let z = match (pass, candidate.as_ref()) {
+                    (0, Some(c)) if c.0 == b => Ok(c.1.clone()),
+                    (0, _) => self.nlps[b].default_guess(),
+                    (p, _) => self.nlps[b].constant_guess(&manoeuvres[p - 1]),
+                };
+                let Ok(z) = z else { continue };
+                let warm = WarmStart {
+                    z,
+                    ..WarmStart::default()
+                };
+                match self.solver.solve(&mut self.nlps[b], Some(&warm)) {
+                    Ok(sol) => {
+                        iterations += sol.stats.iterations;
+                        let status = format!("{:?}", sol.status);
+                        first_status.get_or_insert_with(|| status.clone());
+                        // Suboptimal MPC: a feasible plan is usable even if the
+                        // solver stopped at a limit (the acceptance rule still
+                        // bounds its value by the candidate's).
+                        let usable = sol.status.is_success()
+                            || matches!(sol.status, Status::MaxIterations | Status::TimeLimit);
+                        let feasible =
+                            usable && sol.objective.is_finite() && sol.max_violation <= tol;
+                        if feasible && best.as_ref().is_none_or(|bb| sol.objective < bb.2) {
+                            best = Some((b, sol.z, sol.objective, status));
+                        }
+                    }
+                    Err(SolveError::InvalidProblem(p)) => return Err(MpcError::Nlp(p)),
+                    Err(e) => {
+                        first_status.get_or_insert_with(|| format!("error: {e}"));
+                    }
+                }
+            }
+        }
+        let solve_ms = start.elapsed().as_secs_f64() * 1e3;
+
+        // Accept a plan only if it is no worse than the candidate.
+        let value_tolerance = self.settings.value_tolerance;
+        let vtol = |v: f64| value_tolerance * (1.0 + v.abs());
+        let candidate_value = candidate.as_ref().map(|c| c.2);
+        let candidate_violation = match &candidate {
+            Some((b, z, _)) => {
+                let (b, z) = (*b, z.clone());
+                Some(self.violation(b, &z))
+            }
+            None => None,
+        };
+        let candidate_feasible =
+            candidate_violation.is_some_and(|v| v <= self.settings.candidate_tolerance);
+        let (source, chosen, status) = match (best, candidate) {
+            (Some(bst), Some(c)) if candidate_feasible && bst.2 > c.2 + vtol(c.2) => (
+                PlanSource::CandidateKept,
+                Some((c.0, c.1, c.2)),
+                Some(bst.3),
+            ),
+            (Some(bst), _) => (PlanSource::Solved, Some((bst.0, bst.1, bst.2)), Some(bst.3)),
+            (None, Some(c)) => (PlanSource::FallbackShifted, Some(c), first_status),
+            (None, None) => {
+                let src = if design.auxiliary_plan(x).is_ok() {
+                    PlanSource::FallbackAuxiliary
+                } else {
+                    PlanSource::FallbackHold
+                };
+                (src, None, first_status)
+            }
+        };
+
+        // The controls to apply on [t, t + δ).
+        let delta = self.settings.delta;
+        let segments: Vec<Segment> = match &chosen {
+            Some((b, z, _)) => {
+                let h = self.ocp.interval_length();
+                let traj = self.nlps[*b].trajectory(z)?;
+                traj.controls
+                    .iter()
+                    .enumerate()
+                    .take_while(|(k, _)| (*k as f64) * h < delta - 1e-12 * delta)
+                    .map(|(k, u)| Segment {
+                        duration: h.min(delta - k as f64 * h),
+                        control: u.clone(),
+                    })
+                    .collect()
+            }
+            None => {
+                let mut plan = design
+                    .auxiliary_plan(x)
+                    .map(|p| truncate_plan(&p, delta))
+                    .unwrap_or_default();
+                let used: f64 = plan.iter().map(|s| s.duration).sum();
+                if used < delta {
+                    let mut hold = vec![0.0; self.ocp.model().nu()];
+                    self.ocp.model().input_bounds().clamp(&mut hold);
+                    plan.push(Segment {
+                        duration: delta - used,
+                        control: hold,
+                    });
+                }
+                plan
+            }
+        };
+
+        let (next, running_cost) = self.simulate(t, x, &segments)?;
+        let value = chosen.as_ref().map(|c| c.2);
+        let lyapunov_margin = match (self.last_value, value, source.is_fallback()) {
+            (Some((v_prev, l_prev)), Some(v), false) => Some(v_prev - l_prev - v),
+            _ => None,
+        };
+        let lyapunov_decrease = lyapunov_margin
+            .zip(self.last_value)
+            .map(|(m, (v_prev, _))| m >= -vtol(v_prev));
+        self.last_value = value
+            .filter(|_| !source.is_fallback())
+            .map(|v| (v, running_cost));
+        let branch = chosen.as_ref().map(|c| c.0);
+        self.previous = chosen.map(|(branch, z, _)| Plan { branch, z, t });
+        let record = StepRecord {
+            step: i,
+            t,
+            state: x.to_vec(),
+            control: segments
+                .first()
+                .map(|s| s.control.clone())
+                .unwrap_or_default(),
+            source,
+            branch,
+            status,
+            iterations,
+            solve_ms,
+            value,
+            candidate_value,
+            candidate_violation,
+            running_cost,
+            lyapunov_decrease,
+            lyapunov_margin,
+            injected_faults: injected,
+        };
+        Ok((record, next))
+    }
+
+    /// Constant-control manoeuvres for the later passes: the corners of the
+    /// input box (full speed turning left or right, ...) and its midpoint.
+    fn manoeuvres(&self) -> Vec<Vec<f64>> {
+        let b = self.ocp.model().input_bounds();
+        let nu = b.len();
+        let finite = |v: f64| if v.is_finite() { v } else { v.signum() };
+        let mut out = Vec::new();
+        if nu <= 4 {
+            for mask in 0..(1usize << nu) {
+                out.push(
+                    (0..nu)
+                        .map(|j| {
+                            finite(if (mask >> j) & 1 == 1 {
+                                b.upper()[j]
+                            } else {
+                                b.lower()[j]
+                            })
+                        })
+                        .collect(),
+                );
+            }
+        }
+        out.push(
+            (0..nu)
+                .map(|j| 0.5 * (finite(b.lower()[j]) + finite(b.upper()[j])))
+                .collect(),
+        );
+        out
+    }
+
+    /// The plant over the segments, with `∫ L dt` as an extra state.
+    fn simulate(
+        &mut self,
+        t0: f64,
+        x: &[f64],
+        segments: &[Segment],
+    ) -> Result<(Vec<f64>, f64), MpcError> {
+        let design: &'a D = self.ocp.design();
+        let nx = x.len();
+        let mut z = x.to_vec();
+        z.push(0.0);
+        let mut t = t0;
+        for seg in segments {
+            self.plant.integrate(
+                |t, z, dz| {
+                    design.model().rhs(t, &z[..nx], &seg.control, &mut dz[..nx]);
+                    dz[nx] = design.running_cost(t, &z[..nx], &seg.control);
+                },
+                t,
+                t + seg.duration,
+                &mut z,
+            )?;
+            t += seg.duration;
+        }
+        let cost = z[nx];
+        z.truncate(nx);
+        Ok((z, cost))
+    }
+}

@@ -1,0 +1,95 @@
+use recede_models::integrate::DormandPrinceSettings;
+use recede_ocp::Transcription;
+
+use crate::mpc::MpcError;
+
+/// Settings of the closed loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MpcSettings {
+    /// Inter-sampling time δ (`0 < δ <= T`).
+    pub delta: f64,
+    /// Stop when the time reaches this.
+    pub duration: f64,
+    /// Stop once `‖x‖ <= stop_radius` (angles wrapped), if set.
+    pub stop_radius: Option<f64>,
+    /// How each OCP is transcribed.
+    pub transcription: Transcription,
+    /// Time budget of one step's solves as a fraction of δ (so the loop is
+    /// real time), shared by the branches; `None` for no limit.
+    pub budget_fraction: Option<f64>,
+    /// Plant integrator tolerances.
+    pub plant: DormandPrinceSettings,
+    /// Slack of the acceptance rule and of the Lyapunov-decrease check,
+    /// relative to `1 + V`.
+    pub value_tolerance: f64,
+    /// Feasibility threshold for a solved plan (constraint violation).
+    pub feasibility_tolerance: f64,
+    /// Feasibility threshold for the shifted candidate, which the
+    /// acceptance rule compares against. Looser than for solved plans: the
+    /// candidate's tail follows the auxiliary strategy only as well as
+    /// piecewise-constant controls on the grid can (a switch inside an
+    /// interval is averaged).
+    pub candidate_tolerance: f64,
+}
+
+impl Default for MpcSettings {
+    /// δ = 0.1, 10 s, no stop radius, multiple shooting, budget 0.5 δ,
+    /// plant tolerances 1e-10, value tolerance 1e-6, feasibility 1e-6,
+    /// candidate feasibility 1e-2.
+    fn default() -> Self {
+        Self {
+            delta: 0.1,
+            duration: 10.0,
+            stop_radius: None,
+            transcription: Transcription::MultipleShooting,
+            budget_fraction: Some(0.5),
+            plant: DormandPrinceSettings::default(),
+            value_tolerance: 1e-6,
+            feasibility_tolerance: 1e-6,
+            candidate_tolerance: 1e-2,
+        }
+    }
+}
+
+impl MpcSettings {
+    /// Checks the settings against the horizon `T` of the OCP.
+    pub fn validate(&self, horizon: f64) -> Result<(), MpcError> {
+        let bad = |name: &'static str, value: f64, reason: &'static str| {
+            Err(MpcError::InvalidSetting {
+                name,
+                value,
+                reason,
+            })
+        };
+        if !(self.delta.is_finite() && self.delta > 0.0) {
+            return bad("delta", self.delta, "must be finite and > 0");
+        }
+        if self.delta > horizon {
+            return bad("delta", self.delta, "must not exceed the horizon T");
+        }
+        if !(self.duration.is_finite() && self.duration >= 0.0) {
+            return bad("duration", self.duration, "must be finite and >= 0");
+        }
+        if let Some(r) = self.stop_radius {
+            if !(r.is_finite() && r >= 0.0) {
+                return bad("stop_radius", r, "must be finite and >= 0");
+            }
+        }
+        if let Some(f) = self.budget_fraction {
+            if !(f.is_finite() && f > 0.0) {
+                return bad("budget_fraction", f, "must be finite and > 0");
+            }
+        }
+        for (name, v) in [
+            ("value_tolerance", self.value_tolerance),
+            ("feasibility_tolerance", self.feasibility_tolerance),
+            ("candidate_tolerance", self.candidate_tolerance),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, v, "must be finite and >= 0");
+            }
+        }
+        self.transcription.validate().map_err(MpcError::Ocp)?;
+        self.plant.validate().map_err(MpcError::Model)
+    }
+}

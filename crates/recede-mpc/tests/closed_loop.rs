@@ -1,0 +1,236 @@
+//! The closed loop stabilises the unicycle (full state) and reproduces the
+//! car's discontinuous feedback; V decreases by the running cost; injected
+//! solver failures are survived and recorded; bad settings are errors.
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use recede_ipopt::IpoptSolver;
+use recede_mpc::{Mpc, MpcError, MpcRun, MpcSettings, PlanSource};
+use recede_ocp::{Ocp, Transcription, paper};
+
+fn run<D: recede_models::design::Design>(
+    ocp: &Ocp<D>,
+    settings: MpcSettings,
+    x0: &[f64],
+) -> MpcRun {
+    let mut mpc = Mpc::new(ocp, Box::new(IpoptSolver::default()), settings).unwrap();
+    mpc.run(x0).unwrap()
+}
+
+fn untimed(transcription: Transcription) -> MpcSettings {
+    // No wall-clock budget in tests: results must not depend on the machine.
+    MpcSettings {
+        duration: 8.0,
+        transcription,
+        budget_fraction: None,
+        ..MpcSettings::default()
+    }
+}
+
+const STARTS: [[f64; 3]; 5] = [
+    [1.0, 1.0, 0.0],
+    [-1.0, 0.5, FRAC_PI_2],
+    [0.0, 1.0, 0.0],
+    [2.0, -1.0, PI],
+    [0.5, 0.0, PI],
+];
+
+#[test]
+fn unicycle_reaches_the_ball_from_the_paper_states() {
+    let ocp = paper::unicycle(20).unwrap();
+    for x0 in STARTS {
+        let r = run(
+            &ocp,
+            MpcSettings {
+                stop_radius: Some(0.05),
+                ..untimed(Transcription::MultipleShooting)
+            },
+            &x0,
+        );
+        let t = r.time_to_ball(0.05);
+        assert!(
+            t.is_some_and(|t| t <= 8.0),
+            "from {x0:?}: final state {:?}",
+            r.final_state
+        );
+        assert_eq!(r.fallbacks(), 0, "from {x0:?}");
+        // Full state: θ goes to 0 as well, not only (x, y).
+        assert!(r.final_state[2].sin().atan2(r.final_state[2].cos()).abs() <= 0.05);
+    }
+    for (t, x0) in [
+        (Transcription::COLLOCATION, STARTS[1]),
+        (Transcription::COLLOCATION, STARTS[3]),
+        (Transcription::SingleShooting, STARTS[4]),
+    ] {
+        let r = run(
+            &ocp,
+            MpcSettings {
+                stop_radius: Some(0.05),
+                ..untimed(t)
+            },
+            &x0,
+        );
+        assert!(
+            r.time_to_ball(0.05).is_some_and(|s| s <= 8.0),
+            "{} from {x0:?}: {:?}",
+            t.name(),
+            r.final_state
+        );
+    }
+}
+
+/// With δ equal to the grid step the shifted plan is exactly representable,
+/// and V decreases by at least the running-cost integral up to 1 % of V
+/// (observed: 0.4 %; the residue comes from the auxiliary tail, whose
+/// switches inside an interval are averaged, and the candidate acceptance
+/// threshold), on every non-fallback step.
+#[test]
+fn value_decreases_by_the_running_cost() {
+    let ocp = paper::unicycle(20).unwrap();
+    let delta = ocp.interval_length();
+    for x0 in [STARTS[0], STARTS[3]] {
+        let r = run(
+            &ocp,
+            MpcSettings {
+                delta,
+                duration: 4.0,
+                ..untimed(Transcription::MultipleShooting)
+            },
+            &x0,
+        );
+        let mut checked = 0;
+        for w in r.steps.windows(2) {
+            let (prev, cur) = (&w[0], &w[1]);
+            if let (Some(v_prev), Some(v), false) =
+                (prev.value, cur.value, cur.source.is_fallback())
+            {
+                let shortfall = v - (v_prev - prev.running_cost);
+                assert!(
+                    shortfall <= 0.01 * v_prev + 1e-7,
+                    "from {x0:?} at t = {}: V {v} vs {v_prev} − {}",
+                    cur.t,
+                    prev.running_cost
+                );
+                assert_eq!(
+                    cur.lyapunov_margin.map(|m| (m + shortfall).abs() < 1e-12),
+                    Some(true)
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 40, "{checked}");
+    }
+}
+
+#[test]
+fn injected_failures_are_survived_and_recorded() {
+    let ocp = paper::unicycle(20).unwrap();
+    let settings = MpcSettings {
+        duration: 4.0,
+        ..untimed(Transcription::MultipleShooting)
+    };
+    // Every solve of steps 3 to 6 fails.
+    let mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings.clone()).unwrap();
+    let mut mpc = mpc.with_fault_injector(Box::new(|step, _branch| (3..=6).contains(&step)));
+    let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
+    assert_eq!(r.steps.len(), 40);
+    for s in &r.steps {
+        let faulty = (3..=6).contains(&s.step);
+        assert_eq!(
+            s.source == PlanSource::FallbackShifted,
+            faulty,
+            "step {}",
+            s.step
+        );
+        // Every attempt of a faulty step is skipped: the first pass and each
+        // manoeuvre pass tried because nothing was feasible.
+        assert_eq!(s.injected_faults > 0, faulty, "step {}", s.step);
+    }
+    assert!(r.final_norm() < 0.1, "{:?}", r.final_state);
+    // Every solve fails at a pseudo-random 30 % of the steps (hashing the
+    // step index), the very first step included.
+    let mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings).unwrap();
+    let mut mpc = mpc.with_fault_injector(Box::new(move |step, _| {
+        let h = (step as u64 + 1)
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        step == 0 || (h >> 33) % 10 < 3
+    }));
+    let r = mpc.run(&[2.0, -1.0, PI]).unwrap();
+    assert_eq!(r.steps.len(), 40);
+    assert!(r.fallbacks() >= 5, "{}", r.fallbacks());
+    assert_eq!(r.steps[0].source, PlanSource::FallbackAuxiliary);
+    assert!(
+        r.steps
+            .iter()
+            .all(|s| s.state.iter().all(|v| v.is_finite()))
+    );
+    // The records serialise completely.
+    let json = serde_json::to_string(&r).unwrap();
+    assert_eq!(json.matches("\"step\":").count(), 40);
+}
+
+#[test]
+fn car_turns_left_above_rmin_and_right_below() {
+    let ocp = paper::car(20).unwrap();
+    let one_step = MpcSettings {
+        duration: 0.1,
+        ..untimed(Transcription::MultipleShooting)
+    };
+    let left = run(&ocp, one_step.clone(), &[0.0, 2.0, PI]);
+    let right = run(&ocp, one_step, &[0.0, 0.5, PI]);
+    assert!(left.steps[0].control[1] > 0.5, "{:?}", left.steps[0]);
+    assert!(right.steps[0].control[1] < -0.5, "{:?}", right.steps[0]);
+}
+
+#[test]
+fn bad_settings_and_states_are_errors() {
+    let ocp = paper::unicycle(20).unwrap();
+    let make = |s: MpcSettings| Mpc::new(&ocp, Box::new(IpoptSolver::default()), s).err();
+    for (s, name) in [
+        (
+            MpcSettings {
+                delta: 0.0,
+                ..MpcSettings::default()
+            },
+            "delta",
+        ),
+        (
+            MpcSettings {
+                delta: 2.0,
+                ..MpcSettings::default()
+            },
+            "delta",
+        ),
+        (
+            MpcSettings {
+                duration: f64::NAN,
+                ..MpcSettings::default()
+            },
+            "duration",
+        ),
+        (
+            MpcSettings {
+                budget_fraction: Some(-1.0),
+                ..MpcSettings::default()
+            },
+            "budget_fraction",
+        ),
+    ] {
+        let e = make(s).unwrap();
+        assert!(
+            matches!(e, MpcError::InvalidSetting { name: n, .. } if n == name),
+            "{e}"
+        );
+    }
+    let mut mpc = Mpc::new(
+        &ocp,
+        Box::new(IpoptSolver::default()),
+        MpcSettings::default(),
+    )
+    .unwrap();
+    assert!(mpc.run(&[1.0, f64::NAN, 0.0]).is_err());
+    assert!(mpc.run(&[1.0, 1.0]).is_err());
+}
