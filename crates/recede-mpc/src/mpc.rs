@@ -2,7 +2,9 @@
 
 use std::time::{Duration, Instant};
 
-use recede_models::design::{Design, Segment, plan_average, truncate_plan};
+use recede_models::design::{
+    Design, Segment, plan_average, simulate_plan_with_cost, truncate_plan,
+};
 use recede_models::integrate::DormandPrince;
 use recede_models::{Dynamics, ModelError};
 use recede_nlp::{Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
@@ -196,13 +198,13 @@ impl<'a, D: Design> Mpc<'a, D> {
             }
         }
 
-        // Solve every branch within the step's budget.
+        // Solve within the step's budget: every attempt gets what is left.
         let n_branches = self.nlps.len();
-        self.solver.settings_mut().time_limit = self
+        let start = Instant::now();
+        let deadline = self
             .settings
             .budget_fraction
-            .map(|f| Duration::from_secs_f64(f * self.settings.delta / n_branches as f64));
-        let start = Instant::now();
+            .map(|f| start + Duration::from_secs_f64(f * self.settings.delta));
         let mut best: Option<(usize, Vec<f64>, f64, String)> = None;
         let mut first_status: Option<String> = None;
         let (mut iterations, mut injected) = (0, 0);
@@ -221,6 +223,13 @@ impl<'a, D: Design> Mpc<'a, D> {
             for b in 0..n_branches {
                 if best.is_some() && pass > 0 && !cold {
                     break;
+                }
+                if let Some(d) = deadline {
+                    let left = d.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        break;
+                    }
+                    self.solver.settings_mut().time_limit = Some(left);
                 }
                 if self.fault.as_mut().is_some_and(|f| f(i, b)) {
                     injected += 1;
@@ -402,24 +411,12 @@ impl<'a, D: Design> Mpc<'a, D> {
         segments: &[Segment],
     ) -> Result<(Vec<f64>, f64), MpcError> {
         let design: &'a D = self.ocp.design();
-        let nx = x.len();
-        let mut z = x.to_vec();
-        z.push(0.0);
-        let mut t = t0;
-        for seg in segments {
-            self.plant.integrate(
-                |t, z, dz| {
-                    design.model().rhs(t, &z[..nx], &seg.control, &mut dz[..nx]);
-                    dz[nx] = design.running_cost(t, &z[..nx], &seg.control);
-                },
-                t,
-                t + seg.duration,
-                &mut z,
-            )?;
-            t += seg.duration;
-        }
-        let cost = z[nx];
-        z.truncate(nx);
-        Ok((z, cost))
+        Ok(simulate_plan_with_cost(
+            design,
+            &mut self.plant,
+            t0,
+            x,
+            segments,
+        )?)
     }
 }

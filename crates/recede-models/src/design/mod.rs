@@ -13,7 +13,9 @@ mod quadratic;
 mod unicycle;
 
 pub use car::{CarBranch, CarDesign, CarTerminalSet};
-pub use plan::{Segment, plan_average, plan_cost, simulate_plan, truncate_plan};
+pub use plan::{
+    Segment, plan_average, plan_cost, simulate_plan, simulate_plan_with_cost, truncate_plan,
+};
 pub use quadratic::{FreeTerminalSet, QuadraticDesign};
 pub use unicycle::{UnicycleCost, UnicycleDesign, UnicycleTerminalSet, heading_error, phi};
 

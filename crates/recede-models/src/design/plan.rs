@@ -113,9 +113,21 @@ pub fn plan_cost<D: Design>(
     plan: &[Segment],
     settings: &DormandPrinceSettings,
 ) -> Result<(Vec<f64>, f64), ModelError> {
+    let mut ode = DormandPrince::new(design.model().nx() + 1, settings.clone())?;
+    simulate_plan_with_cost(design, &mut ode, t0, x0, plan)
+}
+
+/// As [`plan_cost`], with a caller-owned integrator for states of dimension
+/// `nx + 1` (the closed loop reuses one for every step).
+pub fn simulate_plan_with_cost<D: Design>(
+    design: &D,
+    ode: &mut DormandPrince,
+    t0: f64,
+    x0: &[f64],
+    plan: &[Segment],
+) -> Result<(Vec<f64>, f64), ModelError> {
     let model = design.model();
     let nx = model.nx();
-    let mut ode = DormandPrince::new(nx + 1, settings.clone())?;
     let mut z = x0.to_vec();
     z.push(0.0);
     let mut t = t0;
