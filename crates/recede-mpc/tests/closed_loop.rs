@@ -173,6 +173,28 @@ fn injected_failures_are_survived_and_recorded() {
 }
 
 #[test]
+fn with_every_solve_failing_the_auxiliary_fallback_still_stabilises() {
+    let ocp = paper::unicycle(20).unwrap();
+    let mpc = Mpc::new(
+        &ocp,
+        Box::new(IpoptSolver::default()),
+        untimed(Transcription::MultipleShooting),
+    )
+    .unwrap();
+    let mut mpc = mpc.with_fault_injector(Box::new(|_, _| true));
+    let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
+    assert_eq!(r.fallbacks(), r.steps.len());
+    assert!(
+        r.steps
+            .iter()
+            .all(|s| s.source == PlanSource::FallbackAuxiliary)
+    );
+    // Regression: at a round-off-sized offset from the origin the strategy
+    // used to turn to face it and back, forever (final ‖x‖ was 2.4).
+    assert!(r.final_norm() < 1e-6, "{:?}", r.final_state);
+}
+
+#[test]
 fn car_turns_left_above_rmin_and_right_below() {
     let ocp = paper::car(20).unwrap();
     let one_step = MpcSettings {

@@ -15,6 +15,12 @@ use crate::util::{minimize_1d, sample_radius};
 /// auxiliary plan, so round-off never schedules a spurious turn.
 pub const HEADING_DEADBAND: f64 = 1e-12;
 
+/// Positions within this distance of the origin count as the origin in the
+/// auxiliary plan: turning to face the "direction" of a round-off-sized
+/// offset and back would chatter forever (seen in the closed loop's
+/// auxiliary fallback at |(x, y)| ~ 1e-17).
+pub const POSITION_DEADBAND: f64 = 1e-9;
+
 /// `φ(x, y) = atan2(−y, −x)`, the heading that points at the origin from
 /// `(x, y)`; `φ(0, 0) = 0` as in the paper.
 ///
@@ -296,7 +302,7 @@ impl Design for UnicycleDesign {
         let mut plan = Vec::new();
         let rho = x[0].hypot(x[1]);
         let mut heading = x[2];
-        if rho > 0.0 {
+        if rho > POSITION_DEADBAND {
             let e = wrap(x[2] - phi(x[0], x[1]));
             // A heading error at round-off level is no reason to turn.
             if e.abs() > HEADING_DEADBAND {
@@ -333,6 +339,14 @@ mod tests {
         }
         assert!((heading_error(0.0, 0.0, 1.0, 0.0) - 1.0f64).abs() < 1e-15);
         assert!((heading_error(0.0, 0.0, 1.0, 0.1) - 1.0f64).abs() < 1e-15);
+    }
+
+    #[test]
+    fn round_off_positions_count_as_the_origin() {
+        let d = UnicycleDesign::full_state(Unicycle::paper());
+        let plan = d.auxiliary_plan(&[6.9e-17, -5.6e-17, 2.4]).unwrap();
+        assert_eq!(plan.len(), 1, "{plan:?}");
+        assert_eq!(plan[0].control, vec![-1.0, 1.0]); // turn clockwise to θ = 0
     }
 
     #[test]
