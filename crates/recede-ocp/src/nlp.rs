@@ -57,6 +57,49 @@ impl RowAlloc {
     }
 }
 
+/// Gathers `e`'s inputs and evaluates its values into `buf.out`.
+fn element_value<D: Design>(
+    f: &ElementFn<'_, D>,
+    e: &Element,
+    ws: &mut AdWorkspace,
+    buf: &mut Buffers,
+    z: &[f64],
+) {
+    gather(buf, e, z, f.x0);
+    let (n_in, n_out) = (f.n_in(), f.n_out());
+    ws.value(f, &buf.zin[..n_in], &mut buf.out[..n_out]);
+}
+
+/// Gathers `e`'s inputs and evaluates its values and Jacobian (row-major
+/// `n_out × n_in` in `buf.jac`); returns `n_in`.
+fn element_jacobian<D: Design>(
+    f: &ElementFn<'_, D>,
+    e: &Element,
+    ws: &mut AdWorkspace,
+    buf: &mut Buffers,
+    z: &[f64],
+) -> usize {
+    gather(buf, e, z, f.x0);
+    let (n_in, n_out) = (f.n_in(), f.n_out());
+    ws.jacobian(
+        f,
+        &buf.zin[..n_in],
+        &mut buf.out[..n_out],
+        &mut buf.jac[..n_in * n_out],
+    );
+    n_in
+}
+
+/// Copies `e`'s inputs from `z` (variables) and `x0` (constants).
+fn gather(buf: &mut Buffers, e: &Element, z: &[f64], x0: &[f64]) {
+    for (slot, inp) in buf.zin.iter_mut().zip(&e.inputs) {
+        *slot = match *inp {
+            Input::Var(v) => z[v],
+            Input::Fixed(c) => x0[c],
+        };
+    }
+}
+
 /// Where an element input comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Input {
@@ -681,15 +724,6 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             controls: controls.chunks(l.nu).map(<[f64]>::to_vec).collect(),
         })
     }
-
-    fn gather(buf: &mut Buffers, e: &Element, z: &[f64], x0: &[f64]) {
-        for (slot, inp) in buf.zin.iter_mut().zip(&e.inputs) {
-            *slot = match *inp {
-                Input::Var(v) => z[v],
-                Input::Fixed(c) => x0[c],
-            };
-        }
-    }
 }
 
 impl<D: Design> Nlp for OcpNlp<'_, D> {
@@ -719,14 +753,8 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
     fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
         let mut f = 0.0;
         for e in self.elements.iter().filter(|e| e.has_objective()) {
-            let func = element_fn!(self, e);
-            Self::gather(&mut self.buf, e, z, &self.x0);
-            let n_out = func.n_out();
-            self.workspaces[e.kind as usize].value(
-                &func,
-                &self.buf.zin[..func.n_in()],
-                &mut self.buf.out[..n_out],
-            );
+            let ws = &mut self.workspaces[e.kind as usize];
+            element_value(&element_fn!(self, e), e, ws, &mut self.buf, z);
             for (o, t) in e.outputs.iter().enumerate() {
                 if *t == Target::Objective {
                     f += self.buf.out[o];
@@ -746,15 +774,8 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
     fn gradient(&mut self, z: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
         grad.fill(0.0);
         for e in self.elements.iter().filter(|e| e.has_objective()) {
-            let func = element_fn!(self, e);
-            Self::gather(&mut self.buf, e, z, &self.x0);
-            let (n_in, n_out) = (func.n_in(), func.n_out());
-            self.workspaces[e.kind as usize].jacobian(
-                &func,
-                &self.buf.zin[..n_in],
-                &mut self.buf.out[..n_out],
-                &mut self.buf.jac[..n_in * n_out],
-            );
+            let ws = &mut self.workspaces[e.kind as usize];
+            let n_in = element_jacobian(&element_fn!(self, e), e, ws, &mut self.buf, z);
             for &(o, i, v) in &e.grad_map {
                 grad[v] += self.buf.jac[o * n_in + i];
             }
@@ -764,14 +785,8 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
 
     fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
         for e in self.elements.iter().filter(|e| e.has_rows()) {
-            let func = element_fn!(self, e);
-            Self::gather(&mut self.buf, e, z, &self.x0);
-            let n_out = func.n_out();
-            self.workspaces[e.kind as usize].value(
-                &func,
-                &self.buf.zin[..func.n_in()],
-                &mut self.buf.out[..n_out],
-            );
+            let ws = &mut self.workspaces[e.kind as usize];
+            element_value(&element_fn!(self, e), e, ws, &mut self.buf, z);
             for (o, t) in e.outputs.iter().enumerate() {
                 if let Target::Row(r) = *t {
                     g[r] = self.buf.out[o];
@@ -793,15 +808,8 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
     fn jacobian_values(&mut self, z: &[f64], values: &mut [f64]) -> Result<(), EvalError> {
         values.fill(0.0);
         for e in self.elements.iter().filter(|e| e.has_rows()) {
-            let func = element_fn!(self, e);
-            Self::gather(&mut self.buf, e, z, &self.x0);
-            let (n_in, n_out) = (func.n_in(), func.n_out());
-            self.workspaces[e.kind as usize].jacobian(
-                &func,
-                &self.buf.zin[..n_in],
-                &mut self.buf.out[..n_out],
-                &mut self.buf.jac[..n_in * n_out],
-            );
+            let ws = &mut self.workspaces[e.kind as usize];
+            let n_in = element_jacobian(&element_fn!(self, e), e, ws, &mut self.buf, z);
             for &(o, i, pos) in &e.jac_map {
                 values[pos] += self.buf.jac[o * n_in + i];
             }
@@ -834,7 +842,7 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
             if !any {
                 continue;
             }
-            Self::gather(&mut self.buf, e, z, &self.x0);
+            gather(&mut self.buf, e, z, &self.x0);
             self.workspaces[e.kind as usize].weighted_hessian(
                 &func,
                 &self.buf.zin[..n_in],
