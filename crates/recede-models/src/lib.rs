@@ -18,6 +18,7 @@
 //! ```
 
 pub mod ad;
+pub mod alloc_count;
 pub mod bounds;
 pub mod check;
 pub mod design;

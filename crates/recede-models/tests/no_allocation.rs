@@ -3,53 +3,19 @@
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use recede_models::ad::{AdWorkspace, DynamicsFn, Rk4StepFn};
+use recede_models::alloc_count::{CountingAllocator, allocations_during};
 use recede_models::integrate::{DormandPrince, DormandPrinceSettings};
 use recede_models::{CarLike, Dynamics};
 
-/// Counts allocations made by the thread under test only: the test
-/// harness's own threads allocate concurrently and must not be counted.
-struct Counting;
-
-thread_local! {
-    static TRACKING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if TRACKING.try_with(Cell::get).unwrap_or(false) {
-            let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 #[test]
 fn the_counter_sees_allocations() {
     let n = allocations_during(|| drop(std::hint::black_box(vec![0u8; 16])));
     assert_eq!(n, 1);
 }
-
-/// Allocations made by this thread while `f` runs.
-fn allocations_during(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.with(Cell::get);
-    TRACKING.with(|t| t.set(true));
-    f();
-    TRACKING.with(|t| t.set(false));
-    ALLOCATIONS.with(Cell::get) - before
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn hot_paths_do_not_allocate() {
