@@ -48,6 +48,16 @@ struct Plan {
     branch: usize,
     z: Vec<f64>,
     t: f64,
+    /// Multipliers of the solve that produced it (none for a kept candidate).
+    duals: Option<Duals>,
+}
+
+/// Constraint and bound multipliers of a solution.
+#[derive(Debug, Clone)]
+struct Duals {
+    lambda: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
 }
 
 /// The closed loop for one OCP and one solver.
@@ -175,7 +185,9 @@ impl<'a, D: Design> Mpc<'a, D> {
         // The feasible candidate of the proof: the previous plan shifted by
         // δ, completed by the auxiliary feedback (or its last control).
         let mut candidate: Option<(usize, Vec<f64>, f64)> = None;
+        let mut candidate_duals: Option<Duals> = None;
         if let Some(prev) = self.previous.take() {
+            candidate_duals = prev.duals.clone().filter(|_| self.settings.dual_warm_start);
             // The auxiliary plan from the old horizon's end state, averaged
             // over each new interval: sampling the feedback k_aux instead
             // would turn for a whole interval on a heading error at the
@@ -205,7 +217,7 @@ impl<'a, D: Design> Mpc<'a, D> {
             .settings
             .budget_fraction
             .map(|f| start + Duration::from_secs_f64(f * self.settings.delta));
-        let mut best: Option<(usize, Vec<f64>, f64, String)> = None;
+        let mut best: Option<(usize, Vec<f64>, f64, String, Duals)> = None;
         let mut first_status: Option<String> = None;
         let (mut iterations, mut injected) = (0, 0);
         // First pass: each branch from the shifted candidate (its own
@@ -241,9 +253,12 @@ impl<'a, D: Design> Mpc<'a, D> {
                     (p, _) => self.nlps[b].constant_guess(&manoeuvres[p - 1]),
                 };
                 let Ok(z) = z else { continue };
+                let own = pass == 0 && candidate.as_ref().is_some_and(|c| c.0 == b);
+                let duals = candidate_duals.as_ref().filter(|_| own);
                 let warm = WarmStart {
                     z,
-                    ..WarmStart::default()
+                    lambda: duals.map(|d| d.lambda.clone()),
+                    bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
                 };
                 match self.solver.solve(&mut self.nlps[b], Some(&warm)) {
                     Ok(sol) => {
@@ -258,7 +273,12 @@ impl<'a, D: Design> Mpc<'a, D> {
                         let feasible =
                             usable && sol.objective.is_finite() && sol.max_violation <= tol;
                         if feasible && best.as_ref().is_none_or(|bb| sol.objective < bb.2) {
-                            best = Some((b, sol.z, sol.objective, status));
+                            let duals = Duals {
+                                lambda: sol.lambda,
+                                lower: sol.z_lower_multipliers,
+                                upper: sol.z_upper_multipliers,
+                            };
+                            best = Some((b, sol.z, sol.objective, status, duals));
                         }
                     }
                     Err(SolveError::InvalidProblem(p)) => return Err(MpcError::Nlp(p)),
@@ -283,13 +303,17 @@ impl<'a, D: Design> Mpc<'a, D> {
         };
         let candidate_feasible =
             candidate_violation.is_some_and(|v| v <= self.settings.candidate_tolerance);
+        let mut chosen_duals = None;
         let (source, chosen, status) = match (best, candidate) {
             (Some(bst), Some(c)) if candidate_feasible && bst.2 > c.2 + vtol(c.2) => (
                 PlanSource::CandidateKept,
                 Some((c.0, c.1, c.2)),
                 Some(bst.3),
             ),
-            (Some(bst), _) => (PlanSource::Solved, Some((bst.0, bst.1, bst.2)), Some(bst.3)),
+            (Some(bst), _) => {
+                chosen_duals = Some(bst.4);
+                (PlanSource::Solved, Some((bst.0, bst.1, bst.2)), Some(bst.3))
+            }
             (None, Some(c)) => (PlanSource::FallbackShifted, Some(c), first_status),
             (None, None) => {
                 let src = if design.auxiliary_plan(x).is_ok() {
@@ -348,7 +372,12 @@ impl<'a, D: Design> Mpc<'a, D> {
             .filter(|_| !source.is_fallback())
             .map(|v| (v, running_cost));
         let branch = chosen.as_ref().map(|c| c.0);
-        self.previous = chosen.map(|(branch, z, _)| Plan { branch, z, t });
+        self.previous = chosen.map(|(branch, z, _)| Plan {
+            branch,
+            z,
+            t,
+            duals: chosen_duals,
+        });
         let record = StepRecord {
             step: i,
             t,

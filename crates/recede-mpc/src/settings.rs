@@ -30,12 +30,15 @@ pub struct MpcSettings {
     /// piecewise-constant controls on the grid can (a switch inside an
     /// interval is averaged).
     pub candidate_tolerance: f64,
+    /// Pass the previous solve's multipliers (unshifted) with the shifted
+    /// candidate: a primal-dual warm start.
+    pub dual_warm_start: bool,
 }
 
 impl Default for MpcSettings {
     /// δ = 0.1, 10 s, no stop radius, multiple shooting, budget 0.5 δ,
     /// plant tolerances 1e-10, value tolerance 1e-6, feasibility 1e-6,
-    /// candidate feasibility 1e-2.
+    /// candidate feasibility 1e-2, primal-dual warm starts.
     fn default() -> Self {
         Self {
             delta: 0.1,
@@ -47,6 +50,7 @@ impl Default for MpcSettings {
             value_tolerance: 1e-6,
             feasibility_tolerance: 1e-6,
             candidate_tolerance: 1e-2,
+            dual_warm_start: true,
         }
     }
 }
