@@ -9,6 +9,7 @@
 //! | [`models`] | `recede-models` | dynamics, integrators, design parameters, Theorem 1 checker |
 //! | [`nlp`] | `recede-nlp` | the NLP interface and the `Solver` trait |
 //! | [`ocp`] | `recede-ocp` | optimal-control problems and their transcriptions |
+//! | [`mpc`] | `recede-mpc` | the closed loop |
 //! | [`ipopt`] | `recede-ipopt` | the Ipopt backend (feature `ipopt`, on by default) |
 //!
 //! ```
@@ -24,6 +25,7 @@
 //! ```
 
 pub use recede_models as models;
+pub use recede_mpc as mpc;
 pub use recede_nlp as nlp;
 pub use recede_ocp as ocp;
 

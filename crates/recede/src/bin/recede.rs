@@ -1,0 +1,266 @@
+//! The `recede` command-line program.
+//!
+//! `recede run` runs one closed loop of the paper's unicycle or car, from
+//! flags or a TOML scenario (flags override the file), and writes the run as
+//! JSON and CSV. Errors are one line on stderr and a non-zero exit code.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, Parser, Subcommand};
+use recede::models::design::{CarDesign, Design, UnicycleDesign};
+use recede::models::{CarLike, Dynamics, Unicycle};
+use recede::mpc::{Mpc, MpcRun, MpcSettings};
+use recede::ocp::{Ocp, Transcription};
+use serde::{Deserialize, Serialize};
+
+#[derive(Parser)]
+#[command(
+    name = "recede",
+    version,
+    about = "Model predictive control for nonholonomic systems"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one closed loop and write it as JSON and CSV.
+    ///
+    /// Example: recede run --model car --x0 0,0.5,3.14159 --duration 10 --out runs/car
+    Run(RunArgs),
+}
+
+/// A scenario: every field optional, flags override the file.
+#[derive(Args, Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct Scenario {
+    /// `unicycle` or `car`.
+    #[arg(long)]
+    model: Option<String>,
+    /// Unicycle design: `full-state` (default), `paper` or `quadratic`.
+    #[arg(long)]
+    design: Option<String>,
+    /// Smoothing parameter of the paper's unicycle costs (0 = exact).
+    #[arg(long)]
+    smoothing: Option<f64>,
+    /// Initial state, comma-separated (`x,y,theta`).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    x0: Option<Vec<f64>>,
+    /// `single-shooting`, `multiple-shooting`, `collocation`, `collocation-radau<d>`.
+    #[arg(long)]
+    transcription: Option<String>,
+    /// Solver backend (`ipopt`).
+    #[arg(long)]
+    solver: Option<String>,
+    /// Number of intervals N.
+    #[arg(long)]
+    intervals: Option<usize>,
+    /// Sampling interval δ in seconds.
+    #[arg(long)]
+    delta: Option<f64>,
+    /// Duration of the run in seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Stop once ‖x‖ (angles wrapped) is at most this.
+    #[arg(long)]
+    stop_radius: Option<f64>,
+    /// Time budget per step as a fraction of δ; 0 for none.
+    #[arg(long)]
+    budget: Option<f64>,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// A TOML scenario with the same fields as the flags (snake_case).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Output directory (created): run.json and run.csv are written there.
+    #[arg(long, default_value = "recede-run")]
+    out: PathBuf,
+    #[command(flatten)]
+    flags: Scenario,
+}
+
+impl Scenario {
+    /// `self` with the fields `over` sets replaced.
+    fn overridden_by(self, over: Scenario) -> Scenario {
+        Scenario {
+            model: over.model.or(self.model),
+            design: over.design.or(self.design),
+            smoothing: over.smoothing.or(self.smoothing),
+            x0: over.x0.or(self.x0),
+            transcription: over.transcription.or(self.transcription),
+            solver: over.solver.or(self.solver),
+            intervals: over.intervals.or(self.intervals),
+            delta: over.delta.or(self.delta),
+            duration: over.duration.or(self.duration),
+            stop_radius: over.stop_radius.or(self.stop_radius),
+            budget: over.budget.or(self.budget),
+        }
+    }
+}
+
+/// What run.json holds: the settings used and every step.
+#[derive(Serialize)]
+struct RunFile<'a> {
+    scenario: &'a Scenario,
+    design: String,
+    horizon: f64,
+    run: &'a MpcRun,
+}
+
+fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    let mut f =
+        fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.write_all(contents)
+        .and_then(|()| f.sync_all())
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    fs::rename(&tmp, path)
+        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+}
+
+fn csv(run: &MpcRun, nx: usize, nu: usize) -> String {
+    let mut out = String::from("t");
+    (0..nx).for_each(|i| out.push_str(&format!(",x{i}")));
+    (0..nu).for_each(|j| out.push_str(&format!(",u{j}")));
+    out.push_str(",source,branch,status,iterations,solve_ms,value,running_cost,lyapunov_margin\n");
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:e}"));
+    for s in &run.steps {
+        out.push_str(&format!("{}", s.t));
+        s.state
+            .iter()
+            .for_each(|v| out.push_str(&format!(",{v:e}")));
+        s.control
+            .iter()
+            .for_each(|v| out.push_str(&format!(",{v:e}")));
+        out.push_str(&format!(
+            ",{:?},{},{},{},{:.3},{},{:e},{}\n",
+            s.source,
+            s.branch.map_or(String::new(), |b| b.to_string()),
+            s.status.clone().unwrap_or_default().replace(',', ";"),
+            s.iterations,
+            s.solve_ms,
+            opt(s.value),
+            s.running_cost,
+            opt(s.lyapunov_margin)
+        ));
+    }
+    out
+}
+
+fn execute<D: Design>(ocp: &Ocp<D>, sc: &Scenario, x0: &[f64], out: &Path) -> Result<()> {
+    let solver_name = sc.solver.as_deref().unwrap_or("ipopt");
+    let solver = recede::solver(solver_name)?;
+    let transcription =
+        Transcription::from_name(sc.transcription.as_deref().unwrap_or("multiple-shooting"))?;
+    let settings = MpcSettings {
+        delta: sc.delta.unwrap_or(0.1),
+        duration: sc.duration.unwrap_or(8.0),
+        stop_radius: sc.stop_radius,
+        transcription,
+        budget_fraction: match sc.budget {
+            Some(0.0) => None,
+            Some(b) => Some(b),
+            None => Some(0.5),
+        },
+        ..MpcSettings::default()
+    };
+    let mut mpc = Mpc::new(ocp, solver, settings)?;
+    let run = mpc.run(x0)?;
+    fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output directory {}", out.display()))?;
+    let file = RunFile {
+        scenario: sc,
+        design: ocp.design().describe(),
+        horizon: ocp.horizon(),
+        run: &run,
+    };
+    write_atomically(
+        &out.join("run.json"),
+        serde_json::to_string_pretty(&file)?.as_bytes(),
+    )?;
+    let (nx, nu) = (x0.len(), ocp.model().input_bounds().len());
+    write_atomically(&out.join("run.csv"), csv(&run, nx, nu).as_bytes())?;
+    println!(
+        "{}: {} steps, final ‖x‖ = {:.3e}, time to the 0.05 ball: {}, fallbacks: {}; wrote {}",
+        ocp.design().describe(),
+        run.steps.len(),
+        run.final_norm(),
+        run.time_to_ball(0.05)
+            .map_or("never".to_string(), |t| format!("{t:.2} s")),
+        run.fallbacks(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn run(args: RunArgs) -> Result<()> {
+    let from_file = match &args.scenario {
+        Some(path) => {
+            let text = fs::read_to_string(path)
+                .with_context(|| format!("cannot read scenario {}", path.display()))?;
+            toml::from_str::<Scenario>(&text).map_err(|e| {
+                let line = e
+                    .span()
+                    .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+                let message = e.message().trim().replace('\n', "; ");
+                match line {
+                    Some(l) => anyhow!("scenario {} line {l}: {message}", path.display()),
+                    None => anyhow!("scenario {}: {message}", path.display()),
+                }
+            })?
+        }
+        None => Scenario::default(),
+    };
+    let sc = from_file.overridden_by(args.flags);
+    let x0 = sc.x0.clone().unwrap_or_else(|| vec![1.0, 1.0, 0.0]);
+    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+        bail!("x0[{i}] = {} is not finite", x0[i]);
+    }
+    let n = sc.intervals.unwrap_or(20);
+    match sc.model.as_deref().unwrap_or("unicycle") {
+        "unicycle" => {
+            let m = Unicycle::paper();
+            let d = match sc.design.as_deref().unwrap_or("full-state") {
+                "full-state" => UnicycleDesign::full_state(m),
+                "paper" => UnicycleDesign::paper(m).with_smoothing(sc.smoothing.unwrap_or(0.0))?,
+                "quadratic" => UnicycleDesign::quadratic(m),
+                other => bail!("unknown design `{other}` (expected full-state, paper, quadratic)"),
+            };
+            execute(&Ocp::new(d, n)?, &sc, &x0, &args.out)
+        }
+        "car" => {
+            if let Some(d) = sc.design.as_deref().filter(|d| *d != "paper") {
+                bail!("unknown design `{d}` for the car (expected paper)");
+            }
+            execute(
+                &Ocp::new(CarDesign::new(CarLike::unit()), n)?,
+                &sc,
+                &x0,
+                &args.out,
+            )
+        }
+        other => bail!("unknown model `{other}` (expected unicycle, car)"),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("recede: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
