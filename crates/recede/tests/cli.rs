@@ -50,6 +50,13 @@ fn a_short_run_writes_json_and_csv() {
     let csv = std::fs::read_to_string(out.join("run.csv")).unwrap();
     assert_eq!(csv.lines().count(), 6);
     assert!(csv.starts_with("t,x0,x1,x2,u0,u1,source"));
+    for plot in ["trajectory", "states", "controls", "value", "solve_times"] {
+        let svg = std::fs::read_to_string(out.join(format!("{plot}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<polyline"),
+            "{plot}.svg"
+        );
+    }
     // A scenario file, with a flag overriding one of its fields.
     let sc = dir.join("s.toml");
     std::fs::write(

@@ -17,6 +17,8 @@ use recede::mpc::{Mpc, MpcRun, MpcSettings};
 use recede::ocp::{Ocp, Transcription};
 use serde::{Deserialize, Serialize};
 
+mod plots;
+
 #[derive(Parser)]
 #[command(
     name = "recede",
@@ -30,7 +32,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run one closed loop and write it as JSON and CSV.
+    /// Run one closed loop and write it as JSON, CSV and SVG plots.
     ///
     /// Example: recede run --model car --x0 0,0.5,3.14159 --duration 10 --out runs/car
     Run(RunArgs),
@@ -188,6 +190,16 @@ fn execute<D: Design>(ocp: &Ocp<D>, sc: &Scenario, x0: &[f64], out: &Path) -> Re
     )?;
     let (nx, nu) = (x0.len(), ocp.model().input_bounds().len());
     write_atomically(&out.join("run.csv"), csv(&run, nx, nu).as_bytes())?;
+    let model = ocp.model();
+    let r_min = (model.name() == "car").then(|| 1.0 / model.input_bounds().upper()[1]);
+    plots::write_all(
+        &run,
+        out,
+        &ocp.design().describe(),
+        model.state_names(),
+        model.input_names(),
+        r_min,
+    )?;
     println!(
         "{}: {} steps, final ‖x‖ = {:.3e}, time to the 0.05 ball: {}, fallbacks: {}; wrote {}",
         ocp.design().describe(),
