@@ -137,3 +137,57 @@ fn bad_input_is_one_line_and_a_failure() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn feedback_map_writes_json_and_svg_and_rejects_bad_grids() {
+    let dir = temp("map");
+    let out = dir.join("m");
+    let (ok, stdout, stderr) = recede(&[
+        "feedback-map",
+        "--model",
+        "unicycle",
+        "--theta",
+        "0.5",
+        "--x-min",
+        "-1",
+        "--x-max",
+        "1",
+        "--y-min",
+        "0.5",
+        "--y-max",
+        "1",
+        "--n",
+        "2",
+        "--intervals",
+        "10",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("4 states"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("feedback_map.json")).unwrap())
+            .unwrap();
+    assert_eq!(json.as_array().unwrap().len(), 4);
+    assert!(
+        std::fs::read_to_string(out.join("feedback_map.svg"))
+            .unwrap()
+            .contains("<circle")
+    );
+    for (args, expected) in [
+        (vec!["feedback-map", "--n", "0"], "n = 0"),
+        (
+            vec!["feedback-map", "--x-min", "2", "--x-max", "1"],
+            "empty grid",
+        ),
+        (vec!["feedback-map", "--model", "bus"], "unknown model"),
+        (vec!["feedback-map", "--theta", "nan"], "theta = NaN"),
+    ] {
+        let (ok, _, stderr) = recede(&args);
+        assert!(
+            !ok && stderr.trim().lines().count() == 1 && stderr.contains(expected),
+            "{args:?}: {stderr}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

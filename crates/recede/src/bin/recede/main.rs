@@ -36,6 +36,166 @@ enum Command {
     ///
     /// Example: recede run --model car --x0 0,0.5,3.14159 --duration 10 --out runs/car
     Run(RunArgs),
+    /// Evaluate the MPC feedback k(x) = first control over a grid of
+    /// positions at a fixed heading, and draw it.
+    ///
+    /// Example: recede feedback-map --model car --theta 3.14159 --x-min -0.5 --x-max 0.5 --y-min 0.1 --y-max 2.5 --n 9
+    FeedbackMap(MapArgs),
+}
+
+#[derive(Args)]
+struct MapArgs {
+    /// `unicycle` or `car`.
+    #[arg(long, default_value = "car")]
+    model: String,
+    /// The heading θ of every grid state.
+    #[arg(long, default_value_t = std::f64::consts::PI, allow_hyphen_values = true)]
+    theta: f64,
+    /// Grid bounds.
+    #[arg(long, default_value_t = -1.0, allow_hyphen_values = true)]
+    x_min: f64,
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    x_max: f64,
+    #[arg(long, default_value_t = -2.0, allow_hyphen_values = true)]
+    y_min: f64,
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    y_max: f64,
+    /// Grid points per axis.
+    #[arg(long, default_value_t = 7)]
+    n: usize,
+    /// Number of intervals N.
+    #[arg(long, default_value_t = 20)]
+    intervals: usize,
+    /// `single-shooting`, `multiple-shooting`, `collocation`, ...
+    #[arg(long, default_value = "multiple-shooting")]
+    transcription: String,
+    /// Output directory: feedback_map.json and feedback_map.svg.
+    #[arg(long, default_value = "recede-feedback-map")]
+    out: PathBuf,
+}
+
+/// One evaluated grid state.
+#[derive(Serialize)]
+struct MapPoint {
+    state: Vec<f64>,
+    control: Vec<f64>,
+    source: String,
+    value: Option<f64>,
+}
+
+fn map_model<D: Design>(ocp: &Ocp<D>, a: &MapArgs) -> Result<Vec<MapPoint>> {
+    let transcription = Transcription::from_name(&a.transcription)?;
+    let settings = MpcSettings {
+        duration: 0.1,
+        delta: 0.1,
+        transcription,
+        budget_fraction: None,
+        ..MpcSettings::default()
+    };
+    let mut mpc = Mpc::new(ocp, recede::solver("ipopt")?, settings)?;
+    let axis = |lo: f64, hi: f64, k: usize| {
+        if a.n == 1 {
+            lo
+        } else {
+            lo + (hi - lo) * k as f64 / (a.n - 1) as f64
+        }
+    };
+    let mut points = Vec::with_capacity(a.n * a.n);
+    for i in 0..a.n {
+        for j in 0..a.n {
+            let x = [
+                axis(a.x_min, a.x_max, j),
+                axis(a.y_min, a.y_max, i),
+                a.theta,
+            ];
+            let run = mpc.run(&x)?;
+            let step = run
+                .steps
+                .first()
+                .ok_or_else(|| anyhow!("no step at {x:?}"))?;
+            points.push(MapPoint {
+                state: x.to_vec(),
+                control: step.control.clone(),
+                source: format!("{:?}", step.source),
+                value: step.value,
+            });
+        }
+        eprintln!("feedback-map: row {}/{} done", i + 1, a.n);
+    }
+    Ok(points)
+}
+
+fn feedback_map(a: MapArgs) -> Result<()> {
+    if a.n == 0 {
+        bail!("n = 0: the grid needs at least one point per axis");
+    }
+    for (name, v) in [
+        ("theta", a.theta),
+        ("x_min", a.x_min),
+        ("x_max", a.x_max),
+        ("y_min", a.y_min),
+        ("y_max", a.y_max),
+    ] {
+        if !v.is_finite() {
+            bail!("{name} = {v} is not finite");
+        }
+    }
+    if a.x_min > a.x_max || a.y_min > a.y_max {
+        bail!(
+            "empty grid: x in [{}, {}], y in [{}, {}]",
+            a.x_min,
+            a.x_max,
+            a.y_min,
+            a.y_max
+        );
+    }
+    let (points, turn_index, label) = match a.model.as_str() {
+        "car" => (
+            map_model(&Ocp::new(CarDesign::new(CarLike::unit()), a.intervals)?, &a)?,
+            1,
+            "curvature c",
+        ),
+        "unicycle" => (
+            map_model(
+                &Ocp::new(UnicycleDesign::full_state(Unicycle::paper()), a.intervals)?,
+                &a,
+            )?,
+            0,
+            "u1 (u1 − u2 turns)",
+        ),
+        other => bail!("unknown model `{other}` (expected unicycle, car)"),
+    };
+    fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create output directory {}", a.out.display()))?;
+    write_atomically(
+        &a.out.join("feedback_map.json"),
+        serde_json::to_string_pretty(&points)?.as_bytes(),
+    )?;
+    let turns: Vec<(f64, f64, f64)> = points
+        .iter()
+        .map(|p| {
+            let turn = if a.model == "unicycle" {
+                p.control[0] - p.control[1]
+            } else {
+                p.control[turn_index]
+            };
+            (p.state[0], p.state[1], turn)
+        })
+        .collect();
+    plots::feedback_map(
+        &a.out.join("feedback_map.svg"),
+        &format!(
+            "{} feedback at θ = {:.3}: sign of the turn ({label})",
+            a.model, a.theta
+        ),
+        &turns,
+    )?;
+    println!(
+        "{} states evaluated; wrote {}",
+        points.len(),
+        a.out.display()
+    );
+    Ok(())
 }
 
 /// A scenario: every field optional, flags override the file.
@@ -267,6 +427,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(args),
+        Command::FeedbackMap(args) => feedback_map(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

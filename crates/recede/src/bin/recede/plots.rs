@@ -247,3 +247,38 @@ pub fn write_all(
         &[("solve", ms)],
     )
 }
+
+/// Grid states coloured by the sign of the turn they command: blue left
+/// (positive), red right (negative), grey straight.
+pub fn feedback_map(path: &Path, title: &str, points: &[(f64, f64, f64)]) -> Result<()> {
+    let (x0, x1) = range(points.iter().map(|p| p.0));
+    let (y0, y1) = range(points.iter().map(|p| p.1));
+    let root = SVGBackend::new(path, (640, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 15))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x")
+        .y_desc("y")
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(points.iter().map(|&(x, y, turn)| {
+            let color = if turn > 1e-6 {
+                COLORS[0]
+            } else if turn < -1e-6 {
+                COLORS[1]
+            } else {
+                RGBColor(150, 150, 150)
+            };
+            Circle::new((x, y), 6, color.filled())
+        }))
+        .map_err(err)?;
+    root.present().map_err(err)
+}
