@@ -31,6 +31,38 @@ fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A white canvas with a captioned, labelled cartesian chart on it.
+fn chart<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    font: u32,
+    x: (f64, f64),
+    y: (f64, f64),
+    labels: (&str, &str),
+) -> Result<
+    ChartContext<
+        'a,
+        SVGBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+> {
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", font))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(labels.0)
+        .y_desc(labels.1)
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 /// The path in the plane with headings every few steps, the origin, and
 /// (for the car) the minimum-radius semicircles and the S3 lines.
 pub fn trajectory(run: &MpcRun, path: &Path, title: &str, r_min: Option<f64>) -> Result<()> {
@@ -56,20 +88,7 @@ pub fn trajectory(run: &MpcRun, path: &Path, title: &str, r_min: Option<f64>) ->
         (x0, x1) = (c - 0.5 * h, c + 0.5 * h);
     }
     let root = SVGBackend::new(path, (640, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("x")
-        .y_desc("y")
-        .draw()
-        .map_err(err)?;
+    let mut chart = chart(&root, title, 18, (x0, x1), (y0, y1), ("x", "y"))?;
     if let Some(r) = r_min {
         for sign in [1.0, -1.0] {
             let arc: Vec<(f64, f64)> = (0..=100)
@@ -131,20 +150,7 @@ pub fn series(
     let (t0, t1) = range(t.iter().copied());
     let (v0, v1) = range(data.iter().flat_map(|(_, v)| v.iter().copied()));
     let root = SVGBackend::new(path, (720, 360)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(55)
-        .build_cartesian_2d(t0..t1, v0..v1)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc(y_label)
-        .draw()
-        .map_err(err)?;
+    let mut chart = chart(&root, title, 18, (t0, t1), (v0, v1), ("t (s)", y_label))?;
     for (k, (name, v)) in data.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
         chart
@@ -254,20 +260,7 @@ pub fn feedback_map(path: &Path, title: &str, points: &[(f64, f64, f64)]) -> Res
     let (x0, x1) = range(points.iter().map(|p| p.0));
     let (y0, y1) = range(points.iter().map(|p| p.1));
     let root = SVGBackend::new(path, (640, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 15))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("x")
-        .y_desc("y")
-        .draw()
-        .map_err(err)?;
+    let mut chart = chart(&root, title, 15, (x0, x1), (y0, y1), ("x", "y"))?;
     chart
         .draw_series(points.iter().map(|&(x, y, turn)| {
             let color = if turn > 1e-6 {
