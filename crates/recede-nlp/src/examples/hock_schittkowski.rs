@@ -1,0 +1,392 @@
+//! A set of Hock–Schittkowski test problems with known optima, their
+//! derivatives exact by hyper-dual numbers.
+//!
+//! Each problem is one function computing `[f, g_1, …, g_m]` over
+//! [`HyperDual64`]; the gradient and Jacobian come from one forward sweep
+//! per variable, the Hessian of the Lagrangian from one sweep per pair.
+//! Dense structure; at most [`MAX_VARIABLES`] variables and
+//! [`MAX_CONSTRAINTS`] constraints, so evaluations need no allocation.
+
+use num_dual::{DualNum, HyperDual64};
+
+use crate::error::EvalError;
+use crate::problem::{Nlp, NlpDims};
+
+/// Largest number of variables of a problem in the set.
+pub const MAX_VARIABLES: usize = 4;
+/// Largest number of constraints of a problem in the set.
+pub const MAX_CONSTRAINTS: usize = 3;
+
+type H = HyperDual64;
+/// `x ↦ [f(x), g(x)]`.
+type Functions = fn(&[H], &mut [H]);
+
+/// One problem of the set.
+#[derive(Debug, Clone)]
+pub struct HsProblem {
+    /// `"hs006"`, ….
+    pub name: &'static str,
+    functions: Functions,
+    n: usize,
+    m: usize,
+    zl: [f64; MAX_VARIABLES],
+    zu: [f64; MAX_VARIABLES],
+    gl: [f64; MAX_CONSTRAINTS],
+    gu: [f64; MAX_CONSTRAINTS],
+    x0: [f64; MAX_VARIABLES],
+    /// The known optimal value.
+    pub optimal_value: f64,
+    /// The known (unique) minimiser, first `n` entries.
+    pub minimiser: [f64; MAX_VARIABLES],
+}
+
+const FREE: f64 = f64::INFINITY;
+
+fn c(v: f64) -> H {
+    H::from(v)
+}
+
+fn hs006(x: &[H], out: &mut [H]) {
+    out[0] = (c(1.0) - x[0]) * (c(1.0) - x[0]);
+    out[1] = (x[1] - x[0] * x[0]) * 10.0;
+}
+
+fn hs007(x: &[H], out: &mut [H]) {
+    let a = c(1.0) + x[0] * x[0];
+    out[0] = a.ln() - x[1];
+    out[1] = a * a + x[1] * x[1] - 4.0;
+}
+
+fn hs010(x: &[H], out: &mut [H]) {
+    out[0] = x[0] - x[1];
+    out[1] = x[0] * x[0] * -3.0 + x[0] * x[1] * 2.0 - x[1] * x[1] + 1.0;
+}
+
+fn hs014(x: &[H], out: &mut [H]) {
+    out[0] = (x[0] - 2.0) * (x[0] - 2.0) + (x[1] - 1.0) * (x[1] - 1.0);
+    out[1] = x[0] - x[1] * 2.0 + 1.0;
+    out[2] = c(1.0) - x[0] * x[0] * 0.25 - x[1] * x[1];
+}
+
+fn hs035(x: &[H], out: &mut [H]) {
+    let (a, b, d) = (x[0], x[1], x[2]);
+    out[0] = c(9.0) - a * 8.0 - b * 6.0 - d * 4.0
+        + a * a * 2.0
+        + b * b * 2.0
+        + d * d
+        + a * b * 2.0
+        + a * d * 2.0;
+    out[1] = c(3.0) - a - b - d * 2.0;
+}
+
+fn hs039(x: &[H], out: &mut [H]) {
+    out[0] = -x[0];
+    out[1] = x[1] - x[0] * x[0] * x[0] - x[2] * x[2];
+    out[2] = x[0] * x[0] - x[1] - x[3] * x[3];
+}
+
+fn hs040(x: &[H], out: &mut [H]) {
+    out[0] = -(x[0] * x[1] * x[2] * x[3]);
+    out[1] = x[0] * x[0] * x[0] + x[1] * x[1] - 1.0;
+    out[2] = x[0] * x[0] * x[3] - x[2];
+    out[3] = x[3] * x[3] - x[1];
+}
+
+fn hs043(x: &[H], out: &mut [H]) {
+    let (a, b, d, e) = (x[0], x[1], x[2], x[3]);
+    out[0] = a * a + b * b + d * d * 2.0 + e * e - a * 5.0 - b * 5.0 - d * 21.0 + e * 7.0;
+    out[1] = c(8.0) - a * a - b * b - d * d - e * e - a + b - d + e;
+    out[2] = c(10.0) - a * a - b * b * 2.0 - d * d - e * e * 2.0 + a + e;
+    out[3] = c(5.0) - a * a * 2.0 - b * b - d * d - a * 2.0 + b + e;
+}
+
+fn hs076(x: &[H], out: &mut [H]) {
+    let (a, b, d, e) = (x[0], x[1], x[2], x[3]);
+    out[0] = a * a + b * b * 0.5 + d * d + e * e * 0.5 - a * d + d * e - a - b * 3.0 + d - e;
+    out[1] = c(5.0) - a - b * 2.0 - d - e;
+    out[2] = c(4.0) - a * 3.0 - b - d * 2.0 + e;
+    out[3] = b + d * 4.0 - 1.5;
+}
+
+fn pad<const K: usize>(v: &[f64], fill: f64) -> [f64; K] {
+    let mut a = [fill; K];
+    a[..v.len()].copy_from_slice(v);
+    a
+}
+
+#[allow(clippy::too_many_arguments)]
+fn problem(
+    name: &'static str,
+    functions: Functions,
+    bounds: (&[f64], &[f64]),
+    constraint_bounds: (&[f64], &[f64]),
+    x0: &[f64],
+    optimal_value: f64,
+    minimiser: &[f64],
+) -> HsProblem {
+    HsProblem {
+        name,
+        functions,
+        n: x0.len(),
+        m: constraint_bounds.0.len(),
+        zl: pad(bounds.0, -FREE),
+        zu: pad(bounds.1, FREE),
+        gl: pad(constraint_bounds.0, 0.0),
+        gu: pad(constraint_bounds.1, 0.0),
+        x0: pad(x0, 0.0),
+        optimal_value,
+        minimiser: pad(minimiser, 0.0),
+    }
+}
+
+/// Nine problems of Hock & Schittkowski (1981) from their standard starts:
+/// 6, 7, 10, 14, 35, 39, 40, 43 (Rosen–Suzuki) and 76. Equalities and
+/// inequalities, bounds, and Lagrangian Hessians that are indefinite (7,
+/// 10, 39, 40) or singular (6, 10) along the way. (HS071 is
+/// [`super::Hs071`].)
+pub fn hock_schittkowski() -> Vec<HsProblem> {
+    let free2 = (&[-FREE; 2][..], &[FREE; 2][..]);
+    let free4 = (&[-FREE; 4][..], &[FREE; 4][..]);
+    let s7 = 3f64.sqrt();
+    let s = 7f64.sqrt();
+    vec![
+        problem(
+            "hs006",
+            hs006,
+            free2,
+            (&[0.0], &[0.0]),
+            &[-1.2, 1.0],
+            0.0,
+            &[1.0, 1.0],
+        ),
+        problem(
+            "hs007",
+            hs007,
+            free2,
+            (&[0.0], &[0.0]),
+            &[2.0, 2.0],
+            -s7,
+            &[0.0, s7],
+        ),
+        problem(
+            "hs010",
+            hs010,
+            free2,
+            (&[0.0], &[FREE]),
+            &[-10.0, 10.0],
+            -1.0,
+            &[0.0, 1.0],
+        ),
+        problem(
+            "hs014",
+            hs014,
+            free2,
+            (&[0.0, 0.0], &[0.0, FREE]),
+            &[2.0, 2.0],
+            9.0 - 2.875 * s,
+            &[0.5 * (s - 1.0), 0.25 * (s + 1.0)],
+        ),
+        problem(
+            "hs035",
+            hs035,
+            (&[0.0; 3], &[FREE; 3]),
+            (&[0.0], &[FREE]),
+            &[0.5; 3],
+            1.0 / 9.0,
+            &[4.0 / 3.0, 7.0 / 9.0, 4.0 / 9.0],
+        ),
+        problem(
+            "hs039",
+            hs039,
+            free4,
+            (&[0.0; 2], &[0.0; 2]),
+            &[2.0; 4],
+            -1.0,
+            &[1.0, 1.0, 0.0, 0.0],
+        ),
+        problem(
+            "hs040",
+            hs040,
+            free4,
+            (&[0.0; 3], &[0.0; 3]),
+            &[0.8; 4],
+            -0.25,
+            &[
+                2f64.powf(-1.0 / 3.0),
+                2f64.powf(-0.5),
+                2f64.powf(-11.0 / 12.0),
+                2f64.powf(-0.25),
+            ],
+        ),
+        problem(
+            "hs043",
+            hs043,
+            free4,
+            (&[0.0; 3], &[FREE; 3]),
+            &[0.0; 4],
+            -44.0,
+            &[0.0, 1.0, 2.0, -1.0],
+        ),
+        problem(
+            "hs076",
+            hs076,
+            (&[0.0; 4], &[FREE; 4]),
+            (&[0.0; 3], &[FREE; 3]),
+            &[0.5; 4],
+            -103.0 / 22.0,
+            &[3.0 / 11.0, 23.0 / 11.0, 0.0, 6.0 / 11.0],
+        ),
+    ]
+}
+
+impl HsProblem {
+    /// Evaluates `[f, g]` with the seeds already in `x`.
+    fn sweep(&self, x: &[H; MAX_VARIABLES], out: &mut [H; MAX_CONSTRAINTS + 1]) {
+        (self.functions)(&x[..self.n], &mut out[..=self.m]);
+    }
+
+    fn point(&self, z: &[f64]) -> [H; MAX_VARIABLES] {
+        let mut x = [H::from(0.0); MAX_VARIABLES];
+        for (xi, &zi) in x.iter_mut().zip(z) {
+            *xi = H::from(zi);
+        }
+        x
+    }
+
+    /// Values of `[f, g]`.
+    fn values(&self, z: &[f64]) -> [f64; MAX_CONSTRAINTS + 1] {
+        let mut out = [H::from(0.0); MAX_CONSTRAINTS + 1];
+        self.sweep(&self.point(z), &mut out);
+        out.map(|o| o.re)
+    }
+
+    /// Column `j` of the derivative of `[f, g]`.
+    fn column(&self, z: &[f64], j: usize) -> [f64; MAX_CONSTRAINTS + 1] {
+        let mut x = self.point(z);
+        x[j].eps1 = 1.0;
+        let mut out = [H::from(0.0); MAX_CONSTRAINTS + 1];
+        self.sweep(&x, &mut out);
+        out.map(|o| o.eps1)
+    }
+}
+
+fn finite(what: &'static str, v: &[f64]) -> Result<(), EvalError> {
+    EvalError::check(what, v)
+}
+
+impl Nlp for HsProblem {
+    fn dims(&self) -> NlpDims {
+        NlpDims {
+            n: self.n,
+            m: self.m,
+            nnz_jacobian: self.n * self.m,
+            nnz_hessian: self.n * (self.n + 1) / 2,
+        }
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.copy_from_slice(&self.zl[..self.n]);
+        upper.copy_from_slice(&self.zu[..self.n]);
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.copy_from_slice(&self.gl[..self.m]);
+        upper.copy_from_slice(&self.gu[..self.m]);
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        z.copy_from_slice(&self.x0[..self.n]);
+    }
+    fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        for (k, (r, c)) in rows.iter_mut().zip(cols.iter_mut()).enumerate() {
+            *r = k / self.n;
+            *c = k % self.n;
+        }
+    }
+    fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        let mut k = 0;
+        for i in 0..self.n {
+            for j in 0..=i {
+                rows[k] = i;
+                cols[k] = j;
+                k += 1;
+            }
+        }
+    }
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        let f = self.values(z)[0];
+        finite("objective", &[f]).map(|()| f)
+    }
+    fn gradient(&mut self, z: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
+        for (j, gj) in grad.iter_mut().enumerate() {
+            *gj = self.column(z, j)[0];
+        }
+        finite("gradient", grad)
+    }
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        g.copy_from_slice(&self.values(z)[1..=self.m]);
+        finite("constraints", g)
+    }
+    fn jacobian_values(&mut self, z: &[f64], values: &mut [f64]) -> Result<(), EvalError> {
+        for j in 0..self.n {
+            let col = self.column(z, j);
+            for i in 0..self.m {
+                values[i * self.n + j] = col[i + 1];
+            }
+        }
+        finite("jacobian", values)
+    }
+    fn hessian_values(
+        &mut self,
+        z: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), EvalError> {
+        let mut k = 0;
+        for i in 0..self.n {
+            for j in 0..=i {
+                let mut x = self.point(z);
+                x[i].eps1 = 1.0;
+                x[j].eps2 = 1.0;
+                let mut out = [H::from(0.0); MAX_CONSTRAINTS + 1];
+                self.sweep(&x, &mut out);
+                values[k] = sigma * out[0].eps1eps2
+                    + lambda
+                        .iter()
+                        .zip(&out[1..])
+                        .map(|(l, o)| l * o.eps1eps2)
+                        .sum::<f64>();
+                k += 1;
+            }
+        }
+        finite("hessian", values)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{CheckOptions, check_derivatives};
+
+    #[test]
+    fn derivatives_match_finite_differences_and_optima_are_feasible() {
+        for mut p in hock_schittkowski() {
+            let d = p.dims();
+            let z: Vec<f64> = (0..d.n).map(|j| 0.3 + 0.17 * j as f64).collect();
+            let lambda: Vec<f64> = (0..d.m).map(|i| 0.5 - 0.4 * i as f64).collect();
+            let report = check_derivatives(&mut p, &z, &lambda, &CheckOptions::default()).unwrap();
+            assert!(report.passed(), "{}: {report}", p.name);
+            // The stated optimum is feasible and has the stated value.
+            let x = p.minimiser;
+            let f = p.objective(&x[..d.n]).unwrap();
+            assert!((f - p.optimal_value).abs() < 1e-12, "{}: f = {f}", p.name);
+            let mut g = vec![0.0; d.m];
+            p.constraints(&x[..d.n], &mut g).unwrap();
+            for (i, gi) in g.iter().enumerate() {
+                assert!(
+                    *gi >= p.gl[i] - 1e-12 && *gi <= p.gu[i] + 1e-12,
+                    "{}: g[{i}] = {gi}",
+                    p.name
+                );
+            }
+        }
+    }
+}
