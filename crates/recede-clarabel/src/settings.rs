@@ -1,0 +1,192 @@
+//! Settings of the SQP solver: the common ones plus its own, with defaults
+//! and a builder.
+
+use recede_nlp::{CommonSettings, SolveError};
+
+/// The curvature model in the QP subproblems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HessianModel {
+    /// The exact Hessian of the Lagrangian, made positive definite block by
+    /// block: each dense block (a connected component of the Hessian's
+    /// sparsity graph) is eigen-decomposed with faer and its eigenvalues
+    /// replaced by `max(|λ|, min_curvature)`. Blocks that are already
+    /// positive definite are used unchanged, so convex problems see their
+    /// true Hessian.
+    Exact,
+    /// Damped (Powell) BFGS per block, started from the identity. Needs no
+    /// second derivatives.
+    DampedBfgs,
+}
+
+/// How a step is accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Globalisation {
+    /// Backtracking on the l1 exact-penalty merit function
+    /// `f + ν Σ violation(g)` with an Armijo test, and optionally a
+    /// second-order correction when the full step is rejected.
+    L1MeritLineSearch,
+    /// Backtracking with the filter of Fletcher & Leyffer in Wächter &
+    /// Biegler's form (Ipopt's): a trial must improve the violation or the
+    /// objective enough and not be dominated by an earlier point. No
+    /// penalty parameter to tune, which matters when the violation is tiny
+    /// and the objective must rise to remove it. When the filter refuses
+    /// every step length, the l1 merit test is tried along the same step.
+    Filter,
+    /// Take every full step (no safeguard): for warm-started, real-time use.
+    FullStep,
+}
+
+/// Settings of [`crate::SqpSolver`].
+///
+/// ```
+/// use recede_clarabel::{HessianModel, SqpSettings};
+/// let s = SqpSettings::default().hessian(HessianModel::DampedBfgs).second_order_correction(false);
+/// assert!(s.validate().is_ok());
+/// assert!(SqpSettings::default().min_curvature(-1.0).validate().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct SqpSettings {
+    /// Tolerances, iteration and time limits, verbosity.
+    pub common: CommonSettings,
+    /// Curvature model.
+    pub hessian: HessianModel,
+    /// Smallest eigenvalue a convexified Hessian block keeps (default 1e-8).
+    pub min_curvature: f64,
+    /// Step acceptance.
+    pub globalisation: Globalisation,
+    /// Try a second-order correction when the full step is rejected
+    /// (counters the Maratos effect; default on).
+    pub second_order_correction: bool,
+    /// Real-time iteration: one QP per call, full step (acados' RTI). The
+    /// status is `Solved` only if the KKT tolerances hold after the step.
+    pub real_time_iteration: bool,
+    /// KKT tolerance under which a stalled solve reports `AlmostSolved`.
+    pub acceptable_tolerance: f64,
+    /// Largest l1 penalty (merit and elastic mode) before a persistently
+    /// inconsistent linearisation is declared infeasible.
+    pub max_penalty: f64,
+    /// Iteration limit of one QP (Clarabel's `max_iter`).
+    pub qp_max_iterations: u32,
+    /// Clarabel's gap and feasibility tolerances.
+    pub qp_tolerance: f64,
+}
+
+impl Default for SqpSettings {
+    /// Common defaults, exact Hessian, l1 line search with second-order
+    /// correction, no RTI, acceptable tolerance 1e-6, penalty up to 1e8, QPs
+    /// to 1e-12 in at most 200 iterations (looser QPs leave
+    /// linearisation errors near a solution that the merit function sees
+    /// as violation, and the line search stalls: seen on HS010 with BFGS at
+    /// 1e-10).
+    fn default() -> Self {
+        Self {
+            common: CommonSettings::default(),
+            hessian: HessianModel::Exact,
+            min_curvature: 1e-8,
+            globalisation: Globalisation::Filter,
+            second_order_correction: true,
+            real_time_iteration: false,
+            acceptable_tolerance: 1e-6,
+            max_penalty: 1e8,
+            qp_max_iterations: 200,
+            qp_tolerance: 1e-12,
+        }
+    }
+}
+
+impl SqpSettings {
+    /// Sets the common settings.
+    pub fn common(mut self, common: CommonSettings) -> Self {
+        self.common = common;
+        self
+    }
+
+    /// Sets the curvature model.
+    pub fn hessian(mut self, model: HessianModel) -> Self {
+        self.hessian = model;
+        self
+    }
+
+    /// Sets the eigenvalue floor of convexified blocks.
+    pub fn min_curvature(mut self, v: f64) -> Self {
+        self.min_curvature = v;
+        self
+    }
+
+    /// Sets the step acceptance.
+    pub fn globalisation(mut self, g: Globalisation) -> Self {
+        self.globalisation = g;
+        self
+    }
+
+    /// Turns the second-order correction on or off.
+    pub fn second_order_correction(mut self, on: bool) -> Self {
+        self.second_order_correction = on;
+        self
+    }
+
+    /// Real-time iteration: one full SQP step per call.
+    pub fn real_time_iteration(mut self, on: bool) -> Self {
+        self.real_time_iteration = on;
+        self
+    }
+
+    /// Sets the acceptable KKT tolerance.
+    pub fn acceptable_tolerance(mut self, v: f64) -> Self {
+        self.acceptable_tolerance = v;
+        self
+    }
+
+    /// Sets the largest penalty.
+    pub fn max_penalty(mut self, v: f64) -> Self {
+        self.max_penalty = v;
+        self
+    }
+
+    /// Sets the QP iteration limit.
+    pub fn qp_max_iterations(mut self, n: u32) -> Self {
+        self.qp_max_iterations = n;
+        self
+    }
+
+    /// Sets the QP tolerance.
+    pub fn qp_tolerance(mut self, v: f64) -> Self {
+        self.qp_tolerance = v;
+        self
+    }
+
+    /// Checks every value, naming the first bad one.
+    pub fn validate(&self) -> Result<(), SolveError> {
+        self.common.validate()?;
+        let positive = [
+            ("min_curvature", self.min_curvature),
+            ("acceptable_tolerance", self.acceptable_tolerance),
+            ("max_penalty", self.max_penalty),
+            ("qp_tolerance", self.qp_tolerance),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(name, v, "must be finite and > 0"));
+            }
+        }
+        if self.acceptable_tolerance < self.common.tolerance {
+            return Err(invalid(
+                "acceptable_tolerance",
+                self.acceptable_tolerance,
+                "must be >= tolerance",
+            ));
+        }
+        if self.qp_max_iterations == 0 {
+            return Err(invalid("qp_max_iterations", 0.0, "must be >= 1"));
+        }
+        Ok(())
+    }
+}
+
+fn invalid(name: &str, v: f64, reason: &str) -> SolveError {
+    SolveError::InvalidSetting {
+        name: name.to_string(),
+        value: v.to_string(),
+        reason: reason.to_string(),
+    }
+}

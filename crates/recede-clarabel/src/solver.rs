@@ -1,0 +1,934 @@
+//! `SqpSolver`: the SQP iteration (state and workspace apart from the QP
+//! and Hessian kernels).
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::time::Instant;
+
+use recede_nlp::{
+    CommonSettings, EvalCounts, EvalError, Nlp, NlpDims, NlpError, NlpProblemData, Solution,
+    SolveError, Solver, SolverStats, Status, WarmStart,
+};
+
+use crate::blocks::BlockHessian;
+use crate::filter::{Filter, Verdict};
+use crate::kkt::{KktPoint, l1_violation};
+use crate::observer::{IterationStats, SqpObserver};
+use crate::qp::{Qp, QpStatus};
+use crate::qp_hessian::QpHessian;
+use crate::settings::{Globalisation, HessianModel, SqpSettings};
+
+/// Armijo constant of the merit line search.
+const ARMIJO: f64 = 1e-4;
+/// Smallest step length before the line search gives up.
+const MIN_STEP: f64 = 1e-12;
+
+/// A sequential-quadratic-programming solver whose QPs Clarabel solves.
+///
+/// ```
+/// use recede_clarabel::SqpSolver;
+/// use recede_nlp::{examples::Hs071, Solver};
+/// let sol = SqpSolver::default().solve(&mut Hs071::new(), None).unwrap();
+/// assert!(sol.status.is_success());
+/// assert!((sol.objective - Hs071::OPTIMAL_VALUE).abs() < 1e-6);
+/// ```
+#[derive(Default)]
+pub struct SqpSolver {
+    settings: SqpSettings,
+    observer: Option<Box<dyn SqpObserver>>,
+    history: Vec<IterationStats>,
+    work: Option<Workspace>,
+}
+
+impl SqpSolver {
+    /// A solver with `settings`, checked.
+    pub fn new(settings: SqpSettings) -> Result<Self, SolveError> {
+        settings.validate()?;
+        Ok(Self {
+            settings,
+            ..Self::default()
+        })
+    }
+
+    /// The settings in force.
+    pub fn sqp_settings(&self) -> &SqpSettings {
+        &self.settings
+    }
+
+    /// Mutable settings (checked again at the next solve).
+    pub fn sqp_settings_mut(&mut self) -> &mut SqpSettings {
+        &mut self.settings
+    }
+
+    /// Sends every iteration's statistics to `observer`.
+    pub fn set_observer(&mut self, observer: Box<dyn SqpObserver>) {
+        self.observer = Some(observer);
+    }
+
+    /// The statistics of every iteration of the last solve.
+    pub fn history(&self) -> &[IterationStats] {
+        &self.history
+    }
+}
+
+/// What of an NLP's static data decides the QP layout.
+#[derive(Debug, Clone, PartialEq)]
+struct StructureKey {
+    dims: NlpDims,
+    jacobian: (Vec<usize>, Vec<usize>),
+    hessian: (Vec<usize>, Vec<usize>),
+    /// Per constraint, then per variable: which bounds are finite/equal.
+    bound_kinds: Vec<u8>,
+}
+
+impl StructureKey {
+    fn of(d: &NlpProblemData) -> Self {
+        let kind = |l: f64, u: f64| {
+            if l == u {
+                4
+            } else {
+                u8::from(l.is_finite()) | (u8::from(u.is_finite()) << 1)
+            }
+        };
+        let bound_kinds =
+            d.gl.iter()
+                .zip(&d.gu)
+                .chain(d.zl.iter().zip(&d.zu))
+                .map(|(&l, &u)| kind(l, u))
+                .collect();
+        Self {
+            dims: d.dims,
+            jacobian: (d.jac_rows.clone(), d.jac_cols.clone()),
+            hessian: (d.hess_rows.clone(), d.hess_cols.clone()),
+            bound_kinds,
+        }
+    }
+}
+
+/// Vectors of one solve, allocated once per structure.
+struct Vectors {
+    z: Vec<f64>,
+    trial: Vec<f64>,
+    d: Vec<f64>,
+    grad: Vec<f64>,
+    grad_new: Vec<f64>,
+    g: Vec<f64>,
+    g_trial: Vec<f64>,
+    g_soc: Vec<f64>,
+    jac: Vec<f64>,
+    jac_new: Vec<f64>,
+    hess: Vec<f64>,
+    lambda: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    lambda_qp: Vec<f64>,
+    lower_qp: Vec<f64>,
+    upper_qp: Vec<f64>,
+    s: Vec<f64>,
+    y: Vec<f64>,
+    work: Vec<f64>,
+}
+
+impl Vectors {
+    fn new(d: NlpDims) -> Self {
+        let (n, m) = (d.n, d.m);
+        Self {
+            z: vec![0.0; n],
+            trial: vec![0.0; n],
+            d: vec![0.0; n],
+            grad: vec![0.0; n],
+            grad_new: vec![0.0; n],
+            g: vec![0.0; m],
+            g_trial: vec![0.0; m],
+            g_soc: vec![0.0; m],
+            jac: vec![0.0; d.nnz_jacobian],
+            jac_new: vec![0.0; d.nnz_jacobian],
+            hess: vec![0.0; d.nnz_hessian],
+            lambda: vec![0.0; m],
+            lower: vec![0.0; n],
+            upper: vec![0.0; n],
+            lambda_qp: vec![0.0; m],
+            lower_qp: vec![0.0; n],
+            upper_qp: vec![0.0; n],
+            s: vec![0.0; n],
+            y: vec![0.0; n],
+            work: vec![0.0; n],
+        }
+    }
+}
+
+/// Everything kept between solves of NLPs of one structure: the Hessian
+/// blocks, the two QPs (the elastic one built when first needed) and the
+/// vectors.
+struct Workspace {
+    key: StructureKey,
+    blocks: BlockHessian,
+    hessian: QpHessian,
+    normal: Qp,
+    elastic: Option<Qp>,
+    v: Vectors,
+}
+
+impl Workspace {
+    fn new(data: &NlpProblemData, key: StructureKey, s: &SqpSettings) -> Result<Self, SolveError> {
+        let blocks = BlockHessian::new(data.dims.n, &data.hess_rows, &data.hess_cols);
+        let hessian = QpHessian::new(data, &blocks);
+        let normal = Qp::new(data, &hessian, false, s.qp_tolerance, s.qp_max_iterations)?;
+        Ok(Self {
+            key,
+            blocks,
+            hessian,
+            normal,
+            elastic: None,
+            v: Vectors::new(data.dims),
+        })
+    }
+}
+
+/// Why the iteration stopped early.
+enum Stop {
+    /// A callback returned an error at an accepted point.
+    Eval,
+    /// A callback panicked.
+    Panic(String),
+    /// Clarabel could not be set up.
+    Backend(SolveError),
+}
+
+/// The NLP behind panic and finiteness guards, with counts.
+struct Guarded<'a> {
+    nlp: &'a mut dyn Nlp,
+    counts: EvalCounts,
+}
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "non-string panic payload".to_string())
+}
+
+impl Guarded<'_> {
+    fn call<T>(
+        &mut self,
+        f: impl FnOnce(&mut dyn Nlp) -> Result<T, EvalError>,
+    ) -> Result<Result<T, EvalError>, Stop> {
+        let nlp = &mut *self.nlp;
+        catch_unwind(AssertUnwindSafe(|| f(nlp))).map_err(|p| Stop::Panic(panic_message(&*p)))
+    }
+
+    fn objective(&mut self, z: &[f64]) -> Result<Result<f64, EvalError>, Stop> {
+        self.counts.objective += 1;
+        self.call(|nlp| {
+            let f = nlp.objective(z)?;
+            EvalError::check("objective", &[f]).map(|()| f)
+        })
+    }
+
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<Result<(), EvalError>, Stop> {
+        self.counts.constraints += 1;
+        self.call(|nlp| {
+            nlp.constraints(z, g)?;
+            EvalError::check("constraints", g)
+        })
+    }
+
+    fn gradient(&mut self, z: &[f64], out: &mut [f64]) -> Result<Result<(), EvalError>, Stop> {
+        self.counts.gradient += 1;
+        self.call(|nlp| {
+            nlp.gradient(z, out)?;
+            EvalError::check("gradient", out)
+        })
+    }
+
+    fn jacobian(&mut self, z: &[f64], out: &mut [f64]) -> Result<Result<(), EvalError>, Stop> {
+        self.counts.jacobian += 1;
+        self.call(|nlp| {
+            nlp.jacobian_values(z, out)?;
+            EvalError::check("jacobian", out)
+        })
+    }
+
+    fn hessian(
+        &mut self,
+        z: &[f64],
+        lambda: &[f64],
+        out: &mut [f64],
+    ) -> Result<Result<(), EvalError>, Stop> {
+        self.counts.hessian += 1;
+        self.call(|nlp| {
+            nlp.hessian_values(z, 1.0, lambda, out)?;
+            EvalError::check("hessian", out)
+        })
+    }
+}
+
+/// `Ok(())` or stop with [`Stop::Eval`].
+fn required(r: Result<Result<(), EvalError>, Stop>) -> Result<(), Stop> {
+    match r? {
+        Ok(()) => Ok(()),
+        Err(_) => Err(Stop::Eval),
+    }
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |a, x| a.max(x.abs()))
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `out = grad + Jᵀ λ`.
+fn lagrangian_gradient(
+    d: &NlpProblemData,
+    grad: &[f64],
+    jac: &[f64],
+    lambda: &[f64],
+    out: &mut [f64],
+) {
+    out.copy_from_slice(grad);
+    for ((&r, &c), &v) in d.jac_rows.iter().zip(&d.jac_cols).zip(jac) {
+        out[c] += v * lambda[r];
+    }
+}
+
+fn check_length(what: &'static str, expected: usize, got: usize) -> Result<(), SolveError> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(NlpError::DimensionMismatch {
+            what,
+            expected,
+            got,
+        }
+        .into())
+    }
+}
+
+/// The state of one solve, borrowed from the solver.
+struct Run<'a> {
+    s: &'a SqpSettings,
+    data: &'a NlpProblemData,
+    w: &'a mut Workspace,
+    nlp: Guarded<'a>,
+    history: &'a mut Vec<IterationStats>,
+    observer: Option<&'a mut Box<dyn SqpObserver>>,
+    start: Instant,
+    objective: f64,
+    iterations: usize,
+}
+
+impl Run<'_> {
+    fn record(&mut self, stats: IterationStats) {
+        self.history.push(stats);
+        if let Some(o) = self.observer.as_mut() {
+            o.observe(&stats);
+        }
+    }
+
+    /// Evaluates `f`, `g` at `trial`; `None` if a callback refused.
+    fn evaluate_trial(&mut self) -> Result<Option<(f64, f64)>, Stop> {
+        let v = &mut self.w.v;
+        let Ok(f) = self.nlp.objective(&v.trial)? else {
+            return Ok(None);
+        };
+        if self.nlp.constraints(&v.trial, &mut v.g_trial)?.is_err() {
+            return Ok(None);
+        }
+        Ok(Some((f, l1_violation(self.data, &v.g_trial))))
+    }
+
+    /// `trial = clamp(z + α d)` onto the bounds (the QP keeps `z + d`
+    /// inside them up to its tolerance).
+    fn set_trial(&mut self, alpha: f64, step: StepKind) {
+        let d = self.data;
+        let v = &mut self.w.v;
+        let dir = match step {
+            StepKind::Newton => &v.d,
+            StepKind::Corrected => &v.s,
+        };
+        for (j, t) in v.trial.iter_mut().enumerate() {
+            *t = (v.z[j] + alpha * dir[j]).clamp(d.zl[j], d.zu[j]);
+        }
+    }
+
+    fn iterate(&mut self, warm: Option<&WarmStart>) -> Result<Status, Stop> {
+        let s = self.s;
+        let data = self.data;
+        let common: &CommonSettings = &s.common;
+        {
+            let v = &mut self.w.v;
+            match warm {
+                Some(ws) => {
+                    v.z.copy_from_slice(&ws.z);
+                    match &ws.lambda {
+                        Some(l) => v.lambda.copy_from_slice(l),
+                        None => v.lambda.fill(0.0),
+                    }
+                    match &ws.bound_multipliers {
+                        Some((l, u)) => {
+                            v.lower.copy_from_slice(l);
+                            v.upper.copy_from_slice(u);
+                        }
+                        None => {
+                            v.lower.fill(0.0);
+                            v.upper.fill(0.0);
+                        }
+                    }
+                }
+                None => {
+                    v.z.copy_from_slice(&data.z0);
+                    v.lambda.fill(0.0);
+                    v.lower.fill(0.0);
+                    v.upper.fill(0.0);
+                }
+            }
+            for j in 0..v.z.len() {
+                v.z[j] = v.z[j].clamp(data.zl[j], data.zu[j]);
+            }
+        }
+        {
+            let v = &mut self.w.v;
+            self.objective = match self.nlp.objective(&v.z)? {
+                Ok(f) => f,
+                Err(_) => return Err(Stop::Eval),
+            };
+            required(self.nlp.constraints(&v.z, &mut v.g))?;
+            required(self.nlp.gradient(&v.z, &mut v.grad))?;
+            required(self.nlp.jacobian(&v.z, &mut v.jac))?;
+            match s.hessian {
+                HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
+                HessianModel::DampedBfgs => self.w.blocks.set_identity(1.0),
+            }
+        }
+        let line_search = s.globalisation != Globalisation::FullStep && !s.real_time_iteration;
+        let mut filter = Filter::default();
+        filter.reset(l1_violation(data, &self.w.v.g));
+        let mut use_filter = s.globalisation == Globalisation::Filter;
+        let mut penalty = 0.0_f64;
+        let mut elastic_penalty = 0.0_f64;
+        let mut stats = IterationStats::default();
+        loop {
+            let res = {
+                let v = &mut self.w.v;
+                KktPoint {
+                    data,
+                    z: &v.z,
+                    grad: &v.grad,
+                    g: &v.g,
+                    jac: &v.jac,
+                    lambda: &v.lambda,
+                    lower: &v.lower,
+                    upper: &v.upper,
+                }
+                .residuals(&mut v.work)
+            };
+            stats.iteration = self.iterations;
+            stats.objective = self.objective;
+            stats.infeasibility = res.feasibility;
+            stats.stationarity = res.stationarity;
+            stats.complementarity = res.complementarity;
+            stats.penalty = penalty;
+            self.record(stats);
+            if res.dual() <= common.tolerance && res.feasibility <= common.constraint_tolerance {
+                return Ok(Status::Solved);
+            }
+            if self.iterations >= common.max_iterations
+                || (s.real_time_iteration && self.iterations >= 1)
+            {
+                return Ok(Status::MaxIterations);
+            }
+            if common
+                .time_limit
+                .is_some_and(|limit| self.start.elapsed() >= limit)
+            {
+                return Ok(Status::TimeLimit);
+            }
+            let acceptable = res.dual() <= s.acceptable_tolerance
+                && res.feasibility <= s.acceptable_tolerance.max(common.constraint_tolerance);
+            stats = IterationStats::default();
+
+            let mut force_mirror = false;
+            let (accepted, violation, linear_violation, alpha, kind) = loop {
+                // The QP.
+                let w = &mut *self.w;
+                let v = &mut w.v;
+                let mut augmentation = 0.0;
+                match s.hessian {
+                    HessianModel::Exact => {
+                        w.blocks.load(&v.hess);
+                        w.hessian
+                            .estimate_active_set(data, &v.lambda, &v.lower, &v.upper);
+                        let c = w.hessian.convexify(
+                            &mut w.blocks,
+                            &v.jac,
+                            s.min_curvature,
+                            force_mirror,
+                        );
+                        stats.modified_eigenvalues = c.modified_eigenvalues;
+                        stats.hessian_shift = c.shift;
+                        augmentation = c.rho;
+                    }
+                    HessianModel::DampedBfgs => w.hessian.assemble(&w.blocks, &v.jac, 0.0, 0.0),
+                }
+                stats.augmentation = augmentation;
+                w.normal.set_matrices(&w.hessian, &v.grad, &v.jac, 0.0);
+                w.normal.set_rhs(data, &v.z, &v.g);
+                let mut status = w.normal.solve().map_err(Stop::Backend)?;
+                stats.qp_iterations += w.normal.iterations;
+                // A QP Clarabel cannot solve (not: proves infeasible) is
+                // usually one with too little curvature for its scale: stiffen
+                // P by δ I, δ = 1e-2, 1, 1e2 × max(1, |P|), and solve again.
+                let mut stiffening = Stiffening::new(w.hessian.max_abs());
+                while status == QpStatus::Failed && stiffening.next(&mut w.hessian) {
+                    w.normal.set_matrices(&w.hessian, &v.grad, &v.jac, 0.0);
+                    status = w.normal.solve().map_err(Stop::Backend)?;
+                    stats.qp_iterations += w.normal.iterations;
+                }
+                stats.hessian_shift += stiffening.total;
+                let mut linear_violation = 0.0;
+                let qp = if status == QpStatus::Solved {
+                    &mut w.normal
+                } else {
+                    stats.elastic = true;
+                    if w.elastic.is_none() {
+                        let qp =
+                            Qp::new(data, &w.hessian, true, s.qp_tolerance, s.qp_max_iterations)
+                                .map_err(Stop::Backend)?;
+                        w.elastic = Some(qp);
+                    }
+                    let Some(qp) = w.elastic.as_mut() else {
+                        return Ok(Status::NumericalError);
+                    };
+                    let rho = penalty
+                        .max(elastic_penalty)
+                        .max(10.0 * inf_norm(&v.grad).max(1.0))
+                        .min(s.max_penalty);
+                    elastic_penalty = rho;
+                    penalty = penalty.max(rho);
+                    qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
+                    qp.set_rhs(data, &v.z, &v.g);
+                    let mut status = qp.solve().map_err(Stop::Backend)?;
+                    stats.qp_iterations += qp.iterations;
+                    while status == QpStatus::Failed && stiffening.next(&mut w.hessian) {
+                        qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
+                        status = qp.solve().map_err(Stop::Backend)?;
+                        stats.qp_iterations += qp.iterations;
+                    }
+                    stats.hessian_shift += stiffening.total;
+                    if status != QpStatus::Solved {
+                        return Ok(if acceptable {
+                            Status::AlmostSolved
+                        } else {
+                            Status::NumericalError
+                        });
+                    }
+                    linear_violation = qp.elastic_violation();
+                    qp
+                };
+                v.d.copy_from_slice(qp.step());
+                qp.multipliers(&mut v.lambda_qp, &mut v.lower_qp, &mut v.upper_qp);
+                // The merit's exactness is about the QP actually solved (with
+                // `P`), so the penalty follows its multipliers, not the
+                // corrected ones (those can be ρ‖c‖ larger).
+                let qp_multiplier_norm = inf_norm(&v.lambda_qp);
+                w.hessian.correct_multipliers(
+                    data,
+                    &v.jac,
+                    &v.d,
+                    augmentation,
+                    &mut v.lambda_qp,
+                    &mut v.lower_qp,
+                    &mut v.upper_qp,
+                );
+                // The penalty: above the multipliers (exactness), and large
+                // enough that the QP model of the merit decreases by at least a
+                // tenth of the linearised violation's reduction (Nocedal &
+                // Wright, 18.36), so the step is a descent direction.
+                let violation = l1_violation(data, &v.g);
+                let reduction = violation - linear_violation;
+                let gd = dot(&v.grad, &v.d);
+                let model_penalty = if reduction > 1e-14 * (1.0 + violation) {
+                    (gd + 0.5 * w.hessian.quadratic_form(&v.d)) / (0.9 * reduction)
+                } else {
+                    0.0
+                };
+                let needed = (1.1 * qp_multiplier_norm + 1e-8).max(model_penalty);
+                // Non-monotone: a penalty far above what the current step
+                // needs makes the merit see only feasibility, and the line
+                // search then cuts every step that curvature moves off the
+                // constraints (measured on the unicycle through multiple
+                // shooting: α ≈ 0.02 for hundreds of iterations at ν = 720
+                // when ν never decreased). Halving it, never below what
+                // the step needs, keeps the step a descent direction.
+                penalty = if penalty < needed {
+                    1.1 * needed
+                } else {
+                    (0.5 * penalty).max(1.1 * needed)
+                }
+                .max(elastic_penalty)
+                .min(s.max_penalty);
+
+                // The step: full, or by the l1 merit line search.
+                let merit = self.objective + penalty * violation;
+                let slope = gd - penalty * reduction;
+                // Differences of the merit below round-off cannot decide.
+                let noise = 1e2 * f64::EPSILON * merit.abs().max(1.0);
+                let mut alpha = 1.0;
+                let mut kind = StepKind::Newton;
+                let mut tried_correction = false;
+                let accepted = loop {
+                    self.set_trial(alpha, kind);
+                    let trial = self.evaluate_trial()?;
+                    let Some((f_trial, viol_trial)) = trial else {
+                        if !line_search {
+                            return Err(Stop::Eval);
+                        }
+                        alpha *= 0.5;
+                        kind = StepKind::Newton;
+                        if alpha < MIN_STEP {
+                            break Ok(None);
+                        }
+                        continue;
+                    };
+                    let merit_trial = f_trial + penalty * viol_trial;
+                    let within_noise = -slope * alpha <= noise && merit_trial <= merit + noise;
+                    let step_alpha = if kind == StepKind::Corrected {
+                        1.0
+                    } else {
+                        alpha
+                    };
+                    // Ipopt's `obj_max_inc`: a trial whose objective grows by
+                    // more than five orders of magnitude is a jump across a
+                    // singularity of the model, whatever it does for the
+                    // violation (seen: the car's S2 terminal cost, 58 → 2e27
+                    // on a step of 0.09 that the filter took for progress).
+                    let blown_up = f_trial - self.objective > 1e5 * self.objective.abs().max(1.0);
+                    let verdict = if blown_up {
+                        Verdict::Rejected
+                    } else if use_filter {
+                        filter.judge(
+                            violation,
+                            self.objective,
+                            gd,
+                            step_alpha,
+                            viol_trial,
+                            f_trial,
+                        )
+                    } else if merit_trial <= merit + ARMIJO * alpha * slope.min(0.0) {
+                        Verdict::Objective
+                    } else {
+                        Verdict::Rejected
+                    };
+                    if !line_search || (within_noise && !blown_up) || verdict != Verdict::Rejected {
+                        if use_filter && verdict == Verdict::Violation {
+                            filter.add(violation, self.objective);
+                        }
+                        break Ok(Some(f_trial));
+                    }
+                    if alpha == 1.0 && s.second_order_correction && !tried_correction {
+                        tried_correction = true;
+                        if let Some(corrected) = self.second_order_correction(stats.elastic)? {
+                            stats.qp_iterations += corrected;
+                            kind = StepKind::Corrected;
+                            continue;
+                        }
+                    }
+                    // The augmented model's full step failed: before cutting
+                    // it, try the mirrored model's step (far from a solution
+                    // it is often the better one; near one the augmented
+                    // step is accepted and keeps the fast local rate).
+                    if augmentation > 0.0 && !force_mirror {
+                        break Err(());
+                    }
+                    // Safeguarded quadratic interpolation of the merit along d.
+                    let curvature = merit_trial - merit - slope * alpha;
+                    let next = if kind == StepKind::Corrected || curvature <= 0.0 {
+                        0.5 * alpha
+                    } else {
+                        (-slope * alpha * alpha / (2.0 * curvature)).clamp(0.1 * alpha, 0.5 * alpha)
+                    };
+                    alpha = if kind == StepKind::Corrected {
+                        0.5
+                    } else {
+                        next
+                    };
+                    kind = StepKind::Newton;
+                    if alpha < MIN_STEP {
+                        if use_filter {
+                            // The filter refused every length: judge the
+                            // same direction by the merit function instead.
+                            use_filter = false;
+                            alpha = 1.0;
+                            tried_correction = false;
+                            continue;
+                        }
+                        break Ok(None);
+                    }
+                };
+                use_filter = s.globalisation == Globalisation::Filter;
+                match accepted {
+                    Ok(a) => break (a, violation, linear_violation, alpha, kind),
+                    Err(()) => force_mirror = true,
+                }
+            };
+            let Some(f_new) = accepted else {
+                return Ok(if acceptable {
+                    Status::AlmostSolved
+                } else if stats.elastic && violation > common.constraint_tolerance {
+                    Status::Infeasible
+                } else {
+                    Status::NumericalError
+                });
+            };
+            stats.second_order_correction = kind == StepKind::Corrected;
+            let step_alpha = if kind == StepKind::Corrected {
+                1.0
+            } else {
+                alpha
+            };
+
+            // Accept: primal, duals, derivatives, curvature.
+            let v = &mut self.w.v;
+            for j in 0..v.z.len() {
+                v.s[j] = v.trial[j] - v.z[j];
+            }
+            std::mem::swap(&mut v.z, &mut v.trial);
+            std::mem::swap(&mut v.g, &mut v.g_trial);
+            self.objective = f_new;
+            // The QP's multipliers are the new estimates whatever the
+            // primal step length (a short step must not stall the duals).
+            v.lambda.copy_from_slice(&v.lambda_qp);
+            v.lower.copy_from_slice(&v.lower_qp);
+            v.upper.copy_from_slice(&v.upper_qp);
+            required(self.nlp.gradient(&v.z, &mut v.grad_new))?;
+            required(self.nlp.jacobian(&v.z, &mut v.jac_new))?;
+            match s.hessian {
+                HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
+                HessianModel::DampedBfgs => {
+                    lagrangian_gradient(data, &v.grad_new, &v.jac_new, &v.lambda, &mut v.y);
+                    lagrangian_gradient(data, &v.grad, &v.jac, &v.lambda, &mut v.work);
+                    for (y, old) in v.y.iter_mut().zip(&v.work) {
+                        *y -= old;
+                    }
+                    stats.damped_blocks = self.w.blocks.bfgs_update(&v.s, &v.y);
+                }
+            }
+            let v = &mut self.w.v;
+            std::mem::swap(&mut v.grad, &mut v.grad_new);
+            std::mem::swap(&mut v.jac, &mut v.jac_new);
+            stats.step_norm = inf_norm(&v.s);
+            stats.step_length = step_alpha;
+            self.iterations += 1;
+            // A quasi-Newton matrix that only allows negligible steps far
+            // from stationarity has lost the curvature's scale: restart it.
+            if s.hessian == HessianModel::DampedBfgs
+                && stats.step_norm <= 1e-8 * (1.0 + inf_norm(&v.z))
+                && res.dual() > 1e2 * common.tolerance
+            {
+                self.w.blocks.set_identity(1.0);
+                stats.bfgs_reset = true;
+            }
+
+            // An elastic step that leaves the violation where it is: the
+            // linearisation is stationary for infeasibility at this penalty.
+            if stats.elastic {
+                let stalled = stats.step_norm <= 1e-10 * (1.0 + inf_norm(&v.z))
+                    || violation - linear_violation <= 1e-12 * (1.0 + violation);
+                if stalled && data.max_violation(&v.z, &v.g) > common.constraint_tolerance {
+                    if elastic_penalty >= s.max_penalty {
+                        return Ok(Status::Infeasible);
+                    }
+                    elastic_penalty = (10.0 * elastic_penalty).min(s.max_penalty);
+                }
+            }
+        }
+    }
+
+    /// Solves the last QP again with `g(z + d) − J d` in place of `g`, and
+    /// stores `z + d̂`'s step in `s`. Returns the QP iterations, or `None`
+    /// if the corrected QP failed.
+    fn second_order_correction(&mut self, elastic: bool) -> Result<Option<u32>, Stop> {
+        let data = self.data;
+        let w = &mut *self.w;
+        let v = &mut w.v;
+        v.g_soc.copy_from_slice(&v.g_trial);
+        for ((&r, &c), &j) in data.jac_rows.iter().zip(&data.jac_cols).zip(&v.jac) {
+            v.g_soc[r] -= j * v.d[c];
+        }
+        let qp = if elastic {
+            match w.elastic.as_mut() {
+                Some(q) => q,
+                None => return Ok(None),
+            }
+        } else {
+            &mut w.normal
+        };
+        qp.set_rhs(data, &v.z, &v.g_soc);
+        let status = qp.solve().map_err(Stop::Backend)?;
+        if status != QpStatus::Solved {
+            return Ok(None);
+        }
+        v.s.copy_from_slice(qp.step());
+        Ok(Some(qp.iterations))
+    }
+}
+
+/// The diagonal shifts tried when a QP fails.
+struct Stiffening {
+    scale: f64,
+    total: f64,
+    tries: usize,
+}
+
+impl Stiffening {
+    fn new(p_max: f64) -> Self {
+        Self {
+            scale: p_max.max(1.0),
+            total: 0.0,
+            tries: 0,
+        }
+    }
+
+    /// Adds the next shift to `P`; `false` when all were tried.
+    fn next(&mut self, p: &mut QpHessian) -> bool {
+        if self.tries == 3 {
+            return false;
+        }
+        let target = self.scale * 1e-2 * 100f64.powi(self.tries as i32);
+        p.add_to_diagonal(target - self.total);
+        self.total = target;
+        self.tries += 1;
+        true
+    }
+}
+
+/// Which direction a trial point lies along.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum StepKind {
+    /// `z + α d`.
+    Newton,
+    /// `z + d̂`, the second-order correction (stored in `s`).
+    Corrected,
+}
+
+impl Solver for SqpSolver {
+    fn name(&self) -> &'static str {
+        crate::NAME
+    }
+
+    fn settings(&self) -> &CommonSettings {
+        &self.settings.common
+    }
+
+    fn settings_mut(&mut self) -> &mut CommonSettings {
+        &mut self.settings.common
+    }
+
+    fn solve(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        warm_start: Option<&WarmStart>,
+    ) -> Result<Solution, SolveError> {
+        let start = Instant::now();
+        self.settings.validate()?;
+        let data = NlpProblemData::read(nlp)?;
+        let (n, m) = (data.dims.n, data.dims.m);
+        if let Some(ws) = warm_start {
+            check_length("warm start z", n, ws.z.len())?;
+            if let Some(l) = &ws.lambda {
+                check_length("warm start lambda", m, l.len())?;
+            }
+            if let Some((l, u)) = &ws.bound_multipliers {
+                check_length("warm start lower bound multipliers", n, l.len())?;
+                check_length("warm start upper bound multipliers", n, u.len())?;
+            }
+            let all = ws.z.iter().chain(ws.lambda.iter().flatten());
+            if let Some(index) = all.clone().position(|v| !v.is_finite()) {
+                return Err(NlpError::NonFinite {
+                    what: "warm start",
+                    index,
+                }
+                .into());
+            }
+        }
+        let key = StructureKey::of(&data);
+        if self.work.as_ref().is_none_or(|w| w.key != key) {
+            self.work = None;
+            self.work = Some(Workspace::new(&data, key, &self.settings)?);
+        }
+        let Some(work) = self.work.as_mut() else {
+            return Err(SolveError::Backend {
+                backend: crate::NAME,
+                message: "workspace missing".to_string(),
+            });
+        };
+        self.history.clear();
+        // Each solve starts from the same state: the QPs are built afresh
+        // (one symbolic factorisation per solve; the iterations update
+        // values in place) and the convexification forgets its warm starts.
+        work.normal.reset();
+        if let Some(e) = work.elastic.as_mut() {
+            e.reset();
+        }
+        work.hessian.reset();
+        let mut run = Run {
+            s: &self.settings,
+            data: &data,
+            w: work,
+            nlp: Guarded {
+                nlp,
+                counts: EvalCounts::default(),
+            },
+            history: &mut self.history,
+            observer: self.observer.as_mut(),
+            start,
+            objective: f64::NAN,
+            iterations: 0,
+        };
+        let outcome = run.iterate(warm_start);
+        let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
+        let status = match outcome {
+            Ok(status) => status,
+            Err(Stop::Eval) => Status::EvaluationError,
+            Err(Stop::Backend(e)) => {
+                self.work = None;
+                return Err(e);
+            }
+            Err(Stop::Panic(message)) => {
+                // The workspace may be mid-update: rebuild it next time.
+                self.work = None;
+                return Err(SolveError::CallbackPanicked {
+                    backend: crate::NAME,
+                    message,
+                });
+            }
+        };
+        let v = &work_vectors(&self.work);
+        let Some(v) = v else {
+            return Err(SolveError::Backend {
+                backend: crate::NAME,
+                message: "workspace missing".to_string(),
+            });
+        };
+        Ok(Solution {
+            status,
+            z: v.z.clone(),
+            lambda: v.lambda.clone(),
+            z_lower_multipliers: v.lower.clone(),
+            z_upper_multipliers: v.upper.clone(),
+            objective,
+            max_violation: data.max_violation(&v.z, &v.g),
+            stats: SolverStats {
+                iterations,
+                solve_time: start.elapsed(),
+                evaluations: counts,
+            },
+        })
+    }
+}
+
+fn work_vectors(w: &Option<Workspace>) -> Option<&Vectors> {
+    w.as_ref().map(|w| &w.v)
+}

@@ -1,0 +1,187 @@
+//! The paper's unicycle and car OCPs through every transcription: the SQP
+//! reaches the optimum Ipopt reaches from the same start.
+//!
+//! Same start means the NLP's default guess (the auxiliary plan where it
+//! exists) for both backends; the same local minimum is checked on the
+//! objective (1e-6 relative, both solved to 1e-8) and on the plan.
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use recede_clarabel::{HessianModel, SqpSettings, SqpSolver};
+use recede_ipopt::IpoptSolver;
+use recede_models::design::Design;
+use recede_nlp::{Solver, Status, WarmStart};
+use recede_ocp::{Ocp, OcpNlp, Transcription, paper};
+
+/// For every transcription and every terminal-set branch Ipopt solves,
+/// the SQP from the same start reaches the same optimum; returns how many
+/// (transcription, branch) pairs were compared.
+///
+/// `known` lists the `(transcription, branch)` pairs where the SQP is known
+/// not to converge (see the car test): there it must not claim a solution
+/// other than Ipopt's, and it is not counted.
+fn compare<D: Design>(
+    ocp: &Ocp<D>,
+    x0: &[f64],
+    sqp: &mut SqpSolver,
+    label: &str,
+    branches: std::ops::Range<usize>,
+    known: &[(Transcription, usize)],
+) -> usize {
+    let mut ipopt = IpoptSolver::default();
+    let mut compared = 0;
+    for t in Transcription::ALL {
+        for branch in branches.clone() {
+            let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
+            let reference = ipopt.solve(&mut nlp, None).unwrap();
+            let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
+            let sol = sqp.solve(&mut nlp, None).unwrap();
+            println!(
+                "{label} {} branch {branch} from {x0:?}: SQP {:.10} {:?} in {} it, {:?}; \
+                 Ipopt {:.10} {:?} in {} it, {:?}",
+                t.name(),
+                sol.objective,
+                sol.status,
+                sol.stats.iterations,
+                sol.stats.solve_time,
+                reference.objective,
+                reference.status,
+                reference.stats.iterations,
+                reference.stats.solve_time,
+            );
+            if reference.status != Status::Solved {
+                continue;
+            }
+            let what = format!("{label} {} branch {branch} from {x0:?}", t.name());
+            let same =
+                (sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.abs();
+            if known.contains(&(t, branch)) {
+                assert!(
+                    sol.status != Status::Solved || same,
+                    "{what}: a different solution claimed"
+                );
+                continue;
+            }
+            compared += 1;
+            assert_eq!(sol.status, Status::Solved, "{what}");
+            assert!(sol.max_violation < 1e-8, "{what}");
+            assert!(
+                (sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.abs(),
+                "{what}: SQP {} vs Ipopt {}",
+                sol.objective,
+                reference.objective
+            );
+            // The same path: states at the nodes. (Controls need not be
+            // unique: the car's curvature does not matter where it stands.)
+            let a = nlp.trajectory(&sol.z).unwrap().states;
+            let b = nlp.trajectory(&reference.z).unwrap().states;
+            let gap = a
+                .iter()
+                .flatten()
+                .zip(b.iter().flatten())
+                .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(gap < 1e-3, "{what}: paths differ by {gap}");
+        }
+    }
+    compared
+}
+
+#[test]
+fn unicycle_ocp_reaches_ipopts_optimum_through_every_transcription() {
+    let ocp = paper::unicycle(20).unwrap();
+    for model in [HessianModel::Exact] {
+        let mut sqp = SqpSolver::new(SqpSettings::default().hessian(model)).unwrap();
+        for x0 in [
+            [1.0, 1.0, 0.0],
+            [-1.0, 0.5, FRAC_PI_2],
+            [2.0, -1.0, PI],
+            [0.5, 0.0, PI],
+        ] {
+            let compared = compare(
+                &ocp,
+                &x0,
+                &mut sqp,
+                &format!("unicycle {model:?}"),
+                0..1,
+                &[],
+            );
+            assert_eq!(compared, 3);
+        }
+    }
+}
+
+/// From (0, 1, 0) the two backends end in different local minima (SQP
+/// 1.60042, Ipopt 1.59526 through single shooting): each solver, started at
+/// the other's solution, stays there, so both points are KKT points and
+/// the difference is the path, not a wrong answer.
+#[test]
+fn unicycle_from_0_1_0_has_two_local_minima_and_each_backend_accepts_both() {
+    let ocp = paper::unicycle(20).unwrap();
+    let x0 = [0.0, 1.0, 0.0];
+    let t = Transcription::SingleShooting;
+    let mut ipopt = IpoptSolver::default();
+    let mut sqp = SqpSolver::default();
+    let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
+    let by_ipopt = ipopt.solve(&mut nlp, None).unwrap();
+    let by_sqp = sqp.solve(&mut nlp, None).unwrap();
+    assert_eq!(by_ipopt.status, Status::Solved);
+    assert_eq!(by_sqp.status, Status::Solved);
+    println!("Ipopt {} SQP {}", by_ipopt.objective, by_sqp.objective);
+    assert!(by_sqp.objective - by_ipopt.objective > 1e-3);
+    let sqp_at_ipopts = sqp
+        .solve(&mut nlp, Some(&WarmStart::from_solution(&by_ipopt)))
+        .unwrap();
+    assert_eq!(sqp_at_ipopts.status, Status::Solved);
+    assert!((sqp_at_ipopts.objective - by_ipopt.objective).abs() < 1e-6 * by_ipopt.objective);
+    let ipopt_at_sqps = ipopt
+        .solve(&mut nlp, Some(&WarmStart::from_solution(&by_sqp)))
+        .unwrap();
+    assert_eq!(ipopt_at_sqps.status, Status::Solved);
+    assert!((ipopt_at_sqps.objective - by_sqp.objective).abs() < 1e-6 * by_sqp.objective);
+}
+
+/// The branches S1, S2 upper and S2 lower (Ipopt finds the S3 branches
+/// infeasible from both starts). From (0, 2, π) the optimum is the
+/// auxiliary arc into the origin, where the branches meet, and the SQP
+/// does not converge on three of the eight pairs Ipopt solves: single
+/// shooting S1 ends `Infeasible` at the starting plan (every control at its
+/// bound, violation 5.8e-6 that no linearisation reduces: a first-order
+/// stationary point of the violation, which the interior-point method
+/// leaves by moving off the bounds, in 176 iterations), single shooting S2
+/// lower ends `Infeasible` after 2 iterations, multiple shooting S2 upper
+/// ends in a numerical error. The S2 heading equality has a vanishing
+/// gradient at the origin (no LICQ), which an SQP needs and an
+/// interior-point method tolerates; the κ-parametrised terminal set
+/// proposed in the docs removes it. From (2, 3, π) Ipopt solves only S1,
+/// and the SQP agrees with it through every transcription.
+#[test]
+fn car_ocp_reaches_ipopts_optimum_through_every_transcription() {
+    let ocp = paper::car(20).unwrap();
+    let mut sqp = SqpSolver::default();
+    let known = [
+        (Transcription::SingleShooting, 0),
+        (Transcription::SingleShooting, 2),
+        (Transcription::MultipleShooting, 1),
+    ];
+    let compared = compare(&ocp, &[0.0, 2.0, PI], &mut sqp, "car", 0..3, &known);
+    assert_eq!(compared, 5);
+    let compared = compare(&ocp, &[2.0, 3.0, PI], &mut sqp, "car", 0..1, &[]);
+    assert_eq!(compared, 3);
+}
+
+#[test]
+fn damped_bfgs_reaches_the_same_optimum_through_multiple_shooting() {
+    let ocp = paper::unicycle(20).unwrap();
+    let mut sqp = SqpSolver::new(SqpSettings::default().hessian(HessianModel::DampedBfgs)).unwrap();
+    let mut ipopt = IpoptSolver::default();
+    let x0 = [1.0, 1.0, 0.0];
+    let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
+    let reference = ipopt.solve(&mut nlp, None).unwrap();
+    let sol = sqp.solve(&mut nlp, None).unwrap();
+    println!("BFGS: {} in {} it", sol.objective, sol.stats.iterations);
+    assert_eq!(sol.status, Status::Solved);
+    assert_eq!(sol.stats.evaluations.hessian, 0);
+    assert!((sol.objective - reference.objective).abs() <= 1e-6 * reference.objective);
+}

@@ -1,0 +1,415 @@
+//! The SQP on problems with known answers: HS071, a Hock–Schittkowski set,
+//! infeasible problems, and failures of the NLP's callbacks.
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use recede_clarabel::{Globalisation, HessianModel, SqpSettings, SqpSolver};
+use recede_nlp::examples::{Hs071, hock_schittkowski};
+use recede_nlp::{
+    CommonSettings, EvalError, Nlp, NlpDims, NlpProblemData, SolveError, Solver, Status, WarmStart,
+};
+
+fn sqp(model: HessianModel) -> SqpSolver {
+    SqpSolver::new(SqpSettings::default().hessian(model)).unwrap()
+}
+
+/// `‖∇f + Jᵀλ − μ_L + μ_U‖∞` at the solution.
+fn stationarity(nlp: &mut dyn Nlp, sol: &recede_nlp::Solution) -> f64 {
+    let d = NlpProblemData::read(nlp).unwrap();
+    let mut r = vec![0.0; d.dims.n];
+    nlp.gradient(&sol.z, &mut r).unwrap();
+    let mut jac = vec![0.0; d.dims.nnz_jacobian];
+    nlp.jacobian_values(&sol.z, &mut jac).unwrap();
+    for ((&row, &col), v) in d.jac_rows.iter().zip(&d.jac_cols).zip(&jac) {
+        r[col] += sol.lambda[row] * v;
+    }
+    for (j, rj) in r.iter_mut().enumerate() {
+        *rj += sol.z_upper_multipliers[j] - sol.z_lower_multipliers[j];
+    }
+    r.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
+}
+
+#[test]
+fn hs071_reaches_the_known_optimum_with_both_hessian_models() {
+    for model in [HessianModel::Exact, HessianModel::DampedBfgs] {
+        let mut nlp = Hs071::new();
+        let mut solver = sqp(model);
+        let sol = solver.solve(&mut nlp, None).unwrap();
+        assert_eq!(sol.status, Status::Solved, "{model:?}");
+        assert!(
+            (sol.objective - Hs071::OPTIMAL_VALUE).abs() < 1e-7,
+            "{model:?}: {}",
+            sol.objective
+        );
+        for (a, b) in sol.z.iter().zip(Hs071::MINIMISER) {
+            assert!((a - b).abs() < 1e-6, "{model:?}: {:?}", sol.z);
+        }
+        assert!(sol.max_violation < 1e-8);
+        assert!(stationarity(&mut nlp, &sol) < 1e-6, "{model:?}");
+        // x1 = 1 is at its lower bound with a positive multiplier.
+        assert!(
+            sol.z_lower_multipliers[0] > 0.1,
+            "{:?}",
+            sol.z_lower_multipliers
+        );
+        let history = solver.history();
+        assert_eq!(history.len(), sol.stats.iterations + 1);
+        assert!(
+            history
+                .windows(2)
+                .all(|w| w[1].iteration == w[0].iteration + 1)
+        );
+        let last = history.last().unwrap();
+        assert!(last.stationarity <= 1e-8 && last.infeasibility <= 1e-8);
+        if model == HessianModel::DampedBfgs {
+            assert_eq!(sol.stats.evaluations.hessian, 0);
+        }
+    }
+}
+
+#[test]
+fn hock_schittkowski_set_reaches_the_known_optima() {
+    for model in [HessianModel::Exact, HessianModel::DampedBfgs] {
+        for mut p in hock_schittkowski() {
+            let n = p.dims().n;
+            let mut solver = sqp(model);
+            let sol = solver.solve(&mut p, None).unwrap();
+            assert_eq!(sol.status, Status::Solved, "{} {model:?}", p.name);
+            assert!(
+                (sol.objective - p.optimal_value).abs() <= 1e-7 * (1.0 + p.optimal_value.abs()),
+                "{} {model:?}: f = {} vs {}",
+                p.name,
+                sol.objective,
+                p.optimal_value
+            );
+            for (a, b) in sol.z.iter().zip(&p.minimiser[..n]) {
+                assert!((a - b).abs() < 1e-5, "{} {model:?}: {:?}", p.name, sol.z);
+            }
+            assert!(sol.max_violation <= 1e-8, "{}", p.name);
+            assert!(stationarity(&mut p, &sol) < 1e-6, "{} {model:?}", p.name);
+            eprintln!(
+                "{} {model:?}: {} iterations, {} QP iterations",
+                p.name,
+                sol.stats.iterations,
+                solver
+                    .history()
+                    .iter()
+                    .map(|h| h.qp_iterations)
+                    .sum::<u32>()
+            );
+        }
+    }
+}
+
+#[test]
+fn indefinite_hessians_are_convexified_not_followed() {
+    // HS010 has a linear objective and a concave-in-parts constraint: the
+    // Lagrangian Hessian is indefinite at the start.
+    let mut p = hock_schittkowski()
+        .into_iter()
+        .find(|p| p.name == "hs010")
+        .unwrap();
+    let mut solver = sqp(HessianModel::Exact);
+    let sol = solver.solve(&mut p, None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+    assert!(
+        solver.history().iter().any(|h| h.modified_eigenvalues > 0),
+        "{:?}",
+        solver.history()
+    );
+}
+
+/// `min x² + y²` with constraints that no point satisfies: `x ≥ 1` with
+/// `x ≤ 0` (linear), or the unit disc with `x + y ≥ 3` (nonlinear).
+struct Infeasible {
+    nonlinear: bool,
+}
+
+impl Nlp for Infeasible {
+    fn dims(&self) -> NlpDims {
+        NlpDims {
+            n: 2,
+            m: 2,
+            nnz_jacobian: 4,
+            nnz_hessian: 2,
+        }
+    }
+    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        l.fill(-10.0);
+        u.fill(10.0);
+    }
+    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        if self.nonlinear {
+            l.copy_from_slice(&[f64::NEG_INFINITY, 3.0]);
+            u.copy_from_slice(&[1.0, f64::INFINITY]);
+        } else {
+            l.copy_from_slice(&[1.0, f64::NEG_INFINITY]);
+            u.copy_from_slice(&[f64::INFINITY, 0.0]);
+        }
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        z.copy_from_slice(&[2.0, -1.0]);
+    }
+    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        r.copy_from_slice(&[0, 0, 1, 1]);
+        c.copy_from_slice(&[0, 1, 0, 1]);
+    }
+    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        r.copy_from_slice(&[0, 1]);
+        c.copy_from_slice(&[0, 1]);
+    }
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        Ok(z[0] * z[0] + z[1] * z[1])
+    }
+    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = 2.0 * z[0];
+        g[1] = 2.0 * z[1];
+        Ok(())
+    }
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        if self.nonlinear {
+            g[0] = z[0] * z[0] + z[1] * z[1];
+            g[1] = z[0] + z[1];
+        } else {
+            g[0] = z[0];
+            g[1] = z[0];
+        }
+        Ok(())
+    }
+    fn jacobian_values(&mut self, z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        if self.nonlinear {
+            v.copy_from_slice(&[2.0 * z[0], 2.0 * z[1], 1.0, 1.0]);
+        } else {
+            v.copy_from_slice(&[1.0, 0.0, 1.0, 0.0]);
+        }
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        _z: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        let c = if self.nonlinear { 2.0 * lambda[0] } else { 0.0 };
+        v.fill(2.0 * sigma + c);
+        Ok(())
+    }
+}
+
+#[test]
+fn infeasible_problems_end_infeasible() {
+    for nonlinear in [false, true] {
+        for model in [HessianModel::Exact, HessianModel::DampedBfgs] {
+            let mut solver = sqp(model);
+            let sol = solver.solve(&mut Infeasible { nonlinear }, None).unwrap();
+            assert_eq!(
+                sol.status,
+                Status::Infeasible,
+                "nonlinear {nonlinear} {model:?}"
+            );
+            assert!(sol.max_violation > 0.1);
+            assert!(solver.history().iter().any(|h| h.elastic));
+        }
+    }
+}
+
+#[test]
+fn warm_start_from_the_solution_converges_at_once() {
+    let mut solver = sqp(HessianModel::Exact);
+    let cold = solver.solve(&mut Hs071::new(), None).unwrap();
+    let warm = solver
+        .solve(&mut Hs071::new(), Some(&WarmStart::from_solution(&cold)))
+        .unwrap();
+    assert_eq!(warm.status, Status::Solved);
+    assert!(warm.stats.iterations <= 1, "{}", warm.stats.iterations);
+    // Primal-only warm start near the optimum: fewer iterations than cold.
+    let near = WarmStart {
+        z: cold.z.iter().map(|v| v + 1e-3).collect(),
+        ..Default::default()
+    };
+    let primal = solver.solve(&mut Hs071::new(), Some(&near)).unwrap();
+    assert_eq!(primal.status, Status::Solved);
+    assert!(primal.stats.iterations < cold.stats.iterations);
+    for bad in [
+        WarmStart {
+            z: vec![1.0; 3],
+            ..Default::default()
+        },
+        WarmStart {
+            z: vec![f64::NAN; 4],
+            ..Default::default()
+        },
+        WarmStart {
+            z: vec![1.0; 4],
+            lambda: Some(vec![0.0; 5]),
+            ..Default::default()
+        },
+    ] {
+        assert!(matches!(
+            solver.solve(&mut Hs071::new(), Some(&bad)),
+            Err(SolveError::InvalidProblem(_))
+        ));
+    }
+}
+
+#[test]
+fn real_time_iterations_converge_to_the_solution() {
+    // From a perturbed point, repeated single full steps (each a warm start
+    // from the last) reach the SQP's solution: one QP per call, and the
+    // last call finds the KKT conditions already met.
+    let mut full = sqp(HessianModel::Exact);
+    let reference = full.solve(&mut Hs071::new(), None).unwrap();
+    let mut rti = SqpSolver::new(SqpSettings::default().real_time_iteration(true)).unwrap();
+    let mut warm = WarmStart {
+        z: reference.z.iter().map(|v| v + 0.02).collect(),
+        lambda: Some(reference.lambda.iter().map(|v| v * 0.9).collect()),
+        bound_multipliers: None,
+    };
+    let mut errors = Vec::new();
+    let mut last = None;
+    for _ in 0..8 {
+        let sol = rti.solve(&mut Hs071::new(), Some(&warm)).unwrap();
+        assert!(sol.stats.iterations <= 1);
+        assert_eq!(rti.history().len(), sol.stats.iterations + 1);
+        let e = sol
+            .z
+            .iter()
+            .zip(&reference.z)
+            .fold(0.0_f64, |a, (x, y)| a.max((x - y).abs()));
+        errors.push(e);
+        warm = WarmStart::from_solution(&sol);
+        last = Some(sol);
+    }
+    let last = last.unwrap();
+    assert_eq!(last.status, Status::Solved, "{errors:?}");
+    assert_eq!(last.stats.iterations, 0, "{errors:?}");
+    assert!(errors[7] < 1e-7, "{errors:?}");
+    // Before it converged, a call stops after its one step.
+    let first = SqpSolver::new(SqpSettings::default().real_time_iteration(true))
+        .unwrap()
+        .solve(&mut Hs071::new(), None)
+        .unwrap();
+    assert_eq!(
+        (first.status, first.stats.iterations),
+        (Status::MaxIterations, 1)
+    );
+}
+
+#[test]
+fn full_steps_without_line_search_still_solve_a_convex_problem() {
+    let mut p = hock_schittkowski()
+        .into_iter()
+        .find(|p| p.name == "hs035")
+        .unwrap();
+    let mut solver =
+        SqpSolver::new(SqpSettings::default().globalisation(Globalisation::FullStep)).unwrap();
+    let sol = solver.solve(&mut p, None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+    assert!((sol.objective - p.optimal_value).abs() < 1e-8);
+}
+
+/// HS071 whose objective fails (NaN error or panic) after some calls.
+struct Failing {
+    inner: Hs071,
+    calls: usize,
+    after: usize,
+    panic: bool,
+}
+
+impl Nlp for Failing {
+    fn dims(&self) -> NlpDims {
+        self.inner.dims()
+    }
+    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        self.inner.variable_bounds(l, u)
+    }
+    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        self.inner.constraint_bounds(l, u)
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        self.inner.initial_point(z)
+    }
+    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        self.inner.jacobian_structure(r, c)
+    }
+    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        self.inner.hessian_structure(r, c)
+    }
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        self.inner.objective(z)
+    }
+    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        self.calls += 1;
+        if self.calls > self.after {
+            if self.panic {
+                panic!("gradient exploded");
+            }
+            return Err(EvalError {
+                what: "gradient",
+                index: 0,
+            });
+        }
+        self.inner.gradient(z, g)
+    }
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        self.inner.constraints(z, g)
+    }
+    fn jacobian_values(&mut self, z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.inner.jacobian_values(z, v)
+    }
+    fn hessian_values(
+        &mut self,
+        z: &[f64],
+        s: f64,
+        l: &[f64],
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        self.inner.hessian_values(z, s, l, v)
+    }
+}
+
+#[test]
+fn callback_errors_and_panics_are_reported_not_propagated() {
+    let mut solver = sqp(HessianModel::Exact);
+    let mut nlp = Failing {
+        inner: Hs071::new(),
+        calls: 0,
+        after: 3,
+        panic: false,
+    };
+    let sol = solver.solve(&mut nlp, None).unwrap();
+    assert_eq!(sol.status, Status::EvaluationError);
+    assert!(sol.z.iter().all(|v| v.is_finite()));
+    nlp.calls = 0;
+    nlp.panic = true;
+    match solver.solve(&mut nlp, None) {
+        Err(SolveError::CallbackPanicked { backend, message }) => {
+            assert_eq!(backend, "sqp");
+            assert!(message.contains("gradient exploded"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // The solver is usable afterwards.
+    let sol = solver.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+}
+
+#[test]
+fn limits_and_settings() {
+    let mut solver = SqpSolver::new(
+        SqpSettings::default().common(CommonSettings::default().with_max_iterations(2)),
+    )
+    .unwrap();
+    let sol = solver.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(sol.status, Status::MaxIterations);
+    assert_eq!(sol.stats.iterations, 2);
+    assert!(SqpSolver::new(SqpSettings::default().qp_tolerance(f64::NAN)).is_err());
+    assert!(SqpSolver::new(SqpSettings::default().acceptable_tolerance(1e-12)).is_err());
+    // A setting made bad through the trait is caught at the next solve.
+    solver.settings_mut().tolerance = -1.0;
+    assert!(matches!(
+        solver.solve(&mut Hs071::new(), None),
+        Err(SolveError::InvalidSetting { .. })
+    ));
+}
