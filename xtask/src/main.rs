@@ -54,8 +54,14 @@ fn run(step: &str, mut cmd: Command) -> Result<()> {
     Ok(())
 }
 
-/// Crates that link the system Ipopt (left out by `--no-ipopt`).
-const IPOPT_CRATES: [&str; 3] = ["recede-ipopt-sys", "recede-ipopt", "recede-benches"];
+/// Crates that link the system Ipopt (left out by `--no-ipopt`);
+/// `recede-clarabel` does only in its tests, which compare with Ipopt.
+const IPOPT_CRATES: [&str; 4] = [
+    "recede-ipopt-sys",
+    "recede-ipopt",
+    "recede-clarabel",
+    "recede-benches",
+];
 
 fn test(no_ipopt: bool) -> Result<()> {
     if !no_ipopt {
@@ -83,7 +89,14 @@ fn test(no_ipopt: bool) -> Result<()> {
     run("tests", tests)?;
     if no_ipopt {
         let mut facade = cargo();
-        facade.args(["test", "-p", "recede", "--no-default-features"]);
+        facade.args([
+            "test",
+            "-p",
+            "recede",
+            "--no-default-features",
+            "--features",
+            "clarabel",
+        ]);
         run("facade without ipopt", facade)?;
     }
     Ok(())

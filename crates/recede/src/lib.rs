@@ -11,6 +11,7 @@
 //! | [`ocp`] | `recede-ocp` | optimal-control problems and their transcriptions |
 //! | [`mpc`] | `recede-mpc` | the closed loop |
 //! | [`ipopt`] | `recede-ipopt` | the Ipopt backend (feature `ipopt`, on by default) |
+//! | [`clarabel`] | `recede-clarabel` | the SQP backend on Clarabel (feature `clarabel`, on by default) |
 //!
 //! ```
 //! use recede::ocp::{paper, solve_ocp, Transcription};
@@ -32,6 +33,9 @@ pub use recede_ocp as ocp;
 #[cfg(feature = "ipopt")]
 pub use recede_ipopt as ipopt;
 
+#[cfg(feature = "clarabel")]
+pub use recede_clarabel as clarabel;
+
 use recede_nlp::Solver;
 
 /// A solver name that no compiled-in backend has.
@@ -50,14 +54,19 @@ pub fn solver_names() -> Vec<&'static str> {
     if cfg!(feature = "ipopt") {
         names.push("ipopt");
     }
+    if cfg!(feature = "clarabel") {
+        names.push("sqp");
+    }
     names
 }
 
-/// A backend with default settings, by name (`"ipopt"`, ...).
+/// A backend with default settings, by name (`"ipopt"`, `"sqp"`).
 pub fn solver(name: &str) -> Result<Box<dyn Solver>, UnknownSolver> {
     match name {
         #[cfg(feature = "ipopt")]
         "ipopt" => Ok(Box::new(recede_ipopt::IpoptSolver::default())),
+        #[cfg(feature = "clarabel")]
+        "sqp" => Ok(Box::new(recede_clarabel::SqpSolver::default())),
         _ => Err(UnknownSolver {
             name: name.to_string(),
             available: solver_names(),
@@ -78,6 +87,12 @@ mod tests {
         assert_eq!(e.name, "snopt");
         assert_eq!(e.available, super::solver_names());
         assert!(e.to_string().contains("unknown solver `snopt`"));
+    }
+
+    #[cfg(feature = "clarabel")]
+    #[test]
+    fn sqp_by_name() {
+        assert_eq!(super::solver("sqp").map(|s| s.name()).ok(), Some("sqp"));
     }
 
     #[cfg(feature = "ipopt")]
