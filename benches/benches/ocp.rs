@@ -1,10 +1,12 @@
-//! Derivative evaluation per transcription and one unicycle OCP solve with
-//! Ipopt (multiple shooting, N = 20 and 50), cold and warm started.
+//! Derivative evaluation per transcription, one unicycle OCP solve with
+//! Ipopt (multiple shooting, N = 20 and 50, cold and warm started), and the
+//! two backends side by side on the unicycle from (1, 1, 0), N = 20.
 
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use recede_benches::EvalBuffers;
+use recede_clarabel::SqpSolver;
 use recede_ipopt::IpoptSolver;
 use recede_nlp::{Solver, WarmStart};
 use recede_ocp::{OcpNlp, Transcription, paper};
@@ -46,5 +48,23 @@ fn ipopt_solve(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, derivatives, ipopt_solve);
+fn backends(c: &mut Criterion) {
+    let ocp = paper::unicycle(20).expect("valid OCP");
+    for t in Transcription::ALL {
+        let mut group = c.benchmark_group(format!("backends/unicycle/{}", t.name()));
+        group.sample_size(10);
+        let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &X0).expect("valid NLP");
+        let mut ipopt = IpoptSolver::default();
+        group.bench_function("ipopt", |b| {
+            b.iter(|| black_box(ipopt.solve(&mut nlp, None).map(|s| s.objective)));
+        });
+        let mut sqp = SqpSolver::default();
+        group.bench_function("sqp", |b| {
+            b.iter(|| black_box(sqp.solve(&mut nlp, None).map(|s| s.objective)));
+        });
+        group.finish();
+    }
+}
+
+criterion_group!(benches, derivatives, ipopt_solve, backends);
 criterion_main!(benches);

@@ -5,8 +5,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::Instant;
 
 use recede_nlp::{
-    CommonSettings, EvalCounts, EvalError, Nlp, NlpDims, NlpError, NlpProblemData, Solution,
-    SolveError, Solver, SolverStats, Status, WarmStart,
+    CommonSettings, EvalCounts, EvalError, Nlp, NlpDims, NlpProblemData, Solution, SolveError,
+    Solver, SolverStats, Status, WarmStart,
 };
 
 use crate::blocks::BlockHessian;
@@ -290,19 +290,6 @@ fn lagrangian_gradient(
     out.copy_from_slice(grad);
     for ((&r, &c), &v) in d.jac_rows.iter().zip(&d.jac_cols).zip(jac) {
         out[c] += v * lambda[r];
-    }
-}
-
-fn check_length(what: &'static str, expected: usize, got: usize) -> Result<(), SolveError> {
-    if expected == got {
-        Ok(())
-    } else {
-        Err(NlpError::DimensionMismatch {
-            what,
-            expected,
-            got,
-        }
-        .into())
     }
 }
 
@@ -834,24 +821,8 @@ impl Solver for SqpSolver {
         let start = Instant::now();
         self.settings.validate()?;
         let data = NlpProblemData::read(nlp)?;
-        let (n, m) = (data.dims.n, data.dims.m);
         if let Some(ws) = warm_start {
-            check_length("warm start z", n, ws.z.len())?;
-            if let Some(l) = &ws.lambda {
-                check_length("warm start lambda", m, l.len())?;
-            }
-            if let Some((l, u)) = &ws.bound_multipliers {
-                check_length("warm start lower bound multipliers", n, l.len())?;
-                check_length("warm start upper bound multipliers", n, u.len())?;
-            }
-            let all = ws.z.iter().chain(ws.lambda.iter().flatten());
-            if let Some(index) = all.clone().position(|v| !v.is_finite()) {
-                return Err(NlpError::NonFinite {
-                    what: "warm start",
-                    index,
-                }
-                .into());
-            }
+            ws.validate(data.dims)?;
         }
         let key = StructureKey::of(&data);
         if self.work.as_ref().is_none_or(|w| w.key != key) {

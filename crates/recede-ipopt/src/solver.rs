@@ -9,8 +9,8 @@ use std::time::Instant;
 
 use recede_ipopt_sys as sys;
 use recede_nlp::{
-    CommonSettings, EvalCounts, EvalError, Nlp, NlpError, NlpProblemData, Solution, SolveError,
-    Solver, SolverStats, Status, WarmStart,
+    CommonSettings, EvalCounts, EvalError, Nlp, NlpProblemData, Solution, SolveError, Solver,
+    SolverStats, Status, WarmStart,
 };
 
 use crate::settings::{HessianMode, IpoptSettings, MuStrategy, OptionValue};
@@ -395,19 +395,6 @@ impl IpoptSolver {
     }
 }
 
-fn check_len(what: &'static str, v: &[f64], n: usize) -> Result<(), SolveError> {
-    if v.len() == n {
-        Ok(())
-    } else {
-        Err(NlpError::DimensionMismatch {
-            what,
-            expected: n,
-            got: v.len(),
-        }
-        .into())
-    }
-}
-
 fn to_index(what: &'static str, v: usize) -> Result<sys::Index, SolveError> {
     sys::Index::try_from(v).map_err(|_| SolveError::Backend {
         backend: NAME,
@@ -449,21 +436,11 @@ impl Solver for IpoptSolver {
         let mut mult_u = vec![0.0; n];
         let mut use_multipliers = false;
         if let Some(ws) = warm_start {
-            check_len("warm start z", &ws.z, n)?;
-            if let Some(i) = ws.z.iter().position(|v| !v.is_finite()) {
-                return Err(NlpError::NonFinite {
-                    what: "warm start z",
-                    index: i,
-                }
-                .into());
-            }
+            ws.validate(data.dims)?;
             x.copy_from_slice(&ws.z);
             if let (true, Some(l), Some((bl, bu))) =
                 (self.settings.warm_start, &ws.lambda, &ws.bound_multipliers)
             {
-                check_len("warm start lambda", l, m)?;
-                check_len("warm start lower-bound multipliers", bl, n)?;
-                check_len("warm start upper-bound multipliers", bu, n)?;
                 mult_g.copy_from_slice(l);
                 mult_l.copy_from_slice(bl);
                 mult_u.copy_from_slice(bu);

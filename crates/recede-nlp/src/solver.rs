@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use crate::error::{EvalError, SolveError};
+use crate::error::{EvalError, NlpError, SolveError};
 use crate::problem::{Nlp, NlpDims};
 
 /// How a solve ended. Not converging is a status, not an error.
@@ -122,6 +122,33 @@ pub struct WarmStart {
 }
 
 impl WarmStart {
+    /// Checks lengths against `dims` and that every value is finite, naming
+    /// the first bad vector, for every backend to call before using it.
+    pub fn validate(&self, dims: NlpDims) -> Result<(), NlpError> {
+        let check = |what: &'static str, v: &[f64], expected: usize| {
+            if v.len() != expected {
+                return Err(NlpError::DimensionMismatch {
+                    what,
+                    expected,
+                    got: v.len(),
+                });
+            }
+            match v.iter().position(|a| !a.is_finite()) {
+                Some(index) => Err(NlpError::NonFinite { what, index }),
+                None => Ok(()),
+            }
+        };
+        check("warm start z", &self.z, dims.n)?;
+        if let Some(l) = &self.lambda {
+            check("warm start lambda", l, dims.m)?;
+        }
+        if let Some((l, u)) = &self.bound_multipliers {
+            check("warm start lower-bound multipliers", l, dims.n)?;
+            check("warm start upper-bound multipliers", u, dims.n)?;
+        }
+        Ok(())
+    }
+
     /// A primal-dual warm start from a previous solution.
     pub fn from_solution(s: &Solution) -> Self {
         Self {
