@@ -12,7 +12,10 @@ use recede_models::design::{Design, TerminalSet};
 use recede_nlp::{Solution, SolveError, Solver};
 use recede_ocp::{Ocp, OcpNlp, Transcription, paper};
 
-fn backends() -> Result<Vec<(&'static str, Box<dyn Solver>)>, SolveError> {
+/// A backend by the name it has in the table.
+type Named = (&'static str, Box<dyn Solver>);
+
+fn backends() -> Result<Vec<Named>, SolveError> {
     Ok(vec![
         ("ipopt", Box::new(IpoptSolver::default())),
         ("sqp", Box::new(SqpSolver::default())),
