@@ -2,7 +2,8 @@
 //! iterations and solve time (median of repeated cold solves) per start,
 //! transcription and backend, as a Markdown table.
 //!
-//! `cargo run --release -p recede-benches --bin backends [-- --repeat K]`
+//! `cargo run --release -p recede-benches --bin backends [-- --repeat K]`;
+//! `BACKENDS=ipopt,sqp` keeps only those.
 
 use std::time::Duration;
 
@@ -64,6 +65,9 @@ fn table<D: Design>(
     );
     println!("|---|---|---|---|---|---|---|---|");
     let mut solvers = backends()?;
+    if let Ok(only) = std::env::var("BACKENDS") {
+        solvers.retain(|(name, _)| only.split(',').any(|o| o == *name));
+    }
     for x0 in starts {
         for t in Transcription::ALL {
             for &branch in branches {

@@ -261,6 +261,32 @@ impl BlockHessian {
     }
 }
 
+/// Clears the upper halves of the vector registers after faer's kernels.
+///
+/// faer picks AVX-512 kernels at run time; code compiled for SSE that runs
+/// while the upper state is dirty (Debian's Ipopt, MUMPS and BLAS, in the
+/// same process) pays a false dependency on every instruction. Measured on
+/// this Intel Xeon: Ipopt's multiple-shooting unicycle solve took 15.6 ms
+/// alone and 53 ms after an exact-Hessian SQP solve in the same process.
+pub fn clear_upper_vector_state() {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU supports AVX (checked above), which is all
+            // `vzeroupper` needs; it only zeroes bits 128 and up of the
+            // vector registers, which no live Rust value occupies between
+            // calls.
+            unsafe { zero_upper() }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn zero_upper() {
+    std::arch::x86_64::_mm256_zeroupper();
+}
+
 /// A diagonal shift that makes the `k × k` block at least `floor` on its
 /// Gershgorin discs.
 fn gershgorin_shift(block: &[f64], k: usize, floor: f64) -> f64 {

@@ -144,6 +144,7 @@ impl QpHessian {
         let diagonal = (0..n).map(|j| find(j, j)).collect();
         let nnz = rowval.len();
         let cholesky = Cholesky::new(n, &colptr, &rowval);
+        crate::blocks::clear_upper_vector_state();
         Self {
             n,
             colptr,
@@ -222,6 +223,18 @@ impl QpHessian {
     /// search that is, else (or when `mirror` is set) `W` with its blocks'
     /// eigenvalues mirrored.
     pub fn convexify(
+        &mut self,
+        blocks: &mut BlockHessian,
+        jac: &[f64],
+        min_curvature: f64,
+        mirror: bool,
+    ) -> Convexification {
+        let c = self.search(blocks, jac, min_curvature, mirror);
+        crate::blocks::clear_upper_vector_state();
+        c
+    }
+
+    fn search(
         &mut self,
         blocks: &mut BlockHessian,
         jac: &[f64],
