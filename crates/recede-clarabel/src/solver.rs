@@ -11,7 +11,7 @@ use recede_nlp::{
 
 use crate::blocks::BlockHessian;
 use crate::filter::{Filter, Verdict};
-use crate::kkt::{KktPoint, l1_violation};
+use crate::kkt::{KktPoint, Residuals, l1_violation};
 use crate::observer::{IterationStats, SqpObserver};
 use crate::qp::{Qp, QpStatus};
 use crate::qp_hessian::QpHessian;
@@ -304,6 +304,33 @@ struct Run<'a> {
     start: Instant,
     objective: f64,
     iterations: usize,
+    /// The l1 merit's penalty `ν`.
+    penalty: f64,
+    /// The elastic QP's penalty, raised while the violation stalls.
+    elastic_penalty: f64,
+    filter: Filter,
+}
+
+/// What the QP gave, for the line search.
+struct Step {
+    /// l1 violation at the current point.
+    violation: f64,
+    /// The violation the (elastic) QP leaves to first order.
+    linear_violation: f64,
+    /// `∇fᵀd`.
+    slope: f64,
+    /// `P` was augmented (a mirrored model is still to try).
+    augmented: bool,
+}
+
+/// How a line search ended.
+enum Search {
+    /// At this objective, with this step length (1 for a correction).
+    Accepted { objective: f64, alpha: f64 },
+    /// The augmented model's full step was refused: try the mirrored one.
+    TryMirrored,
+    /// Every step length was refused.
+    Failed,
 }
 
 impl Run<'_> {
@@ -340,83 +367,73 @@ impl Run<'_> {
         }
     }
 
+    /// Loads the starting point (clamped into the bounds) and multipliers,
+    /// and evaluates everything there.
+    fn start(&mut self, warm: Option<&WarmStart>) -> Result<(), Stop> {
+        let data = self.data;
+        let v = &mut self.w.v;
+        v.z.copy_from_slice(warm.map_or(&data.z0, |ws| &ws.z));
+        match warm.and_then(|ws| ws.lambda.as_ref()) {
+            Some(l) => v.lambda.copy_from_slice(l),
+            None => v.lambda.fill(0.0),
+        }
+        match warm.and_then(|ws| ws.bound_multipliers.as_ref()) {
+            Some((l, u)) => {
+                v.lower.copy_from_slice(l);
+                v.upper.copy_from_slice(u);
+            }
+            None => {
+                v.lower.fill(0.0);
+                v.upper.fill(0.0);
+            }
+        }
+        for (j, z) in v.z.iter_mut().enumerate() {
+            *z = z.clamp(data.zl[j], data.zu[j]);
+        }
+        self.objective = match self.nlp.objective(&v.z)? {
+            Ok(f) => f,
+            Err(_) => return Err(Stop::Eval),
+        };
+        required(self.nlp.constraints(&v.z, &mut v.g))?;
+        required(self.nlp.gradient(&v.z, &mut v.grad))?;
+        required(self.nlp.jacobian(&v.z, &mut v.jac))?;
+        match self.s.hessian {
+            HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
+            HessianModel::DampedBfgs => self.w.blocks.set_identity(1.0),
+        }
+        self.filter.reset(l1_violation(data, &self.w.v.g));
+        Ok(())
+    }
+
+    /// The KKT residuals at the current point.
+    fn residuals(&mut self) -> Residuals {
+        let v = &mut self.w.v;
+        KktPoint {
+            data: self.data,
+            z: &v.z,
+            grad: &v.grad,
+            g: &v.g,
+            jac: &v.jac,
+            lambda: &v.lambda,
+            lower: &v.lower,
+            upper: &v.upper,
+        }
+        .residuals(&mut v.work)
+    }
+
     fn iterate(&mut self, warm: Option<&WarmStart>) -> Result<Status, Stop> {
         let s = self.s;
-        let data = self.data;
         let common: &CommonSettings = &s.common;
-        {
-            let v = &mut self.w.v;
-            match warm {
-                Some(ws) => {
-                    v.z.copy_from_slice(&ws.z);
-                    match &ws.lambda {
-                        Some(l) => v.lambda.copy_from_slice(l),
-                        None => v.lambda.fill(0.0),
-                    }
-                    match &ws.bound_multipliers {
-                        Some((l, u)) => {
-                            v.lower.copy_from_slice(l);
-                            v.upper.copy_from_slice(u);
-                        }
-                        None => {
-                            v.lower.fill(0.0);
-                            v.upper.fill(0.0);
-                        }
-                    }
-                }
-                None => {
-                    v.z.copy_from_slice(&data.z0);
-                    v.lambda.fill(0.0);
-                    v.lower.fill(0.0);
-                    v.upper.fill(0.0);
-                }
-            }
-            for j in 0..v.z.len() {
-                v.z[j] = v.z[j].clamp(data.zl[j], data.zu[j]);
-            }
-        }
-        {
-            let v = &mut self.w.v;
-            self.objective = match self.nlp.objective(&v.z)? {
-                Ok(f) => f,
-                Err(_) => return Err(Stop::Eval),
-            };
-            required(self.nlp.constraints(&v.z, &mut v.g))?;
-            required(self.nlp.gradient(&v.z, &mut v.grad))?;
-            required(self.nlp.jacobian(&v.z, &mut v.jac))?;
-            match s.hessian {
-                HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
-                HessianModel::DampedBfgs => self.w.blocks.set_identity(1.0),
-            }
-        }
-        let line_search = s.globalisation != Globalisation::FullStep && !s.real_time_iteration;
-        let mut filter = Filter::default();
-        filter.reset(l1_violation(data, &self.w.v.g));
-        let mut use_filter = s.globalisation == Globalisation::Filter;
-        let mut penalty = 0.0_f64;
-        let mut elastic_penalty = 0.0_f64;
+        self.start(warm)?;
         let mut stats = IterationStats::default();
         loop {
-            let res = {
-                let v = &mut self.w.v;
-                KktPoint {
-                    data,
-                    z: &v.z,
-                    grad: &v.grad,
-                    g: &v.g,
-                    jac: &v.jac,
-                    lambda: &v.lambda,
-                    lower: &v.lower,
-                    upper: &v.upper,
-                }
-                .residuals(&mut v.work)
-            };
+            let res = self.residuals();
             stats.iteration = self.iterations;
             stats.objective = self.objective;
             stats.infeasibility = res.feasibility;
             stats.stationarity = res.stationarity;
             stats.complementarity = res.complementarity;
-            stats.penalty = penalty;
+            stats.penalty = self.penalty;
             self.record(stats);
             if res.dual() <= common.tolerance && res.feasibility <= common.constraint_tolerance {
                 return Ok(Status::Solved);
@@ -434,303 +451,333 @@ impl Run<'_> {
             }
             let acceptable = res.dual() <= s.acceptable_tolerance
                 && res.feasibility <= s.acceptable_tolerance.max(common.constraint_tolerance);
+            let failed = if acceptable {
+                Status::AlmostSolved
+            } else {
+                Status::NumericalError
+            };
             stats = IterationStats::default();
 
-            let mut force_mirror = false;
-            let (accepted, violation, linear_violation, alpha, kind) = loop {
-                // The QP.
-                let w = &mut *self.w;
-                let v = &mut w.v;
-                let mut augmentation = 0.0;
-                match s.hessian {
-                    HessianModel::Exact => {
-                        w.blocks.load(&v.hess);
-                        w.hessian
-                            .estimate_active_set(data, &v.lambda, &v.lower, &v.upper);
-                        let c = w.hessian.convexify(
-                            &mut w.blocks,
-                            &v.jac,
-                            s.min_curvature,
-                            force_mirror,
-                        );
-                        stats.modified_eigenvalues = c.modified_eigenvalues;
-                        stats.hessian_shift = c.shift;
-                        augmentation = c.rho;
-                    }
-                    HessianModel::DampedBfgs => w.hessian.assemble(&w.blocks, &v.jac, 0.0, 0.0),
-                }
-                stats.augmentation = augmentation;
-                w.normal.set_matrices(&w.hessian, &v.grad, &v.jac, 0.0);
-                w.normal.set_rhs(data, &v.z, &v.g);
-                let mut status = w.normal.solve().map_err(Stop::Backend)?;
-                stats.qp_iterations += w.normal.iterations;
-                // A QP Clarabel cannot solve (not: proves infeasible) is
-                // usually one with too little curvature for its scale: stiffen
-                // P by δ I, δ = 1e-2, 1, 1e2 × max(1, |P|), and solve again.
-                let mut stiffening = Stiffening::new(w.hessian.max_abs());
-                while status == QpStatus::Failed && stiffening.next(&mut w.hessian) {
-                    w.normal.set_matrices(&w.hessian, &v.grad, &v.jac, 0.0);
-                    status = w.normal.solve().map_err(Stop::Backend)?;
-                    stats.qp_iterations += w.normal.iterations;
-                }
-                stats.hessian_shift += stiffening.total;
-                let mut linear_violation = 0.0;
-                let qp = if status == QpStatus::Solved {
-                    &mut w.normal
-                } else {
-                    stats.elastic = true;
-                    if w.elastic.is_none() {
-                        let qp =
-                            Qp::new(data, &w.hessian, true, s.qp_tolerance, s.qp_max_iterations)
-                                .map_err(Stop::Backend)?;
-                        w.elastic = Some(qp);
-                    }
-                    let Some(qp) = w.elastic.as_mut() else {
-                        return Ok(Status::NumericalError);
-                    };
-                    let rho = penalty
-                        .max(elastic_penalty)
-                        .max(10.0 * inf_norm(&v.grad).max(1.0))
-                        .min(s.max_penalty);
-                    elastic_penalty = rho;
-                    penalty = penalty.max(rho);
-                    qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
-                    qp.set_rhs(data, &v.z, &v.g);
-                    let mut status = qp.solve().map_err(Stop::Backend)?;
-                    stats.qp_iterations += qp.iterations;
-                    while status == QpStatus::Failed && stiffening.next(&mut w.hessian) {
-                        qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
-                        status = qp.solve().map_err(Stop::Backend)?;
-                        stats.qp_iterations += qp.iterations;
-                    }
-                    stats.hessian_shift += stiffening.total;
-                    if status != QpStatus::Solved {
-                        return Ok(if acceptable {
-                            Status::AlmostSolved
-                        } else {
-                            Status::NumericalError
-                        });
-                    }
-                    linear_violation = qp.elastic_violation();
-                    qp
+            // The step: the augmented (or plain) model's, then, if its full
+            // step is refused, the mirrored model's.
+            let mut mirror = false;
+            let (step, found) = loop {
+                let Some(step) = self.subproblem(&mut stats, mirror)? else {
+                    return Ok(failed);
                 };
-                v.d.copy_from_slice(qp.step());
-                qp.multipliers(&mut v.lambda_qp, &mut v.lower_qp, &mut v.upper_qp);
-                // The merit's exactness is about the QP actually solved (with
-                // `P`), so the penalty follows its multipliers, not the
-                // corrected ones (those can be ρ‖c‖ larger).
-                let qp_multiplier_norm = inf_norm(&v.lambda_qp);
-                w.hessian.correct_multipliers(
-                    data,
-                    &v.jac,
-                    &v.d,
-                    augmentation,
-                    &mut v.lambda_qp,
-                    &mut v.lower_qp,
-                    &mut v.upper_qp,
-                );
-                // The penalty: above the multipliers (exactness), and large
-                // enough that the QP model of the merit decreases by at least a
-                // tenth of the linearised violation's reduction (Nocedal &
-                // Wright, 18.36), so the step is a descent direction.
-                let violation = l1_violation(data, &v.g);
-                let reduction = violation - linear_violation;
-                let gd = dot(&v.grad, &v.d);
-                let model_penalty = if reduction > 1e-14 * (1.0 + violation) {
-                    (gd + 0.5 * w.hessian.quadratic_form(&v.d)) / (0.9 * reduction)
-                } else {
-                    0.0
-                };
-                let needed = (1.1 * qp_multiplier_norm + 1e-8).max(model_penalty);
-                // Non-monotone: a penalty far above what the current step
-                // needs makes the merit see only feasibility, and the line
-                // search then cuts every step that curvature moves off the
-                // constraints (measured on the unicycle through multiple
-                // shooting: α ≈ 0.02 for hundreds of iterations at ν = 720
-                // when ν never decreased). Halving it, never below what
-                // the step needs, keeps the step a descent direction.
-                penalty = if penalty < needed {
-                    1.1 * needed
-                } else {
-                    (0.5 * penalty).max(1.1 * needed)
-                }
-                .max(elastic_penalty)
-                .min(s.max_penalty);
-
-                // The step: full, or by the l1 merit line search.
-                let merit = self.objective + penalty * violation;
-                let slope = gd - penalty * reduction;
-                // Differences of the merit below round-off cannot decide.
-                let noise = 1e2 * f64::EPSILON * merit.abs().max(1.0);
-                let mut alpha = 1.0;
-                let mut kind = StepKind::Newton;
-                let mut tried_correction = false;
-                let accepted = loop {
-                    self.set_trial(alpha, kind);
-                    let trial = self.evaluate_trial()?;
-                    let Some((f_trial, viol_trial)) = trial else {
-                        if !line_search {
-                            return Err(Stop::Eval);
-                        }
-                        alpha *= 0.5;
-                        kind = StepKind::Newton;
-                        if alpha < MIN_STEP {
-                            break Ok(None);
-                        }
-                        continue;
-                    };
-                    let merit_trial = f_trial + penalty * viol_trial;
-                    let within_noise = -slope * alpha <= noise && merit_trial <= merit + noise;
-                    let step_alpha = if kind == StepKind::Corrected {
-                        1.0
-                    } else {
-                        alpha
-                    };
-                    // Ipopt's `obj_max_inc`: a trial whose objective grows by
-                    // more than five orders of magnitude is a jump across a
-                    // singularity of the model, whatever it does for the
-                    // violation (seen: the car's S2 terminal cost, 58 → 2e27
-                    // on a step of 0.09 that the filter took for progress).
-                    let blown_up = f_trial - self.objective > 1e5 * self.objective.abs().max(1.0);
-                    let verdict = if blown_up {
-                        Verdict::Rejected
-                    } else if use_filter {
-                        filter.judge(
-                            violation,
-                            self.objective,
-                            gd,
-                            step_alpha,
-                            viol_trial,
-                            f_trial,
-                        )
-                    } else if merit_trial <= merit + ARMIJO * alpha * slope.min(0.0) {
-                        Verdict::Objective
-                    } else {
-                        Verdict::Rejected
-                    };
-                    if !line_search || (within_noise && !blown_up) || verdict != Verdict::Rejected {
-                        if use_filter && verdict == Verdict::Violation {
-                            filter.add(violation, self.objective);
-                        }
-                        break Ok(Some(f_trial));
-                    }
-                    if alpha == 1.0 && s.second_order_correction && !tried_correction {
-                        tried_correction = true;
-                        if let Some(corrected) = self.second_order_correction(stats.elastic)? {
-                            stats.qp_iterations += corrected;
-                            kind = StepKind::Corrected;
-                            continue;
-                        }
-                    }
-                    // The augmented model's full step failed: before cutting
-                    // it, try the mirrored model's step (far from a solution
-                    // it is often the better one; near one the augmented
-                    // step is accepted and keeps the fast local rate).
-                    if augmentation > 0.0 && !force_mirror {
-                        break Err(());
-                    }
-                    // Safeguarded quadratic interpolation of the merit along d.
-                    let curvature = merit_trial - merit - slope * alpha;
-                    let next = if kind == StepKind::Corrected || curvature <= 0.0 {
-                        0.5 * alpha
-                    } else {
-                        (-slope * alpha * alpha / (2.0 * curvature)).clamp(0.1 * alpha, 0.5 * alpha)
-                    };
-                    alpha = if kind == StepKind::Corrected {
-                        0.5
-                    } else {
-                        next
-                    };
-                    kind = StepKind::Newton;
-                    if alpha < MIN_STEP {
-                        if use_filter {
-                            // The filter refused every length: judge the
-                            // same direction by the merit function instead.
-                            use_filter = false;
-                            alpha = 1.0;
-                            tried_correction = false;
-                            continue;
-                        }
-                        break Ok(None);
-                    }
-                };
-                use_filter = s.globalisation == Globalisation::Filter;
-                match accepted {
-                    Ok(a) => break (a, violation, linear_violation, alpha, kind),
-                    Err(()) => force_mirror = true,
+                match self.line_search(&step, &mut stats, mirror)? {
+                    Search::TryMirrored => mirror = true,
+                    found => break (step, found),
                 }
             };
-            let Some(f_new) = accepted else {
+            let Search::Accepted { objective, alpha } = found else {
                 return Ok(if acceptable {
                     Status::AlmostSolved
-                } else if stats.elastic && violation > common.constraint_tolerance {
+                } else if stats.elastic && step.violation > common.constraint_tolerance {
                     Status::Infeasible
                 } else {
                     Status::NumericalError
                 });
             };
-            stats.second_order_correction = kind == StepKind::Corrected;
+            self.accept(objective, alpha, &mut stats, res)?;
+
+            // An elastic step that leaves the violation where it is: the
+            // linearisation is stationary for infeasibility at this penalty.
+            if stats.elastic {
+                let v = &self.w.v;
+                let stalled = stats.step_norm <= 1e-10 * (1.0 + inf_norm(&v.z))
+                    || step.violation - step.linear_violation <= 1e-12 * (1.0 + step.violation);
+                if stalled && self.data.max_violation(&v.z, &v.g) > common.constraint_tolerance {
+                    if self.elastic_penalty >= s.max_penalty {
+                        return Ok(Status::Infeasible);
+                    }
+                    self.elastic_penalty = (10.0 * self.elastic_penalty).min(s.max_penalty);
+                }
+            }
+        }
+    }
+
+    /// Builds the Hessian model (`mirror`: the mirrored one), solves the QP
+    /// (the elastic one when the linearisation is inconsistent), corrects
+    /// the multipliers and updates the penalty. `None` when no QP could be
+    /// solved.
+    fn subproblem(
+        &mut self,
+        stats: &mut IterationStats,
+        mirror: bool,
+    ) -> Result<Option<Step>, Stop> {
+        let (s, data) = (self.s, self.data);
+        let w = &mut *self.w;
+        let v = &mut w.v;
+        let mut augmentation = 0.0;
+        match s.hessian {
+            HessianModel::Exact => {
+                w.blocks.load(&v.hess);
+                w.hessian
+                    .estimate_active_set(data, &v.lambda, &v.lower, &v.upper);
+                let c = w
+                    .hessian
+                    .convexify(&mut w.blocks, &v.jac, s.min_curvature, mirror);
+                stats.modified_eigenvalues = c.modified_eigenvalues;
+                stats.hessian_shift = c.shift;
+                augmentation = c.rho;
+            }
+            HessianModel::DampedBfgs => w.hessian.assemble(&w.blocks, &v.jac, 0.0, 0.0),
+        }
+        stats.augmentation = augmentation;
+        w.normal.set_matrices(&w.hessian, &v.grad, &v.jac, 0.0);
+        w.normal.set_rhs(data, &v.z, &v.g);
+        let mut status = w.normal.solve().map_err(Stop::Backend)?;
+        stats.qp_iterations += w.normal.iterations;
+        // A QP Clarabel cannot solve (not: proves infeasible) is usually one
+        // with too little curvature for its scale: stiffen P by δ I,
+        // δ = 1e-2, 1, 1e2 × max(1, |P|), and solve again.
+        let mut stiffening = Stiffening::new(w.hessian.max_abs());
+        while status == QpStatus::Failed && stiffening.next(&mut w.hessian) {
+            w.normal.set_matrices(&w.hessian, &v.grad, &v.jac, 0.0);
+            status = w.normal.solve().map_err(Stop::Backend)?;
+            stats.qp_iterations += w.normal.iterations;
+        }
+        let mut linear_violation = 0.0;
+        let qp = if status == QpStatus::Solved {
+            &mut w.normal
+        } else {
+            stats.elastic = true;
+            if w.elastic.is_none() {
+                let qp = Qp::new(data, &w.hessian, true, s.qp_tolerance, s.qp_max_iterations)
+                    .map_err(Stop::Backend)?;
+                w.elastic = Some(qp);
+            }
+            let Some(qp) = w.elastic.as_mut() else {
+                return Ok(None);
+            };
+            let rho = self
+                .penalty
+                .max(self.elastic_penalty)
+                .max(10.0 * inf_norm(&v.grad).max(1.0))
+                .min(s.max_penalty);
+            self.elastic_penalty = rho;
+            self.penalty = self.penalty.max(rho);
+            qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
+            qp.set_rhs(data, &v.z, &v.g);
+            let mut status = qp.solve().map_err(Stop::Backend)?;
+            stats.qp_iterations += qp.iterations;
+            while status == QpStatus::Failed && stiffening.next(&mut w.hessian) {
+                qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
+                status = qp.solve().map_err(Stop::Backend)?;
+                stats.qp_iterations += qp.iterations;
+            }
+            if status != QpStatus::Solved {
+                stats.hessian_shift += stiffening.total;
+                return Ok(None);
+            }
+            linear_violation = qp.elastic_violation();
+            qp
+        };
+        stats.hessian_shift += stiffening.total;
+        v.d.copy_from_slice(qp.step());
+        qp.multipliers(&mut v.lambda_qp, &mut v.lower_qp, &mut v.upper_qp);
+        // The merit's exactness is about the QP actually solved (with `P`),
+        // so the penalty follows its multipliers, not the corrected ones
+        // (those can be ρ‖c‖ larger).
+        let qp_multiplier_norm = inf_norm(&v.lambda_qp);
+        w.hessian.correct_multipliers(
+            data,
+            &v.jac,
+            &v.d,
+            augmentation,
+            &mut v.lambda_qp,
+            &mut v.lower_qp,
+            &mut v.upper_qp,
+        );
+        // The penalty: above the multipliers (exactness), and large enough
+        // that the QP model of the merit decreases by at least a tenth of the
+        // linearised violation's reduction (Nocedal & Wright, 18.36), so the
+        // step is a descent direction.
+        let violation = l1_violation(data, &v.g);
+        let reduction = violation - linear_violation;
+        let slope = dot(&v.grad, &v.d);
+        let model_penalty = if reduction > 1e-14 * (1.0 + violation) {
+            (slope + 0.5 * w.hessian.quadratic_form(&v.d)) / (0.9 * reduction)
+        } else {
+            0.0
+        };
+        let needed = (1.1 * qp_multiplier_norm + 1e-8).max(model_penalty);
+        // Non-monotone: a penalty far above what the current step needs makes
+        // the merit see only feasibility, and the line search then cuts every
+        // step that curvature moves off the constraints (measured on the
+        // unicycle through multiple shooting: α ≈ 0.02 for hundreds of
+        // iterations at ν = 720 when ν never decreased). Halving it, never
+        // below what the step needs, keeps the step a descent direction.
+        self.penalty = if self.penalty < needed {
+            1.1 * needed
+        } else {
+            (0.5 * self.penalty).max(1.1 * needed)
+        }
+        .max(self.elastic_penalty)
+        .min(s.max_penalty);
+        Ok(Some(Step {
+            violation,
+            linear_violation,
+            slope,
+            augmented: augmentation > 0.0,
+        }))
+    }
+
+    /// Backtracks along the step (filter or merit), with a second-order
+    /// correction when the full step is refused.
+    fn line_search(
+        &mut self,
+        step: &Step,
+        stats: &mut IterationStats,
+        mirror: bool,
+    ) -> Result<Search, Stop> {
+        let s = self.s;
+        let line_search = s.globalisation != Globalisation::FullStep && !s.real_time_iteration;
+        let mut use_filter = s.globalisation == Globalisation::Filter;
+        let (f0, violation, gd) = (self.objective, step.violation, step.slope);
+        let merit = f0 + self.penalty * violation;
+        let slope = gd - self.penalty * (violation - step.linear_violation);
+        // Differences of the merit below round-off cannot decide.
+        let noise = 1e2 * f64::EPSILON * merit.abs().max(1.0);
+        let mut alpha = 1.0;
+        let mut kind = StepKind::Newton;
+        let mut tried_correction = false;
+        loop {
+            self.set_trial(alpha, kind);
+            let Some((f_trial, viol_trial)) = self.evaluate_trial()? else {
+                if !line_search {
+                    return Err(Stop::Eval);
+                }
+                alpha *= 0.5;
+                kind = StepKind::Newton;
+                if alpha < MIN_STEP {
+                    return Ok(Search::Failed);
+                }
+                continue;
+            };
+            let merit_trial = f_trial + self.penalty * viol_trial;
+            let within_noise = -slope * alpha <= noise && merit_trial <= merit + noise;
             let step_alpha = if kind == StepKind::Corrected {
                 1.0
             } else {
                 alpha
             };
-
-            // Accept: primal, duals, derivatives, curvature.
-            let v = &mut self.w.v;
-            for j in 0..v.z.len() {
-                v.s[j] = v.trial[j] - v.z[j];
+            // Ipopt's `obj_max_inc`: a trial whose objective grows by more
+            // than five orders of magnitude is a jump across a singularity of
+            // the model, whatever it does for the violation (seen: the car's
+            // S2 terminal cost, 58 → 2e27 on a step of 0.09 that the filter
+            // took for progress).
+            let blown_up = f_trial - f0 > 1e5 * f0.abs().max(1.0);
+            let verdict = if blown_up {
+                Verdict::Rejected
+            } else if use_filter {
+                self.filter
+                    .judge(violation, f0, gd, step_alpha, viol_trial, f_trial)
+            } else if merit_trial <= merit + ARMIJO * alpha * slope.min(0.0) {
+                Verdict::Objective
+            } else {
+                Verdict::Rejected
+            };
+            if !line_search || (within_noise && !blown_up) || verdict != Verdict::Rejected {
+                if use_filter && verdict == Verdict::Violation {
+                    self.filter.add(violation, f0);
+                }
+                stats.second_order_correction = kind == StepKind::Corrected;
+                return Ok(Search::Accepted {
+                    objective: f_trial,
+                    alpha: step_alpha,
+                });
             }
-            std::mem::swap(&mut v.z, &mut v.trial);
-            std::mem::swap(&mut v.g, &mut v.g_trial);
-            self.objective = f_new;
-            // The QP's multipliers are the new estimates whatever the
-            // primal step length (a short step must not stall the duals).
-            v.lambda.copy_from_slice(&v.lambda_qp);
-            v.lower.copy_from_slice(&v.lower_qp);
-            v.upper.copy_from_slice(&v.upper_qp);
-            required(self.nlp.gradient(&v.z, &mut v.grad_new))?;
-            required(self.nlp.jacobian(&v.z, &mut v.jac_new))?;
-            match s.hessian {
-                HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
-                HessianModel::DampedBfgs => {
-                    lagrangian_gradient(data, &v.grad_new, &v.jac_new, &v.lambda, &mut v.y);
-                    lagrangian_gradient(data, &v.grad, &v.jac, &v.lambda, &mut v.work);
-                    for (y, old) in v.y.iter_mut().zip(&v.work) {
-                        *y -= old;
-                    }
-                    stats.damped_blocks = self.w.blocks.bfgs_update(&v.s, &v.y);
+            if alpha == 1.0 && s.second_order_correction && !tried_correction {
+                tried_correction = true;
+                if let Some(corrected) = self.second_order_correction(stats.elastic)? {
+                    stats.qp_iterations += corrected;
+                    kind = StepKind::Corrected;
+                    continue;
                 }
             }
-            let v = &mut self.w.v;
-            std::mem::swap(&mut v.grad, &mut v.grad_new);
-            std::mem::swap(&mut v.jac, &mut v.jac_new);
-            stats.step_norm = inf_norm(&v.s);
-            stats.step_length = step_alpha;
-            self.iterations += 1;
-            // A quasi-Newton matrix that only allows negligible steps far
-            // from stationarity has lost the curvature's scale: restart it.
-            if s.hessian == HessianModel::DampedBfgs
-                && stats.step_norm <= 1e-8 * (1.0 + inf_norm(&v.z))
-                && res.dual() > 1e2 * common.tolerance
-            {
-                self.w.blocks.set_identity(1.0);
-                stats.bfgs_reset = true;
+            // The augmented model's full step failed: before cutting it, try
+            // the mirrored model's step (far from a solution it is often the
+            // better one; near one the augmented step is accepted and keeps
+            // the fast local rate).
+            if step.augmented && !mirror {
+                return Ok(Search::TryMirrored);
             }
-
-            // An elastic step that leaves the violation where it is: the
-            // linearisation is stationary for infeasibility at this penalty.
-            if stats.elastic {
-                let stalled = stats.step_norm <= 1e-10 * (1.0 + inf_norm(&v.z))
-                    || violation - linear_violation <= 1e-12 * (1.0 + violation);
-                if stalled && data.max_violation(&v.z, &v.g) > common.constraint_tolerance {
-                    if elastic_penalty >= s.max_penalty {
-                        return Ok(Status::Infeasible);
-                    }
-                    elastic_penalty = (10.0 * elastic_penalty).min(s.max_penalty);
+            // Safeguarded quadratic interpolation of the merit along d.
+            let curvature = merit_trial - merit - slope * alpha;
+            alpha = if kind == StepKind::Corrected {
+                0.5
+            } else if curvature <= 0.0 {
+                0.5 * alpha
+            } else {
+                (-slope * alpha * alpha / (2.0 * curvature)).clamp(0.1 * alpha, 0.5 * alpha)
+            };
+            kind = StepKind::Newton;
+            if alpha < MIN_STEP {
+                if !use_filter {
+                    return Ok(Search::Failed);
                 }
+                // The filter refused every length: judge the same direction
+                // by the merit function instead.
+                use_filter = false;
+                alpha = 1.0;
+                tried_correction = false;
             }
         }
+    }
+
+    /// Moves to the accepted trial point: primal, duals, derivatives and
+    /// (BFGS) curvature.
+    fn accept(
+        &mut self,
+        objective: f64,
+        alpha: f64,
+        stats: &mut IterationStats,
+        before: Residuals,
+    ) -> Result<(), Stop> {
+        let (s, data) = (self.s, self.data);
+        let v = &mut self.w.v;
+        for ((s, t), z) in v.s.iter_mut().zip(&v.trial).zip(&v.z) {
+            *s = t - z;
+        }
+        std::mem::swap(&mut v.z, &mut v.trial);
+        std::mem::swap(&mut v.g, &mut v.g_trial);
+        self.objective = objective;
+        // The QP's multipliers are the new estimates whatever the primal
+        // step length (a short step must not stall the duals).
+        v.lambda.copy_from_slice(&v.lambda_qp);
+        v.lower.copy_from_slice(&v.lower_qp);
+        v.upper.copy_from_slice(&v.upper_qp);
+        required(self.nlp.gradient(&v.z, &mut v.grad_new))?;
+        required(self.nlp.jacobian(&v.z, &mut v.jac_new))?;
+        match s.hessian {
+            HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
+            HessianModel::DampedBfgs => {
+                lagrangian_gradient(data, &v.grad_new, &v.jac_new, &v.lambda, &mut v.y);
+                lagrangian_gradient(data, &v.grad, &v.jac, &v.lambda, &mut v.work);
+                for (y, old) in v.y.iter_mut().zip(&v.work) {
+                    *y -= old;
+                }
+                stats.damped_blocks = self.w.blocks.bfgs_update(&v.s, &v.y);
+            }
+        }
+        let v = &mut self.w.v;
+        std::mem::swap(&mut v.grad, &mut v.grad_new);
+        std::mem::swap(&mut v.jac, &mut v.jac_new);
+        stats.step_norm = inf_norm(&v.s);
+        stats.step_length = alpha;
+        self.iterations += 1;
+        // A quasi-Newton matrix that only allows negligible steps far from
+        // stationarity has lost the curvature's scale: restart it.
+        if s.hessian == HessianModel::DampedBfgs
+            && stats.step_norm <= 1e-8 * (1.0 + inf_norm(&v.z))
+            && before.dual() > 1e2 * s.common.tolerance
+        {
+            self.w.blocks.set_identity(1.0);
+            stats.bfgs_reset = true;
+        }
+        Ok(())
     }
 
     /// Solves the last QP again with `g(z + d) − J d` in place of `g`, and
@@ -857,6 +904,9 @@ impl Solver for SqpSolver {
             start,
             objective: f64::NAN,
             iterations: 0,
+            penalty: 0.0,
+            elastic_penalty: 0.0,
+            filter: Filter::default(),
         };
         let outcome = run.iterate(warm_start);
         let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
