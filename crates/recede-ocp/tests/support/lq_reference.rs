@@ -12,7 +12,8 @@
 use recede_models::DoubleIntegrator;
 use recede_models::design::QuadraticDesign;
 use recede_models::integrate::{rk4_integrate, rk4_scratch_len};
-use recede_ocp::{Ocp, Radau, Transcription};
+use recede_nlp::{Solution, Solver, Status};
+use recede_ocp::{Ocp, OcpNlp, Radau, Transcription};
 
 pub const NX: usize = 2;
 pub const A: [[f64; 2]; 2] = [[0.0, 1.0], [0.0, 0.0]];
@@ -188,4 +189,40 @@ pub fn cases(substeps: usize) -> (LqOcp, Cases) {
         (Transcription::Collocation { degree: 1 }, radau_step(h, 1)),
     ];
     (ocp, cases)
+}
+
+/// Solves the LQ OCP with `solver` through every transcription (1 and 3
+/// RK4 substeps) and asserts `Solved`, the Riccati value to `value_tol`
+/// (relative) and the Riccati controls to `control_tol`; `check` sees each
+/// transcription's solution for backend-specific assertions.
+pub fn assert_matches_riccati<S: Solver>(
+    solver: &mut S,
+    value_tol: f64,
+    control_tol: f64,
+    mut check: impl FnMut(Transcription, &Solution, &S),
+) {
+    for substeps in [1, 3] {
+        let (ocp, cases) = cases(substeps);
+        for (t, step) in cases {
+            let (value, controls) = riccati(step.as_ref());
+            let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &X0).unwrap();
+            let sol = solver.solve(&mut nlp, None).unwrap();
+            assert_eq!(sol.status, Status::Solved, "{}", t.name());
+            assert!(
+                (sol.objective - value).abs() <= value_tol * value,
+                "{}: {} vs Riccati {value}",
+                t.name(),
+                sol.objective
+            );
+            let got = nlp.controls(&sol.z);
+            for (k, (a, b)) in got.iter().zip(&controls).enumerate() {
+                assert!(
+                    (a - b).abs() <= control_tol * (1.0 + b.abs()),
+                    "{}: u[{k}] = {a} vs Riccati {b}",
+                    t.name()
+                );
+            }
+            check(t, &sol, &*solver);
+        }
+    }
 }
