@@ -25,7 +25,6 @@
 
 mod blocks;
 mod filter;
-mod kkt;
 mod observer;
 mod qp;
 mod qp_hessian;

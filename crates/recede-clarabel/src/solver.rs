@@ -11,7 +11,7 @@ use recede_nlp::{
 
 use crate::blocks::BlockHessian;
 use crate::filter::{Filter, Verdict};
-use crate::kkt::{KktPoint, Residuals, l1_violation};
+use recede_nlp::kkt::{KktPoint, Residuals, l1_violation};
 use crate::observer::{IterationStats, SqpObserver};
 use crate::qp::{Qp, QpStatus};
 use crate::qp_hessian::QpHessian;

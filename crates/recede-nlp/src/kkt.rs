@@ -1,8 +1,27 @@
 //! KKT residuals of `min f s.t. gl ≤ g ≤ gu, zl ≤ z ≤ zu` at a primal-dual
-//! point, scaled as Ipopt scales them so the two backends' tolerances mean
-//! the same.
+//! point, scaled as Ipopt scales them, so that every backend's convergence
+//! test means the same thing by the same tolerance.
+//!
+//! ```
+//! use recede_nlp::{examples::Hs071, kkt::KktPoint, Nlp, NlpProblemData};
+//! let mut nlp = Hs071::new();
+//! let data = NlpProblemData::read(&nlp).unwrap();
+//! let z = Hs071::MINIMISER;
+//! let (mut grad, mut g, mut jac) = ([0.0; 4], [0.0; 2], [0.0; 8]);
+//! nlp.gradient(&z, &mut grad).unwrap();
+//! nlp.constraints(&z, &mut g).unwrap();
+//! nlp.jacobian_values(&z, &mut jac).unwrap();
+//! // Multipliers that make the gradient vanish are the test's business, not
+//! // this example's: only feasibility is checked here.
+//! let r = KktPoint {
+//!     data: &data, z: &z, grad: &grad, g: &g, jac: &jac,
+//!     lambda: &[0.0; 2], lower: &[0.0; 4], upper: &[0.0; 4],
+//! }
+//! .residuals(&mut [0.0; 4]);
+//! assert!(r.feasibility < 1e-9);
+//! ```
 
-use recede_nlp::NlpProblemData;
+use crate::NlpProblemData;
 
 /// Ipopt's `s_max`: multipliers up to this size leave residuals unscaled.
 const S_MAX: f64 = 100.0;
