@@ -1,17 +1,18 @@
 //! `SqpSolver`: the SQP iteration (state and workspace apart from the QP
 //! and Hessian kernels).
 
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::Instant;
 
 use recede_nlp::{
-    CommonSettings, EvalCounts, EvalError, Nlp, NlpDims, NlpProblemData, Solution, SolveError,
-    Solver, SolverStats, Status, WarmStart,
+    CommonSettings, Nlp, NlpDims, NlpProblemData, Solution, SolveError, Solver, SolverStats,
+    Status, WarmStart,
 };
+
+use recede_nlp::guard::{CallbackPanic, Guard, Guarded};
+use recede_nlp::kkt::{KktPoint, Residuals, l1_violation};
 
 use crate::blocks::BlockHessian;
 use crate::filter::{Filter, Verdict};
-use recede_nlp::kkt::{KktPoint, Residuals, l1_violation};
 use crate::observer::{IterationStats, SqpObserver};
 use crate::qp::{Qp, QpStatus};
 use crate::qp_hessian::QpHessian;
@@ -194,77 +195,14 @@ enum Stop {
     Backend(SolveError),
 }
 
-/// The NLP behind panic and finiteness guards, with counts.
-struct Guarded<'a> {
-    nlp: &'a mut dyn Nlp,
-    counts: EvalCounts,
-}
-
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "non-string panic payload".to_string())
-}
-
-impl Guarded<'_> {
-    fn call<T>(
-        &mut self,
-        f: impl FnOnce(&mut dyn Nlp) -> Result<T, EvalError>,
-    ) -> Result<Result<T, EvalError>, Stop> {
-        let nlp = &mut *self.nlp;
-        catch_unwind(AssertUnwindSafe(|| f(nlp))).map_err(|p| Stop::Panic(panic_message(&*p)))
-    }
-
-    fn objective(&mut self, z: &[f64]) -> Result<Result<f64, EvalError>, Stop> {
-        self.counts.objective += 1;
-        self.call(|nlp| {
-            let f = nlp.objective(z)?;
-            EvalError::check("objective", &[f]).map(|()| f)
-        })
-    }
-
-    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<Result<(), EvalError>, Stop> {
-        self.counts.constraints += 1;
-        self.call(|nlp| {
-            nlp.constraints(z, g)?;
-            EvalError::check("constraints", g)
-        })
-    }
-
-    fn gradient(&mut self, z: &[f64], out: &mut [f64]) -> Result<Result<(), EvalError>, Stop> {
-        self.counts.gradient += 1;
-        self.call(|nlp| {
-            nlp.gradient(z, out)?;
-            EvalError::check("gradient", out)
-        })
-    }
-
-    fn jacobian(&mut self, z: &[f64], out: &mut [f64]) -> Result<Result<(), EvalError>, Stop> {
-        self.counts.jacobian += 1;
-        self.call(|nlp| {
-            nlp.jacobian_values(z, out)?;
-            EvalError::check("jacobian", out)
-        })
-    }
-
-    fn hessian(
-        &mut self,
-        z: &[f64],
-        lambda: &[f64],
-        out: &mut [f64],
-    ) -> Result<Result<(), EvalError>, Stop> {
-        self.counts.hessian += 1;
-        self.call(|nlp| {
-            nlp.hessian_values(z, 1.0, lambda, out)?;
-            EvalError::check("hessian", out)
-        })
+impl From<CallbackPanic> for Stop {
+    fn from(p: CallbackPanic) -> Self {
+        Stop::Panic(p.0)
     }
 }
 
 /// `Ok(())` or stop with [`Stop::Eval`].
-fn required(r: Result<Result<(), EvalError>, Stop>) -> Result<(), Stop> {
+fn required(r: Guard<()>) -> Result<(), Stop> {
     match r? {
         Ok(()) => Ok(()),
         Err(_) => Err(Stop::Eval),
@@ -895,10 +833,7 @@ impl Solver for SqpSolver {
             s: &self.settings,
             data: &data,
             w: work,
-            nlp: Guarded {
-                nlp,
-                counts: EvalCounts::default(),
-            },
+            nlp: Guarded::new(nlp),
             history: &mut self.history,
             observer: self.observer.as_mut(),
             start,

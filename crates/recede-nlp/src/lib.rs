@@ -23,6 +23,7 @@
 mod check;
 mod error;
 pub mod examples;
+pub mod guard;
 pub mod kkt;
 mod problem;
 mod solver;
