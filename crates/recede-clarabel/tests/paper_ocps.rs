@@ -11,82 +11,12 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use recede_clarabel::{HessianModel, SqpSettings, SqpSolver};
 use recede_ipopt::IpoptSolver;
-use recede_models::design::Design;
 use recede_nlp::{Solver, Status, WarmStart};
-use recede_ocp::{Ocp, OcpNlp, Transcription, paper};
 
-/// For every transcription and every terminal-set branch Ipopt solves,
-/// the SQP from the same start reaches the same optimum; returns how many
-/// (transcription, branch) pairs were compared.
-///
-/// `known` lists the `(transcription, branch)` pairs where the SQP is known
-/// not to converge (see the car test): there it must not claim a solution
-/// other than Ipopt's, and it is not counted.
-fn compare<D: Design>(
-    ocp: &Ocp<D>,
-    x0: &[f64],
-    sqp: &mut SqpSolver,
-    label: &str,
-    branches: std::ops::Range<usize>,
-    known: &[(Transcription, usize)],
-) -> usize {
-    let mut ipopt = IpoptSolver::default();
-    let mut compared = 0;
-    for t in Transcription::ALL {
-        for branch in branches.clone() {
-            let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
-            let reference = ipopt.solve(&mut nlp, None).unwrap();
-            let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
-            let sol = sqp.solve(&mut nlp, None).unwrap();
-            println!(
-                "{label} {} branch {branch} from {x0:?}: SQP {:.10} {:?} in {} it, {:?}; \
-                 Ipopt {:.10} {:?} in {} it, {:?}",
-                t.name(),
-                sol.objective,
-                sol.status,
-                sol.stats.iterations,
-                sol.stats.solve_time,
-                reference.objective,
-                reference.status,
-                reference.stats.iterations,
-                reference.stats.solve_time,
-            );
-            if reference.status != Status::Solved {
-                continue;
-            }
-            let what = format!("{label} {} branch {branch} from {x0:?}", t.name());
-            let same =
-                (sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.abs();
-            if known.contains(&(t, branch)) {
-                assert!(
-                    sol.status != Status::Solved || same,
-                    "{what}: a different solution claimed"
-                );
-                continue;
-            }
-            compared += 1;
-            assert_eq!(sol.status, Status::Solved, "{what}");
-            assert!(sol.max_violation < 1e-8, "{what}");
-            assert!(
-                (sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.abs(),
-                "{what}: SQP {} vs Ipopt {}",
-                sol.objective,
-                reference.objective
-            );
-            // The same path: states at the nodes. (Controls need not be
-            // unique: the car's curvature does not matter where it stands.)
-            let a = nlp.trajectory(&sol.z).unwrap().states;
-            let b = nlp.trajectory(&reference.z).unwrap().states;
-            let gap = a
-                .iter()
-                .flatten()
-                .zip(b.iter().flatten())
-                .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
-            assert!(gap < 1e-3, "{what}: paths differ by {gap}");
-        }
-    }
-    compared
-}
+#[path = "../../recede-ocp/tests/support/paper_reference.rs"]
+mod paper_reference;
+use paper_reference::compare;
+use recede_ocp::{OcpNlp, Transcription, paper};
 
 #[test]
 fn unicycle_ocp_reaches_ipopts_optimum_through_every_transcription() {

@@ -5,9 +5,11 @@
 
 use recede_clarabel::{Globalisation, HessianModel, SqpSettings, SqpSolver};
 use recede_nlp::examples::{Hs071, hock_schittkowski};
-use recede_nlp::{
-    CommonSettings, EvalError, Nlp, NlpDims, NlpProblemData, SolveError, Solver, Status, WarmStart,
-};
+
+#[path = "../../recede-nlp/tests/support/faulty.rs"]
+mod faulty;
+use faulty::{Failing, Infeasible};
+use recede_nlp::{CommonSettings, Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
 
 fn sqp(model: HessianModel) -> SqpSolver {
     SqpSolver::new(SqpSettings::default().hessian(model)).unwrap()
@@ -117,84 +119,6 @@ fn indefinite_hessians_are_convexified_not_followed() {
         "{:?}",
         solver.history()
     );
-}
-
-/// `min x² + y²` with constraints that no point satisfies: `x ≥ 1` with
-/// `x ≤ 0` (linear), or the unit disc with `x + y ≥ 3` (nonlinear).
-struct Infeasible {
-    nonlinear: bool,
-}
-
-impl Nlp for Infeasible {
-    fn dims(&self) -> NlpDims {
-        NlpDims {
-            n: 2,
-            m: 2,
-            nnz_jacobian: 4,
-            nnz_hessian: 2,
-        }
-    }
-    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        l.fill(-10.0);
-        u.fill(10.0);
-    }
-    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        if self.nonlinear {
-            l.copy_from_slice(&[f64::NEG_INFINITY, 3.0]);
-            u.copy_from_slice(&[1.0, f64::INFINITY]);
-        } else {
-            l.copy_from_slice(&[1.0, f64::NEG_INFINITY]);
-            u.copy_from_slice(&[f64::INFINITY, 0.0]);
-        }
-    }
-    fn initial_point(&self, z: &mut [f64]) {
-        z.copy_from_slice(&[2.0, -1.0]);
-    }
-    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        r.copy_from_slice(&[0, 0, 1, 1]);
-        c.copy_from_slice(&[0, 1, 0, 1]);
-    }
-    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        r.copy_from_slice(&[0, 1]);
-        c.copy_from_slice(&[0, 1]);
-    }
-    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
-        Ok(z[0] * z[0] + z[1] * z[1])
-    }
-    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        g[0] = 2.0 * z[0];
-        g[1] = 2.0 * z[1];
-        Ok(())
-    }
-    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        if self.nonlinear {
-            g[0] = z[0] * z[0] + z[1] * z[1];
-            g[1] = z[0] + z[1];
-        } else {
-            g[0] = z[0];
-            g[1] = z[0];
-        }
-        Ok(())
-    }
-    fn jacobian_values(&mut self, z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
-        if self.nonlinear {
-            v.copy_from_slice(&[2.0 * z[0], 2.0 * z[1], 1.0, 1.0]);
-        } else {
-            v.copy_from_slice(&[1.0, 0.0, 1.0, 0.0]);
-        }
-        Ok(())
-    }
-    fn hessian_values(
-        &mut self,
-        _z: &[f64],
-        sigma: f64,
-        lambda: &[f64],
-        v: &mut [f64],
-    ) -> Result<(), EvalError> {
-        let c = if self.nonlinear { 2.0 * lambda[0] } else { 0.0 };
-        v.fill(2.0 * sigma + c);
-        Ok(())
-    }
 }
 
 #[test]
@@ -307,66 +231,6 @@ fn full_steps_without_line_search_still_solve_a_convex_problem() {
     let sol = solver.solve(&mut p, None).unwrap();
     assert_eq!(sol.status, Status::Solved);
     assert!((sol.objective - p.optimal_value).abs() < 1e-8);
-}
-
-/// HS071 whose objective fails (NaN error or panic) after some calls.
-struct Failing {
-    inner: Hs071,
-    calls: usize,
-    after: usize,
-    panic: bool,
-}
-
-impl Nlp for Failing {
-    fn dims(&self) -> NlpDims {
-        self.inner.dims()
-    }
-    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        self.inner.variable_bounds(l, u)
-    }
-    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        self.inner.constraint_bounds(l, u)
-    }
-    fn initial_point(&self, z: &mut [f64]) {
-        self.inner.initial_point(z)
-    }
-    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        self.inner.jacobian_structure(r, c)
-    }
-    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        self.inner.hessian_structure(r, c)
-    }
-    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
-        self.inner.objective(z)
-    }
-    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        self.calls += 1;
-        if self.calls > self.after {
-            if self.panic {
-                panic!("gradient exploded");
-            }
-            return Err(EvalError {
-                what: "gradient",
-                index: 0,
-            });
-        }
-        self.inner.gradient(z, g)
-    }
-    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        self.inner.constraints(z, g)
-    }
-    fn jacobian_values(&mut self, z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
-        self.inner.jacobian_values(z, v)
-    }
-    fn hessian_values(
-        &mut self,
-        z: &[f64],
-        s: f64,
-        l: &[f64],
-        v: &mut [f64],
-    ) -> Result<(), EvalError> {
-        self.inner.hessian_values(z, s, l, v)
-    }
 }
 
 #[test]

@@ -1,0 +1,259 @@
+//! The augmented-Lagrangian backend on problems with known answers: HS071
+//! and the Hock–Schittkowski set with both line searches, infeasible
+//! problems, warm starts, bounds kept exactly, failing callbacks, limits.
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use recede_argmin::{AugLagSettings, AugLagSolver, LineSearchMethod};
+use recede_nlp::examples::{Hs071, hock_schittkowski};
+use recede_nlp::{
+    CommonSettings, EvalError, Nlp, NlpDims, NlpProblemData, SolveError, Solver, Status, WarmStart,
+};
+
+#[path = "../../recede-nlp/tests/support/faulty.rs"]
+mod faulty;
+use faulty::{Failing, Infeasible};
+
+const METHODS: [LineSearchMethod; 2] =
+    [LineSearchMethod::MoreThuente, LineSearchMethod::HagerZhang];
+
+fn solver(method: LineSearchMethod) -> AugLagSolver {
+    AugLagSolver::new(AugLagSettings::default().line_search(method)).unwrap()
+}
+
+/// `‖∇f + Jᵀλ − μ_L + μ_U‖∞` at the solution, from the NLP itself.
+fn stationarity(nlp: &mut dyn Nlp, sol: &recede_nlp::Solution) -> f64 {
+    let d = NlpProblemData::read(nlp).unwrap();
+    let mut r = vec![0.0; d.dims.n];
+    nlp.gradient(&sol.z, &mut r).unwrap();
+    let mut jac = vec![0.0; d.dims.nnz_jacobian];
+    nlp.jacobian_values(&sol.z, &mut jac).unwrap();
+    for ((&row, &col), v) in d.jac_rows.iter().zip(&d.jac_cols).zip(&jac) {
+        r[col] += sol.lambda[row] * v;
+    }
+    for (j, rj) in r.iter_mut().enumerate() {
+        *rj += sol.z_upper_multipliers[j] - sol.z_lower_multipliers[j];
+    }
+    r.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
+}
+
+#[test]
+fn hs071_reaches_the_known_optimum_with_both_line_searches() {
+    for method in METHODS {
+        let mut nlp = Hs071::new();
+        let mut s = solver(method);
+        let sol = s.solve(&mut nlp, None).unwrap();
+        println!(
+            "{method:?}: {} in {} it",
+            sol.objective, sol.stats.iterations
+        );
+        assert_eq!(sol.status, Status::Solved, "{method:?}");
+        assert!((sol.objective - Hs071::OPTIMAL_VALUE).abs() <= 1e-7 * Hs071::OPTIMAL_VALUE);
+        for (a, b) in sol.z.iter().zip(&Hs071::MINIMISER) {
+            assert!((a - b).abs() < 1e-5, "{method:?}: {:?}", sol.z);
+        }
+        assert!(sol.max_violation <= 1e-8);
+        assert!(stationarity(&mut nlp, &sol) <= 1e-7, "{method:?}");
+        assert_eq!(sol.stats.evaluations.hessian, 0);
+        // The history ends with the iteration whose residuals passed.
+        let last = s.history().last().unwrap();
+        assert!(last.residuals.dual() <= 1e-8 && last.residuals.feasibility <= 1e-8);
+    }
+}
+
+#[test]
+fn hock_schittkowski_set_reaches_the_known_optima() {
+    for method in METHODS {
+        for mut p in hock_schittkowski() {
+            let n = p.dims().n;
+            let sol = solver(method).solve(&mut p, None).unwrap();
+            assert_eq!(sol.status, Status::Solved, "{} {method:?}", p.name);
+            assert!(
+                (sol.objective - p.optimal_value).abs() <= 1e-7 * (1.0 + p.optimal_value.abs()),
+                "{} {method:?}: f = {} vs {}",
+                p.name,
+                sol.objective,
+                p.optimal_value
+            );
+            for (a, b) in sol.z.iter().zip(&p.minimiser[..n]) {
+                assert!((a - b).abs() < 1e-4, "{} {method:?}: {:?}", p.name, sol.z);
+            }
+            assert!(sol.max_violation <= 1e-8, "{}", p.name);
+        }
+    }
+}
+
+#[test]
+fn infeasible_problems_end_infeasible() {
+    for nonlinear in [false, true] {
+        let mut s = solver(LineSearchMethod::MoreThuente);
+        let sol = s.solve(&mut Infeasible { nonlinear }, None).unwrap();
+        assert_eq!(sol.status, Status::Infeasible, "nonlinear {nonlinear}");
+        assert!(sol.max_violation > 0.1);
+        // Declared only at the largest penalty.
+        let last = s.history().last().unwrap();
+        assert_eq!(last.penalty, s.auglag_settings().max_penalty);
+    }
+}
+
+#[test]
+fn warm_start_from_the_solution_converges_at_once() {
+    let mut s = solver(LineSearchMethod::MoreThuente);
+    let cold = s.solve(&mut Hs071::new(), None).unwrap();
+    let warm = s
+        .solve(&mut Hs071::new(), Some(&WarmStart::from_solution(&cold)))
+        .unwrap();
+    println!(
+        "cold {} it, warm {} it",
+        cold.stats.iterations, warm.stats.iterations
+    );
+    assert_eq!(warm.status, Status::Solved);
+    assert!(warm.stats.iterations * 4 < cold.stats.iterations);
+    assert!((warm.objective - cold.objective).abs() < 1e-8 * cold.objective);
+    // Without the multipliers the penalty method must find them again.
+    let primal_only = WarmStart {
+        z: cold.z.clone(),
+        ..WarmStart::default()
+    };
+    let warm_primal = s.solve(&mut Hs071::new(), Some(&primal_only)).unwrap();
+    assert_eq!(warm_primal.status, Status::Solved);
+    assert!(warm_primal.stats.iterations > warm.stats.iterations);
+    // Wrong lengths are rejected, naming the vector.
+    let bad = WarmStart {
+        z: vec![1.0; 3],
+        ..WarmStart::default()
+    };
+    let err = s.solve(&mut Hs071::new(), Some(&bad)).unwrap_err();
+    assert!(err.to_string().contains("warm start z"), "{err}");
+}
+
+/// HS071 recording every point it is evaluated at.
+struct Recording {
+    inner: Hs071,
+    worst: f64,
+}
+
+impl Recording {
+    fn see(&mut self, z: &[f64]) {
+        for &v in z {
+            // HS071's box is [1, 5].
+            self.worst = self.worst.max(1.0 - v).max(v - 5.0);
+        }
+    }
+}
+
+impl Nlp for Recording {
+    fn dims(&self) -> NlpDims {
+        self.inner.dims()
+    }
+    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        self.inner.variable_bounds(l, u)
+    }
+    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        self.inner.constraint_bounds(l, u)
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        // Outside the box: the solver must project it.
+        z.copy_from_slice(&[0.0, 6.0, 5.0, 1.0]);
+    }
+    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        self.inner.jacobian_structure(r, c)
+    }
+    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        self.inner.hessian_structure(r, c)
+    }
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        self.see(z);
+        self.inner.objective(z)
+    }
+    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        self.see(z);
+        self.inner.gradient(z, g)
+    }
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        self.see(z);
+        self.inner.constraints(z, g)
+    }
+    fn jacobian_values(&mut self, z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.see(z);
+        self.inner.jacobian_values(z, v)
+    }
+    fn hessian_values(
+        &mut self,
+        z: &[f64],
+        s: f64,
+        l: &[f64],
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        self.inner.hessian_values(z, s, l, v)
+    }
+}
+
+#[test]
+fn bounds_are_kept_exactly_at_every_evaluation() {
+    for method in METHODS {
+        let mut nlp = Recording {
+            inner: Hs071::new(),
+            worst: f64::NEG_INFINITY,
+        };
+        let sol = solver(method).solve(&mut nlp, None).unwrap();
+        assert_eq!(sol.status, Status::Solved, "{method:?}");
+        assert!(
+            nlp.worst <= 0.0,
+            "{method:?}: evaluated {} outside",
+            nlp.worst
+        );
+        // x1 sits on its lower bound exactly, with a positive multiplier.
+        assert_eq!(sol.z[0], 1.0);
+        assert!(sol.z_lower_multipliers[0] > 0.1);
+    }
+}
+
+#[test]
+fn callback_errors_and_panics_are_reported_not_propagated() {
+    let mut s = solver(LineSearchMethod::MoreThuente);
+    let mut nlp = Failing {
+        inner: Hs071::new(),
+        calls: 0,
+        after: 3,
+        panic: false,
+    };
+    let sol = s.solve(&mut nlp, None).unwrap();
+    assert_eq!(sol.status, Status::EvaluationError);
+    assert!(sol.z.iter().all(|v| v.is_finite()));
+    nlp.calls = 0;
+    nlp.panic = true;
+    match s.solve(&mut nlp, None) {
+        Err(SolveError::CallbackPanicked { backend, message }) => {
+            assert_eq!(backend, "argmin-lbfgs");
+            assert!(message.contains("gradient exploded"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let sol = s.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+}
+
+#[test]
+fn limits_and_settings() {
+    let mut s = AugLagSolver::new(
+        AugLagSettings::default().common(CommonSettings::default().with_max_iterations(5)),
+    )
+    .unwrap();
+    let sol = s.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(sol.status, Status::MaxIterations);
+    assert!(sol.stats.iterations <= 5);
+    let mut s = AugLagSolver::new(AugLagSettings::default().max_outer_iterations(1)).unwrap();
+    let sol = s.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(sol.status, Status::MaxIterations);
+    assert_eq!(s.history().len(), 1);
+    assert!(AugLagSolver::new(AugLagSettings::default().memory(0)).is_err());
+    assert!(AugLagSolver::new(AugLagSettings::default().required_reduction(1.5)).is_err());
+    assert!(AugLagSolver::new(AugLagSettings::default().initial_penalty(f64::NAN)).is_err());
+    assert!(AugLagSolver::new(AugLagSettings::default().acceptable_tolerance(1e-12)).is_err());
+    s.settings_mut().tolerance = -1.0;
+    assert!(matches!(
+        s.solve(&mut Hs071::new(), None),
+        Err(SolveError::InvalidSetting { .. })
+    ));
+}
