@@ -23,6 +23,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Ok(m) = std::env::var("MEM") {
         settings = settings.memory(m.parse()?);
     }
+    // ITERS=k sets the iteration budget.
+    if let Ok(k) = std::env::var("ITERS") {
+        settings.common.max_iterations = k.parse()?;
+    }
     let mut solver = AugLagSolver::new(settings)?;
     let sol = named_problem::with_named_problem(&name, |nlp| solver.solve(nlp, None))??;
     println!(

@@ -48,8 +48,9 @@ const EVAL_ERROR_RETRIES: usize = 10;
 const SLOPE_SEARCH_ITERATIONS: usize = 30;
 /// Relative increase of `Φ` the fallback search treats as rounding noise.
 const SLOPE_SEARCH_NOISE: f64 = 1e-12;
-/// Iterations in a row without a change of `Φ` before the solve stops.
-const STALL_LIMIT: usize = 5;
+/// Iterations in a row without progress (no measurable decrease of `Φ`, no
+/// new smallest projected gradient) before the solve stops.
+const STALL_LIMIT: usize = 20;
 
 /// Why the inner solve stopped, beyond argmin's own reasons.
 #[derive(Debug, Clone, PartialEq)]
@@ -59,7 +60,7 @@ pub(crate) enum InnerStop {
     /// Neither the quasi-Newton nor the steepest-descent direction gave a
     /// decrease.
     LineSearchFailed,
-    /// `Φ` stopped changing at machine precision.
+    /// Neither `Φ` nor the projected gradient improved for a while.
     NoProgress,
     /// An evaluation failed where no shorter step could avoid it, or the
     /// NLP panicked.
@@ -79,6 +80,8 @@ pub(crate) struct BoxLbfgs {
     s: Vec<f64>,
     y: Vec<f64>,
     stalls: usize,
+    /// Smallest projected gradient of the current subproblem.
+    best_pg: f64,
     slope_searches: usize,
     /// Set when the solver itself ended the run.
     pub(crate) stop: Option<InnerStop>,
@@ -250,6 +253,7 @@ impl BoxLbfgs {
             s: vec![0.0; n],
             y: vec![0.0; n],
             stalls: 0,
+            best_pg: f64::INFINITY,
             slope_searches: 0,
             stop: None,
         }
@@ -261,6 +265,7 @@ impl BoxLbfgs {
         self.deadline = deadline;
         self.memory.clear();
         self.stalls = 0;
+        self.best_pg = f64::INFINITY;
         self.stop = None;
     }
 
@@ -544,11 +549,18 @@ impl<'r, 'a> Solver<MeritProblem<'r, 'a>, InnerState> for BoxLbfgs {
                         self.y[j] = grad_new[j] - grad[j];
                     }
                     self.memory.push(&self.s, &self.y);
-                    if cost - cost_new <= f64::EPSILON * cost.abs().max(1.0) {
-                        self.stalls += 1;
-                    } else {
+                    // Progress is a measurable decrease of Φ or a new
+                    // smallest projected gradient: near a minimiser only the
+                    // second can be seen.
+                    let pg = projected_gradient_norm(&z_new, &grad_new, &self.zl, &self.zu);
+                    if cost - cost_new > f64::EPSILON * cost.abs().max(1.0)
+                        || pg < 0.9 * self.best_pg
+                    {
                         self.stalls = 0;
+                    } else {
+                        self.stalls += 1;
                     }
+                    self.best_pg = self.best_pg.min(pg);
                     let state = state.param(z_new).cost(cost_new).gradient(grad_new);
                     if self.stalls >= STALL_LIMIT {
                         self.stop = Some(InnerStop::NoProgress);

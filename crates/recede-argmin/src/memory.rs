@@ -14,15 +14,7 @@ pub(crate) struct Memory {
     first: usize,
     alpha: Vec<f64>,
     rho: Vec<f64>,
-}
-
-fn dot_free(a: &[f64], b: &[f64], free: &[bool]) -> f64 {
-    a.iter()
-        .zip(b)
-        .zip(free)
-        .filter(|&(_, &f)| f)
-        .map(|((x, y), _)| x * y)
-        .sum()
+    mask: Vec<f64>,
 }
 
 impl Memory {
@@ -37,6 +29,7 @@ impl Memory {
             first: 0,
             alpha: vec![0.0; capacity],
             rho: vec![0.0; capacity],
+            mask: vec![1.0; n],
         }
     }
 
@@ -81,11 +74,20 @@ impl Memory {
 
     /// `d = −H ∇` on the free set, zero elsewhere; `H` is the identity
     /// scaled by `sᵀy / yᵀy` of the newest usable pair, updated by every
-    /// usable pair.
+    /// usable pair. Dot products run over the free set (a 0/1 mask, so the
+    /// loops vectorise); updates run over every entry and the fixed ones
+    /// are zeroed at the end.
     pub(crate) fn direction(&mut self, grad: &[f64], free: &[bool], d: &mut [f64]) {
         let n = self.n;
-        for ((dj, &gj), &f) in d.iter_mut().zip(grad).zip(free) {
-            *dj = if f { gj } else { 0.0 };
+        for (m, &f) in self.mask.iter_mut().zip(free) {
+            *m = if f { 1.0 } else { 0.0 };
+        }
+        let mask = &self.mask;
+        let dot = |a: &[f64], b: &[f64]| -> f64 {
+            a.iter().zip(b).zip(mask).map(|((x, y), m)| x * y * m).sum()
+        };
+        for ((dj, &gj), &m) in d.iter_mut().zip(grad).zip(mask) {
+            *dj = gj * m;
         }
         let mut gamma = 1.0;
         let mut have_scale = false;
@@ -93,8 +95,8 @@ impl Memory {
             let slot = self.slot(k);
             let s = &self.s[slot * n..(slot + 1) * n];
             let y = &self.y[slot * n..(slot + 1) * n];
-            let sy = dot_free(s, y, free);
-            let yy = dot_free(y, y, free);
+            let sy = dot(s, y);
+            let yy = dot(y, y);
             if !(sy > f64::EPSILON * yy && yy > 0.0) {
                 self.rho[k] = 0.0;
                 continue;
@@ -104,12 +106,10 @@ impl Memory {
                 have_scale = true;
             }
             self.rho[k] = 1.0 / sy;
-            let a = self.rho[k] * dot_free(s, d, free);
+            let a = self.rho[k] * dot(s, d);
             self.alpha[k] = a;
-            for ((dj, &yj), &f) in d.iter_mut().zip(y).zip(free) {
-                if f {
-                    *dj -= a * yj;
-                }
+            for (dj, &yj) in d.iter_mut().zip(y) {
+                *dj -= a * yj;
             }
         }
         for dj in d.iter_mut() {
@@ -122,16 +122,13 @@ impl Memory {
             let slot = self.slot(k);
             let s = &self.s[slot * n..(slot + 1) * n];
             let y = &self.y[slot * n..(slot + 1) * n];
-            let beta = self.rho[k] * dot_free(y, d, free);
-            let c = self.alpha[k] - beta;
-            for ((dj, &sj), &f) in d.iter_mut().zip(s).zip(free) {
-                if f {
-                    *dj += c * sj;
-                }
+            let c = self.alpha[k] - self.rho[k] * dot(y, d);
+            for (dj, &sj) in d.iter_mut().zip(s) {
+                *dj += c * sj;
             }
         }
-        for dj in d.iter_mut() {
-            *dj = -*dj;
+        for (dj, &m) in d.iter_mut().zip(mask) {
+            *dj = -*dj * m;
         }
     }
 }

@@ -59,7 +59,7 @@ pub struct AugLagSettings {
 }
 
 impl Default for AugLagSettings {
-    /// Common defaults except 20 000 inner iterations (L-BFGS takes many
+    /// Common defaults except 100 000 inner iterations (L-BFGS takes many
     /// cheap ones), memory 40 (multiple shooting, unicycle N = 20: 3 713
     /// iterations against 9 825 with 10), Moré–Thuente, 50 outer iterations, penalty
     /// from the start point growing ×10 unless the violation halves, up to
@@ -67,7 +67,7 @@ impl Default for AugLagSettings {
     /// acceptable tolerance 1e-6.
     fn default() -> Self {
         Self {
-            common: CommonSettings::default().with_max_iterations(20_000),
+            common: CommonSettings::default().with_max_iterations(100_000),
             memory: 40,
             line_search: LineSearchMethod::MoreThuente,
             max_outer_iterations: 50,

@@ -34,6 +34,7 @@ fn unicycle_ocp_reaches_ipopts_optimum_through_every_transcription() {
                 &x0,
                 &mut sqp,
                 &format!("unicycle {model:?}"),
+                &Transcription::ALL,
                 0..1,
                 &[],
             );
@@ -95,9 +96,25 @@ fn car_ocp_reaches_ipopts_optimum_through_every_transcription() {
         (Transcription::SingleShooting, 2),
         (Transcription::MultipleShooting, 1),
     ];
-    let compared = compare(&ocp, &[0.0, 2.0, PI], &mut sqp, "car", 0..3, &known);
+    let compared = compare(
+        &ocp,
+        &[0.0, 2.0, PI],
+        &mut sqp,
+        "car",
+        &Transcription::ALL,
+        0..3,
+        &known,
+    );
     assert_eq!(compared, 5);
-    let compared = compare(&ocp, &[2.0, 3.0, PI], &mut sqp, "car", 0..1, &[]);
+    let compared = compare(
+        &ocp,
+        &[2.0, 3.0, PI],
+        &mut sqp,
+        "car",
+        &Transcription::ALL,
+        0..1,
+        &[],
+    );
     assert_eq!(compared, 3);
 }
 

@@ -10,7 +10,7 @@ use recede_models::design::Design;
 use recede_nlp::{Solver, Status};
 use recede_ocp::{Ocp, OcpNlp, Transcription};
 
-/// For every transcription and every terminal-set branch Ipopt solves,
+/// For each of `transcriptions` and every terminal-set branch Ipopt solves,
 /// `solver` from the same start reaches the same optimum; returns how many
 /// (transcription, branch) pairs were compared.
 ///
@@ -22,12 +22,13 @@ pub fn compare<D: Design>(
     x0: &[f64],
     solver: &mut dyn Solver,
     label: &str,
+    transcriptions: &[Transcription],
     branches: std::ops::Range<usize>,
     known: &[(Transcription, usize)],
 ) -> usize {
     let mut ipopt = IpoptSolver::default();
     let mut compared = 0;
-    for t in Transcription::ALL {
+    for &t in transcriptions {
         for branch in branches.clone() {
             let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
             let reference = ipopt.solve(&mut nlp, None).unwrap();
