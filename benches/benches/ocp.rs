@@ -1,10 +1,13 @@
 //! Derivative evaluation per transcription, one unicycle OCP solve with
 //! Ipopt (multiple shooting, N = 20 and 50, cold and warm started), and the
-//! two backends side by side on the unicycle from (1, 1, 0), N = 20.
+//! backends side by side on the unicycle from (1, 1, 0), N = 20 (the
+//! augmented-Lagrangian one by shooting only: on collocation one solve
+//! takes ~12 s, see `--bin backends`).
 
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use recede_argmin::AugLagSolver;
 use recede_benches::EvalBuffers;
 use recede_clarabel::SqpSolver;
 use recede_ipopt::IpoptSolver;
@@ -62,6 +65,12 @@ fn backends(c: &mut Criterion) {
         group.bench_function("sqp", |b| {
             b.iter(|| black_box(sqp.solve(&mut nlp, None).map(|s| s.objective)));
         });
+        if t != Transcription::COLLOCATION {
+            let mut lbfgs = AugLagSolver::default();
+            group.bench_function("argmin-lbfgs", |b| {
+                b.iter(|| black_box(lbfgs.solve(&mut nlp, None).map(|s| s.objective)));
+            });
+        }
         group.finish();
     }
 }

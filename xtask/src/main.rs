@@ -55,11 +55,13 @@ fn run(step: &str, mut cmd: Command) -> Result<()> {
 }
 
 /// Crates that link the system Ipopt (left out by `--no-ipopt`);
-/// `recede-clarabel` does only in its tests, which compare with Ipopt.
-const IPOPT_CRATES: [&str; 4] = [
+/// `recede-clarabel` and `recede-argmin` do only in their tests, which
+/// compare with Ipopt.
+const IPOPT_CRATES: [&str; 5] = [
     "recede-ipopt-sys",
     "recede-ipopt",
     "recede-clarabel",
+    "recede-argmin",
     "recede-benches",
 ];
 
@@ -95,7 +97,7 @@ fn test(no_ipopt: bool) -> Result<()> {
             "recede",
             "--no-default-features",
             "--features",
-            "clarabel",
+            "clarabel,argmin",
         ]);
         run("facade without ipopt", facade)?;
     }

@@ -3,10 +3,14 @@
 //! transcription and backend, as a Markdown table.
 //!
 //! `cargo run --release -p recede-benches --bin backends [-- --repeat K]`;
-//! `BACKENDS=ipopt,sqp` keeps only those.
+//! `BACKENDS=ipopt,sqp` keeps only those. A configuration is repeated up
+//! to K times but stops repeating once it has taken 2 s (the
+//! augmented-Lagrangian backend needs tens of seconds on collocation); the
+//! `runs` column says how many solves the median is of.
 
 use std::time::Duration;
 
+use recede_argmin::{AugLagSettings, AugLagSolver, LineSearchMethod};
 use recede_clarabel::{HessianModel, SqpSettings, SqpSolver};
 use recede_ipopt::IpoptSolver;
 use recede_models::design::{Design, TerminalSet};
@@ -26,11 +30,18 @@ fn backends() -> Result<Vec<Named>, SolveError> {
                 SqpSettings::default().hessian(HessianModel::DampedBfgs),
             )?),
         ),
+        ("argmin-lbfgs", Box::new(AugLagSolver::default())),
+        (
+            "argmin-lbfgs-hz",
+            Box::new(AugLagSolver::new(
+                AugLagSettings::default().line_search(LineSearchMethod::HagerZhang),
+            )?),
+        ),
     ])
 }
 
-/// Solves `repeat` times from the default guess; the last solution and the
-/// median time.
+/// Solves up to `repeat` times from the default guess (fewer once 2 s are
+/// spent); the last solution, the median time and the number of solves.
 fn measure<D: Design>(
     ocp: &Ocp<D>,
     t: Transcription,
@@ -38,7 +49,7 @@ fn measure<D: Design>(
     x0: &[f64],
     solver: &mut dyn Solver,
     repeat: usize,
-) -> Result<(Solution, Duration), Box<dyn std::error::Error>> {
+) -> Result<(Solution, Duration, usize), Box<dyn std::error::Error>> {
     let mut times = Vec::with_capacity(repeat);
     let mut last = None;
     for _ in 0..repeat {
@@ -46,10 +57,13 @@ fn measure<D: Design>(
         let sol = solver.solve(&mut nlp, None)?;
         times.push(sol.stats.solve_time);
         last = Some(sol);
+        if times.iter().sum::<Duration>() > Duration::from_secs(2) {
+            break;
+        }
     }
     times.sort();
     let sol = last.ok_or("no solve ran")?;
-    Ok((sol, times[times.len() / 2]))
+    Ok((sol, times[times.len() / 2], times.len()))
 }
 
 fn table<D: Design>(
@@ -61,9 +75,9 @@ fn table<D: Design>(
 ) -> Result<(), Box<dyn std::error::Error>> {
     println!("\n### {label}\n");
     println!(
-        "| start | transcription | branch | backend | status | objective | iterations | time (ms) |"
+        "| start | transcription | branch | backend | status | objective | iterations | time (ms) | runs |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut solvers = backends()?;
     if let Ok(only) = std::env::var("BACKENDS") {
         solvers.retain(|(name, _)| only.split(',').any(|o| o == *name));
@@ -72,9 +86,9 @@ fn table<D: Design>(
         for t in Transcription::ALL {
             for &branch in branches {
                 for (name, solver) in solvers.iter_mut() {
-                    let (sol, time) = measure(ocp, t, branch, x0, solver.as_mut(), repeat)?;
+                    let (sol, time, runs) = measure(ocp, t, branch, x0, solver.as_mut(), repeat)?;
                     println!(
-                        "| ({:.3}, {:.3}, {:.3}) | {} | {} | {} | {:?} | {:.8} | {} | {:.2} |",
+                        "| ({:.3}, {:.3}, {:.3}) | {} | {} | {} | {:?} | {:.8} | {} | {:.2} | {runs} |",
                         x0[0],
                         x0[1],
                         x0[2],

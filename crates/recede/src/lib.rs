@@ -12,6 +12,7 @@
 //! | [`mpc`] | `recede-mpc` | the closed loop |
 //! | [`ipopt`] | `recede-ipopt` | the Ipopt backend (feature `ipopt`, on by default) |
 //! | [`clarabel`] | `recede-clarabel` | the SQP backend on Clarabel (feature `clarabel`, on by default) |
+//! | [`argmin`] | `recede-argmin` | the augmented-Lagrangian L-BFGS backend on argmin (feature `argmin`, on by default) |
 //!
 //! ```
 //! use recede::ocp::{paper, solve_ocp, Transcription};
@@ -36,6 +37,9 @@ pub use recede_ipopt as ipopt;
 #[cfg(feature = "clarabel")]
 pub use recede_clarabel as clarabel;
 
+#[cfg(feature = "argmin")]
+pub use recede_argmin as argmin;
+
 use recede_nlp::Solver;
 
 /// A solver name that no compiled-in backend has.
@@ -57,16 +61,22 @@ pub fn solver_names() -> Vec<&'static str> {
     if cfg!(feature = "clarabel") {
         names.push("sqp");
     }
+    if cfg!(feature = "argmin") {
+        names.push("argmin-lbfgs");
+    }
     names
 }
 
-/// A backend with default settings, by name (`"ipopt"`, `"sqp"`).
+/// A backend with default settings, by name (`"ipopt"`, `"sqp"`,
+/// `"argmin-lbfgs"`).
 pub fn solver(name: &str) -> Result<Box<dyn Solver>, UnknownSolver> {
     match name {
         #[cfg(feature = "ipopt")]
         "ipopt" => Ok(Box::new(recede_ipopt::IpoptSolver::default())),
         #[cfg(feature = "clarabel")]
         "sqp" => Ok(Box::new(recede_clarabel::SqpSolver::default())),
+        #[cfg(feature = "argmin")]
+        "argmin-lbfgs" => Ok(Box::new(recede_argmin::AugLagSolver::default())),
         _ => Err(UnknownSolver {
             name: name.to_string(),
             available: solver_names(),
@@ -93,6 +103,15 @@ mod tests {
     #[test]
     fn sqp_by_name() {
         assert_eq!(super::solver("sqp").map(|s| s.name()).ok(), Some("sqp"));
+    }
+
+    #[cfg(feature = "argmin")]
+    #[test]
+    fn argmin_by_name() {
+        assert_eq!(
+            super::solver("argmin-lbfgs").map(|s| s.name()).ok(),
+            Some("argmin-lbfgs")
+        );
     }
 
     #[cfg(feature = "ipopt")]
