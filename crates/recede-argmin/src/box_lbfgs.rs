@@ -40,12 +40,12 @@ use crate::settings::LineSearchMethod;
 pub(crate) type InnerState = IterState<Vec<f64>, Vec<f64>, (), (), (), f64>;
 
 /// Iterations of one line search before it is abandoned.
-const LINE_SEARCH_ITERATIONS: u64 = 40;
+const LINE_SEARCH_ITERATIONS: u64 = 20;
 /// Times the largest step is cut by 10 after an evaluation error at a trial
 /// point, before the error is reported.
 const EVAL_ERROR_RETRIES: usize = 10;
 /// Iterations of the slope-based fallback search.
-const SLOPE_SEARCH_ITERATIONS: usize = 30;
+const SLOPE_SEARCH_ITERATIONS: usize = 20;
 /// Relative increase of `Φ` the fallback search treats as rounding noise.
 const SLOPE_SEARCH_NOISE: f64 = 1e-12;
 /// Iterations in a row without progress (no measurable decrease of `Φ`, no
@@ -353,6 +353,13 @@ impl BoxLbfgs {
             1.0
         };
         let (mut alpha0, mut cap) = (natural.min(alpha_max), alpha_max);
+        // When the decrease the step predicts is within a thousand ulps of
+        // Φ, value tests cannot judge it: go to the slope search at once
+        // rather than let argmin's search spend its iterations on noise.
+        let predicted = -0.5 * alpha0 * dot(grad, &self.d);
+        if predicted <= 1e3 * f64::EPSILON * cost.abs().max(1.0) {
+            return Ok(self.slope_search(merit, z, cost, grad, alpha0, cap));
+        }
         let mut last_eval = None;
         for _ in 0..=EVAL_ERROR_RETRIES {
             let bounds = (self.zl.as_slice(), self.zu.as_slice());
@@ -439,7 +446,11 @@ impl BoxLbfgs {
         self.slope_searches += 1;
         let slope0 = dot(grad, &self.d);
         let noise = SLOPE_SEARCH_NOISE * cost.abs().max(1.0);
+        // The bracket [lo, hi] on α with the slopes at its ends; the next
+        // trial is the secant root of the slope (φ' is nearly linear this
+        // close to a minimiser), kept inside the middle 80 % of the bracket.
         let (mut lo, mut hi) = (0.0_f64, f64::INFINITY);
+        let (mut slope_lo, mut slope_hi) = (slope0, f64::NAN);
         let mut alpha = alpha0.min(alpha_max);
         for _ in 0..SLOPE_SEARCH_ITERATIONS {
             let mut trial: Vec<f64> = z.iter().zip(&self.d).map(|(a, b)| a + alpha * b).collect();
@@ -454,15 +465,16 @@ impl BoxLbfgs {
                         return Attempt::Stop(InnerStop::Failure(Failure::Panic(m)));
                     }
                     hi = alpha;
+                    slope_hi = f64::NAN;
                     alpha = 0.5 * (lo + hi);
                     continue;
                 }
             };
             let slope = dot(&g, &self.d);
-            if c <= cost + noise
-                && slope >= SIGMA * slope0
-                && slope <= (1.0 - 2.0 * DELTA) * -slope0
-                || c <= cost + noise && slope < SIGMA * slope0 && alpha >= alpha_max
+            let low_enough = c <= cost + noise;
+            let descending = slope < SIGMA * slope0;
+            if low_enough && !descending && slope <= (1.0 - 2.0 * DELTA) * -slope0
+                || low_enough && descending && alpha >= alpha_max
             {
                 if trial.as_slice() == z {
                     return Attempt::NoDecrease;
@@ -473,20 +485,24 @@ impl BoxLbfgs {
                     grad: g,
                 };
             }
-            if c <= cost + noise && slope < SIGMA * slope0 {
+            if low_enough && descending {
                 lo = alpha;
-                alpha = if hi.is_finite() {
-                    0.5 * (lo + hi)
-                } else {
-                    (4.0 * alpha).min(alpha_max)
-                };
+                slope_lo = slope;
             } else {
                 hi = alpha;
-                alpha = 0.5 * (lo + hi);
+                slope_hi = if low_enough { slope } else { f64::NAN };
             }
-            if hi - lo <= f64::EPSILON * hi {
+            if hi.is_finite() && hi - lo <= f64::EPSILON * hi {
                 break;
             }
+            alpha = if !hi.is_finite() {
+                (4.0 * alpha).min(alpha_max)
+            } else if slope_hi.is_finite() && slope_hi > slope_lo {
+                let secant = lo - slope_lo * (hi - lo) / (slope_hi - slope_lo);
+                secant.clamp(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
+            } else {
+                0.5 * (lo + hi)
+            };
         }
         Attempt::NoDecrease
     }

@@ -197,6 +197,20 @@ mod tests {
     }
 
     #[test]
+    fn push_and_direction_do_not_allocate() {
+        let mut mem = Memory::new(3, 2);
+        let mut d = [0.0; 3];
+        let n = recede_models::alloc_count::allocations_during(|| {
+            for k in 0..5 {
+                let s = [1.0, 0.5 * k as f64, 0.1];
+                mem.push(&s, &[2.0, 1.0 + k as f64, 0.3]);
+                mem.direction(&[1.0, -1.0, 0.5], &[true, k % 2 == 0, true], &mut d);
+            }
+        });
+        assert_eq!(n, 0);
+    }
+
+    #[test]
     fn pairs_without_curvature_are_refused() {
         let mut mem = Memory::new(2, 3);
         assert!(!mem.push(&[1.0, 0.0], &[-1.0, 0.0]));

@@ -308,10 +308,11 @@ impl Run<'_, '_> {
             });
             if common.verbosity > 0 {
                 eprintln!(
-                    "auglag {:>3}: rho {rho:9.2e} inner {inner_iterations:5} {outcome:?} f {objective:.10e} V {v:9.2e} dual {:9.2e} feas {:9.2e}",
+                    "auglag {:>3}: rho {rho:9.2e} inner {inner_iterations:5} {outcome:?} f {objective:.10e} V {v:9.2e} dual {:9.2e} feas {:9.2e} evals {} slope-searches {slope_searches}",
                     self.history.len(),
                     residuals.dual(),
                     residuals.feasibility,
+                    self.al.counts().objective,
                 );
             }
             if self.converged(&residuals, common.tolerance) {
