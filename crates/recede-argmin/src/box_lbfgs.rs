@@ -473,9 +473,9 @@ impl BoxLbfgs {
             let slope = dot(&g, &self.d);
             let low_enough = c <= cost + noise;
             let descending = slope < SIGMA * slope0;
-            if low_enough && !descending && slope <= (1.0 - 2.0 * DELTA) * -slope0
-                || low_enough && descending && alpha >= alpha_max
-            {
+            let wolfe = !descending && slope <= (1.0 - 2.0 * DELTA) * -slope0;
+            let at_bound = descending && alpha >= alpha_max;
+            if low_enough && (wolfe || at_bound) {
                 if trial.as_slice() == z {
                     return Attempt::NoDecrease;
                 }
