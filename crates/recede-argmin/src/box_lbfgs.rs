@@ -23,7 +23,7 @@
 //! Converged: the projected gradient `‖P(z − ∇Φ) − z‖∞` is at most the
 //! tolerance.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::time::Instant;
 
 use argmin::core::{
@@ -41,6 +41,9 @@ pub(crate) type InnerState = IterState<Vec<f64>, Vec<f64>, (), (), (), f64>;
 
 /// Iterations of one line search before it is abandoned.
 const LINE_SEARCH_ITERATIONS: u64 = 20;
+/// Evaluations (value or gradient) of one line search before it is
+/// abandoned, whatever its own iteration count says.
+const LINE_SEARCH_EVALUATIONS: usize = 80;
 /// Times the largest step is cut by 10 after an evaluation error at a trial
 /// point, before the error is reported.
 const EVAL_ERROR_RETRIES: usize = 10;
@@ -51,6 +54,8 @@ const SLOPE_SEARCH_NOISE: f64 = 1e-12;
 /// Iterations in a row without progress (no measurable decrease of `Φ`, no
 /// new smallest projected gradient) before the solve stops.
 const STALL_LIMIT: usize = 20;
+/// Length of the window over which a crawl is recognised.
+const STALL_WINDOW: usize = 100;
 
 /// Why the inner solve stopped, beyond argmin's own reasons.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,6 +87,11 @@ pub(crate) struct BoxLbfgs {
     stalls: usize,
     /// Smallest projected gradient of the current subproblem.
     best_pg: f64,
+    /// Steps in the current window, `Φ` and the smallest projected
+    /// gradient at its start.
+    window: (usize, f64, f64),
+    /// Whether a crawl over a window counts as no progress.
+    crawl_is_stall: bool,
     slope_searches: usize,
     /// Set when the solver itself ended the run.
     pub(crate) stop: Option<InnerStop>,
@@ -92,15 +102,33 @@ pub(crate) struct BoxLbfgs {
 /// point onto the box: argmin's Hager–Zhang may step past the interval it
 /// was given (seen: 0.19 outside HS071's box), and the NLP must never be
 /// evaluated outside its bounds.
+///
+/// It also caps the evaluations of one search: argmin's Hager–Zhang has
+/// inner loops without an iteration limit, and on a merit function made
+/// flat beyond the box by the projection one of them ran for minutes
+/// (the car from (2, 3, π), single shooting, S2). Past the cap every
+/// evaluation fails, which ends the search with an error.
 struct Line<'p, O> {
     problem: &'p O,
     zl: &'p [f64],
     zu: &'p [f64],
     scratch: RefCell<Vec<f64>>,
+    evaluations: Cell<usize>,
 }
 
 impl<O> Line<'_, O> {
-    fn projected<T>(&self, z: &Vec<f64>, f: impl FnOnce(&Vec<f64>) -> T) -> T {
+    fn projected<T>(
+        &self,
+        z: &Vec<f64>,
+        f: impl FnOnce(&Vec<f64>) -> Result<T, argmin::core::Error>,
+    ) -> Result<T, argmin::core::Error> {
+        let count = self.evaluations.get() + 1;
+        self.evaluations.set(count);
+        if count > LINE_SEARCH_EVALUATIONS {
+            return Err(argmin::core::Error::msg(
+                "line search: evaluation cap reached",
+            ));
+        }
         let inside = z
             .iter()
             .zip(self.zl.iter().zip(self.zu))
@@ -206,6 +234,7 @@ where
         zl,
         zu,
         scratch: RefCell::new(Vec::with_capacity(z.len())),
+        evaluations: Cell::new(0),
     };
     let result = Executor::new(line, search)
         .configure(|s| {
@@ -254,18 +283,28 @@ impl BoxLbfgs {
             y: vec![0.0; n],
             stalls: 0,
             best_pg: f64::INFINITY,
+            window: (0, f64::INFINITY, f64::INFINITY),
+            crawl_is_stall: false,
             slope_searches: 0,
             stop: None,
         }
     }
 
     /// Sets up the next subproblem: a new `Φ`, so the memory is cleared.
-    pub(crate) fn prepare(&mut self, tolerance: f64, deadline: Option<Instant>) {
+    /// `crawl_is_stall`: the penalty is very large (see `next_iter`).
+    pub(crate) fn prepare(
+        &mut self,
+        tolerance: f64,
+        deadline: Option<Instant>,
+        crawl_is_stall: bool,
+    ) {
         self.tolerance = tolerance;
+        self.crawl_is_stall = crawl_is_stall;
         self.deadline = deadline;
         self.memory.clear();
         self.stalls = 0;
         self.best_pg = f64::INFINITY;
+        self.window = (0, f64::INFINITY, f64::INFINITY);
         self.stop = None;
     }
 
@@ -577,6 +616,23 @@ impl<'r, 'a> Solver<MeritProblem<'r, 'a>, InnerState> for BoxLbfgs {
                         self.stalls += 1;
                     }
                     self.best_pg = self.best_pg.min(pg);
+                    // And, at a very large penalty, over a window: a crawl
+                    // whose every step is measurable but which neither
+                    // halves the projected gradient nor moves Φ by 1e-10 in
+                    // STALL_WINDOW steps is no progress either (seen at
+                    // ρ ≥ 1e8 with a degenerate constraint: 98 000 such
+                    // steps). At moderate penalties a crawl is how
+                    // collocation converges.
+                    self.window.0 += 1;
+                    if self.crawl_is_stall && self.window.0 >= STALL_WINDOW {
+                        let (_, start_cost, start_pg) = self.window;
+                        if start_cost - cost_new <= 1e-10 * start_cost.abs().max(1.0)
+                            && self.best_pg > 0.5 * start_pg
+                        {
+                            self.stalls = STALL_LIMIT;
+                        }
+                        self.window = (0, cost_new, self.best_pg);
+                    }
                     let state = state.param(z_new).cost(cost_new).gradient(grad_new);
                     if self.stalls >= STALL_LIMIT {
                         self.stop = Some(InnerStop::NoProgress);

@@ -61,10 +61,12 @@ pub struct AugLagSettings {
 impl Default for AugLagSettings {
     /// Common defaults except 100 000 inner iterations (L-BFGS takes many
     /// cheap ones), memory 40 (multiple shooting, unicycle N = 20: 3 713
-    /// iterations against 9 825 with 10), Moré–Thuente, 50 outer iterations, penalty
-    /// from the start point growing ×10 unless the violation halves, up to
-    /// 1e12, multipliers clipped at 1e12, first subproblem to 1e-2,
-    /// acceptable tolerance 1e-6.
+    /// iterations against 9 825 with 10), Moré–Thuente, 50 outer
+    /// iterations, penalty from the start point growing ×10 unless the
+    /// violation halves, up to 1e12 (the car from (0, 2, π) by single
+    /// shooting leaves its starting plan only at 1.7e10), multipliers
+    /// clipped at 1e12, first subproblem to 1e-2, acceptable tolerance
+    /// 1e-6.
     fn default() -> Self {
         Self {
             common: CommonSettings::default().with_max_iterations(100_000),

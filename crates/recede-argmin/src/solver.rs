@@ -31,6 +31,11 @@ const UNBOUNDED_OBJECTIVE: f64 = -1e20;
 /// Outer iterations in a row at the largest penalty with a violation that
 /// does not fall by 10% before the problem is declared infeasible.
 const INFEASIBLE_STALLS: usize = 3;
+/// From this penalty on, a subproblem that crawls (see `BoxLbfgs`) is
+/// stopped: the converging OCPs here never need more than 1e4, and at
+/// 1e8–1e12 a crawl is ill-conditioning (the car's degenerate S2
+/// equality: 98 000 iterations in one subproblem before this rule).
+const CRAWL_PENALTY: f64 = 1e8;
 /// Outer iterations in a row whose inner solve made no step before the
 /// solve ends as a numerical failure.
 const IDLE_LIMIT: usize = 3;
@@ -202,6 +207,7 @@ impl Run<'_, '_> {
         &mut self,
         z: Vec<f64>,
         tolerance: f64,
+        at_max_penalty: bool,
     ) -> Result<(Vec<f64>, usize, usize, InnerOutcome), Stop> {
         let budget = self.s.common.max_iterations.saturating_sub(self.iterations);
         let mut inner = match self.inner.take() {
@@ -213,7 +219,7 @@ impl Run<'_, '_> {
                 self.s.line_search,
             ),
         };
-        inner.prepare(tolerance, self.deadline());
+        inner.prepare(tolerance, self.deadline(), at_max_penalty);
         let searches_before = inner.slope_searches();
         let result = Executor::new(MeritProblem::new(&mut self.al), inner)
             .configure(|state| state.param(z).max_iters(budget as u64))
@@ -280,7 +286,7 @@ impl Run<'_, '_> {
         for _ in 0..s.max_outer_iterations {
             self.al.set_merit(&lambda_bar, rho);
             let (z_new, inner_iterations, slope_searches, outcome) =
-                self.inner_solve(self.z.clone(), tolerance)?;
+                self.inner_solve(self.z.clone(), tolerance, rho >= CRAWL_PENALTY)?;
             if outcome == InnerOutcome::EvaluationFailed && z_new.is_empty() {
                 return Ok(Status::EvaluationError);
             }

@@ -54,9 +54,9 @@ fn unicycle_ocp_reaches_ipopts_optimum_by_collocation() {
     assert_eq!(compared, 1);
 }
 
-/// The car, branches S1, S2 upper and S2 lower, by shooting (collocation
-/// agrees from (0, 2, π) on all three branches and from (2, 3, π), but
-/// takes 24 000–41 000 iterations, 17–49 s here: measured, not tested).
+/// The car, branches S1, S2 upper and S2 lower, by shooting (collocation:
+/// measured in the `backends` bench, not tested — tens of thousands of
+/// iterations).
 ///
 /// From (0, 2, π) the backend agrees with Ipopt on single shooting S1 and
 /// S2 and does not converge on three pairs:
@@ -71,10 +71,10 @@ fn unicycle_ocp_reaches_ipopts_optimum_by_collocation() {
 ///   the plans end (no LICQ), so the penalty term `ρ h ∇h` that should
 ///   pull the violation down vanishes with it.
 ///
-/// Multiple shooting S1 is not compared (Ipopt stops at its iteration
-/// limit there; this backend needs 100 000 iterations for `AlmostSolved`,
-/// so a 5 s limit keeps the test short). From (2, 3, π) only S1 is
-/// feasible and both shooting transcriptions agree.
+/// Multiple shooting S1 is not compared: Ipopt stops at its iteration
+/// limit there (this backend ends `Infeasible`, the violation stalled at
+/// 2.2e-7; a 5 s limit bounds the test whatever happens). From (2, 3, π)
+/// only S1 is feasible and both shooting transcriptions agree.
 #[test]
 fn car_ocp_reaches_ipopts_optimum_by_shooting() {
     let ocp = paper::car(20).unwrap();
@@ -105,4 +105,24 @@ fn car_ocp_reaches_ipopts_optimum_by_shooting() {
         &[],
     );
     assert_eq!(compared, 2);
+}
+
+/// argmin's Hager–Zhang has inner loops without an iteration limit; on the
+/// car from (2, 3, π), single shooting, S2 upper (infeasible for Ipopt
+/// too), one of them ran for minutes before line searches were capped at 80
+/// evaluations. The solve must end, and without claiming a solution.
+#[test]
+fn hager_zhang_line_searches_end_on_the_cars_infeasible_branch() {
+    let ocp = paper::car(20).unwrap();
+    let mut solver = AugLagSolver::new(
+        recede_argmin::AugLagSettings::default()
+            .line_search(recede_argmin::LineSearchMethod::HagerZhang),
+    )
+    .unwrap();
+    let mut nlp =
+        recede_ocp::OcpNlp::new(&ocp, Transcription::SingleShooting, 1, 0.0, &[2.0, 3.0, PI])
+            .unwrap();
+    let sol = solver.solve(&mut nlp, None).unwrap();
+    println!("{:?} after {} iterations", sol.status, sol.stats.iterations);
+    assert!(!sol.status.is_success());
 }
