@@ -3,13 +3,14 @@
 //! and after 50 iterations from the same start (the per-solve set-up
 //! cancels): `cargo run --release -p recede-argmin --example allocations`.
 //!
-//! None of them is in this crate's own arithmetic (the merit function, the
-//! two-loop recursion, the projections: see the unit test
-//! `evaluations_do_not_allocate` and the preallocated `Memory`); they are
-//! argmin's interface and executor: an owned `Vec` per gradient, a new
-//! point per line-search trial (`scaled_add`), the states' parameter and
-//! gradient clones (best-so-far tracking), one executor per line search
-//! and its function-count map keyed by `String`.
+//! None of them is in the merit function or the two-loop recursion (unit
+//! tests `evaluations_do_not_allocate`, `push_and_direction_do_not_allocate`);
+//! they are the owned vectors argmin's interface takes and returns — an
+//! owned `Vec` per gradient, a new point per line-search trial
+//! (`scaled_add`, and ours in the slope search), the point, gradient and
+//! direction handed to each line search's state — and argmin's executor:
+//! the states' best-so-far clones, one executor per line search and its
+//! function-count map keyed by `String`.
 
 use recede_argmin::{AugLagSettings, AugLagSolver};
 use recede_models::alloc_count::{CountingAllocator, allocations_during};

@@ -233,7 +233,8 @@ where
         problem,
         zl,
         zu,
-        scratch: RefCell::new(Vec::with_capacity(z.len())),
+        // Allocated only if a trial point leaves the box.
+        scratch: RefCell::new(Vec::new()),
         evaluations: Cell::new(0),
     };
     let result = Executor::new(line, search)

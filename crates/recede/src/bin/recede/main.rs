@@ -217,7 +217,7 @@ struct Scenario {
     /// `single-shooting`, `multiple-shooting`, `collocation`, `collocation-radau<d>`.
     #[arg(long)]
     transcription: Option<String>,
-    /// Solver backend (`ipopt`).
+    /// Solver backend: `ipopt` (default), `sqp`, `argmin-lbfgs`.
     #[arg(long)]
     solver: Option<String>,
     /// Number of intervals N.
