@@ -155,10 +155,14 @@ impl AugLagSettings {
     pub fn validate(&self) -> Result<(), SolveError> {
         self.common.validate()?;
         if self.memory == 0 {
-            return Err(invalid("memory", 0.0, "must be >= 1"));
+            return Err(SolveError::invalid_setting("memory", 0.0, "must be >= 1"));
         }
         if self.max_outer_iterations == 0 {
-            return Err(invalid("max_outer_iterations", 0.0, "must be >= 1"));
+            return Err(SolveError::invalid_setting(
+                "max_outer_iterations",
+                0.0,
+                "must be >= 1",
+            ));
         }
         let positive = [
             ("max_penalty", self.max_penalty),
@@ -166,49 +170,37 @@ impl AugLagSettings {
             ("initial_inner_tolerance", self.initial_inner_tolerance),
             ("acceptable_tolerance", self.acceptable_tolerance),
         ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(name, v, "must be finite and > 0"));
-            }
-        }
+        SolveError::require_positive(&positive)?;
         if let Some(rho) = self.initial_penalty
             && !(rho.is_finite() && rho > 0.0 && rho <= self.max_penalty)
         {
-            return Err(invalid(
+            return Err(SolveError::invalid_setting(
                 "initial_penalty",
                 rho,
                 "must be in (0, max_penalty]",
             ));
         }
         if !(self.penalty_growth.is_finite() && self.penalty_growth > 1.0) {
-            return Err(invalid(
+            return Err(SolveError::invalid_setting(
                 "penalty_growth",
                 self.penalty_growth,
                 "must be > 1",
             ));
         }
         if !(self.required_reduction > 0.0 && self.required_reduction < 1.0) {
-            return Err(invalid(
+            return Err(SolveError::invalid_setting(
                 "required_reduction",
                 self.required_reduction,
                 "must be in (0, 1)",
             ));
         }
         if self.acceptable_tolerance < self.common.tolerance {
-            return Err(invalid(
+            return Err(SolveError::invalid_setting(
                 "acceptable_tolerance",
                 self.acceptable_tolerance,
                 "must be >= tolerance",
             ));
         }
         Ok(())
-    }
-}
-
-fn invalid(name: &str, v: f64, reason: &str) -> SolveError {
-    SolveError::InvalidSetting {
-        name: name.to_string(),
-        value: v.to_string(),
-        reason: reason.to_string(),
     }
 }

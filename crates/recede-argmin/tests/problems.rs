@@ -12,7 +12,7 @@ use recede_nlp::{
 
 #[path = "../../recede-nlp/tests/support/faulty.rs"]
 mod faulty;
-use faulty::{Failing, Infeasible};
+use faulty::Infeasible;
 
 const METHODS: [LineSearchMethod; 2] =
     [LineSearchMethod::MoreThuente, LineSearchMethod::HagerZhang];
@@ -211,27 +211,7 @@ fn bounds_are_kept_exactly_at_every_evaluation() {
 
 #[test]
 fn callback_errors_and_panics_are_reported_not_propagated() {
-    let mut s = solver(LineSearchMethod::MoreThuente);
-    let mut nlp = Failing {
-        inner: Hs071::new(),
-        calls: 0,
-        after: 3,
-        panic: false,
-    };
-    let sol = s.solve(&mut nlp, None).unwrap();
-    assert_eq!(sol.status, Status::EvaluationError);
-    assert!(sol.z.iter().all(|v| v.is_finite()));
-    nlp.calls = 0;
-    nlp.panic = true;
-    match s.solve(&mut nlp, None) {
-        Err(SolveError::CallbackPanicked { backend, message }) => {
-            assert_eq!(backend, "argmin-lbfgs");
-            assert!(message.contains("gradient exploded"), "{message}");
-        }
-        other => panic!("{other:?}"),
-    }
-    let sol = s.solve(&mut Hs071::new(), None).unwrap();
-    assert_eq!(sol.status, Status::Solved);
+    faulty::assert_callback_failures_are_reported(&mut solver(LineSearchMethod::MoreThuente));
 }
 
 #[test]

@@ -164,29 +164,21 @@ impl SqpSettings {
             ("max_penalty", self.max_penalty),
             ("qp_tolerance", self.qp_tolerance),
         ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(name, v, "must be finite and > 0"));
-            }
-        }
+        SolveError::require_positive(&positive)?;
         if self.acceptable_tolerance < self.common.tolerance {
-            return Err(invalid(
+            return Err(SolveError::invalid_setting(
                 "acceptable_tolerance",
                 self.acceptable_tolerance,
                 "must be >= tolerance",
             ));
         }
         if self.qp_max_iterations == 0 {
-            return Err(invalid("qp_max_iterations", 0.0, "must be >= 1"));
+            return Err(SolveError::invalid_setting(
+                "qp_max_iterations",
+                0.0,
+                "must be >= 1",
+            ));
         }
         Ok(())
-    }
-}
-
-fn invalid(name: &str, v: f64, reason: &str) -> SolveError {
-    SolveError::InvalidSetting {
-        name: name.to_string(),
-        value: v.to_string(),
-        reason: reason.to_string(),
     }
 }

@@ -8,7 +8,7 @@ use recede_nlp::examples::{Hs071, hock_schittkowski};
 
 #[path = "../../recede-nlp/tests/support/faulty.rs"]
 mod faulty;
-use faulty::{Failing, Infeasible};
+use faulty::Infeasible;
 use recede_nlp::{CommonSettings, Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
 
 fn sqp(model: HessianModel) -> SqpSolver {
@@ -235,28 +235,7 @@ fn full_steps_without_line_search_still_solve_a_convex_problem() {
 
 #[test]
 fn callback_errors_and_panics_are_reported_not_propagated() {
-    let mut solver = sqp(HessianModel::Exact);
-    let mut nlp = Failing {
-        inner: Hs071::new(),
-        calls: 0,
-        after: 3,
-        panic: false,
-    };
-    let sol = solver.solve(&mut nlp, None).unwrap();
-    assert_eq!(sol.status, Status::EvaluationError);
-    assert!(sol.z.iter().all(|v| v.is_finite()));
-    nlp.calls = 0;
-    nlp.panic = true;
-    match solver.solve(&mut nlp, None) {
-        Err(SolveError::CallbackPanicked { backend, message }) => {
-            assert_eq!(backend, "sqp");
-            assert!(message.contains("gradient exploded"), "{message}");
-        }
-        other => panic!("{other:?}"),
-    }
-    // The solver is usable afterwards.
-    let sol = solver.solve(&mut Hs071::new(), None).unwrap();
-    assert_eq!(sol.status, Status::Solved);
+    faulty::assert_callback_failures_are_reported(&mut sqp(HessianModel::Exact));
 }
 
 #[test]

@@ -105,3 +105,23 @@ pub enum SolveError {
         message: String,
     },
 }
+
+impl SolveError {
+    /// `InvalidSetting` for `name = value`, which must satisfy `reason`.
+    pub fn invalid_setting(name: &str, value: impl std::fmt::Display, reason: &str) -> Self {
+        SolveError::InvalidSetting {
+            name: name.to_string(),
+            value: value.to_string(),
+            reason: reason.to_string(),
+        }
+    }
+
+    /// `Ok` if every value is finite and positive, else the first bad one
+    /// as `InvalidSetting`.
+    pub fn require_positive(values: &[(&str, f64)]) -> Result<(), SolveError> {
+        match values.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            Some((name, v)) => Err(Self::invalid_setting(name, v, "must be finite and > 0")),
+            None => Ok(()),
+        }
+    }
+}

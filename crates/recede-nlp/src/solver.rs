@@ -87,24 +87,16 @@ impl CommonSettings {
     /// Checks that tolerances are positive and finite and the iteration
     /// limit is at least 1.
     pub fn validate(&self) -> Result<(), SolveError> {
-        for (name, v) in [
+        SolveError::require_positive(&[
             ("tolerance", self.tolerance),
             ("constraint_tolerance", self.constraint_tolerance),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(SolveError::InvalidSetting {
-                    name: name.to_string(),
-                    value: v.to_string(),
-                    reason: "must be finite and > 0".to_string(),
-                });
-            }
-        }
+        ])?;
         if self.max_iterations == 0 {
-            return Err(SolveError::InvalidSetting {
-                name: "max_iterations".to_string(),
-                value: "0".to_string(),
-                reason: "must be >= 1".to_string(),
-            });
+            return Err(SolveError::invalid_setting(
+                "max_iterations",
+                0,
+                "must be >= 1",
+            ));
         }
         Ok(())
     }

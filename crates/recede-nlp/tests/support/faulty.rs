@@ -3,7 +3,35 @@
 //! that fails after some calls.
 
 use recede_nlp::examples::Hs071;
-use recede_nlp::{EvalError, Nlp, NlpDims};
+use recede_nlp::{EvalError, Nlp, NlpDims, SolveError, Solver, Status};
+
+/// A gradient that fails after three calls ends the solve as
+/// `EvaluationError` at a finite point; one that panics becomes
+/// `SolveError::CallbackPanicked` naming the backend and carrying the
+/// message; the solver solves HS071 afterwards.
+pub fn assert_callback_failures_are_reported(solver: &mut dyn Solver) {
+    let mut nlp = Failing {
+        inner: Hs071::new(),
+        calls: 0,
+        after: 3,
+        panic: false,
+    };
+    let sol = solver.solve(&mut nlp, None).unwrap();
+    assert_eq!(sol.status, Status::EvaluationError);
+    assert!(sol.z.iter().all(|v| v.is_finite()));
+    nlp.calls = 0;
+    nlp.panic = true;
+    match solver.solve(&mut nlp, None) {
+        Err(SolveError::CallbackPanicked { backend, message }) => {
+            assert_eq!(backend, solver.name());
+            assert!(message.contains("gradient exploded"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // The solver is usable afterwards.
+    let sol = solver.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+}
 
 /// `min x² + y²` with constraints that no point satisfies: `x ≥ 1` with
 /// `x ≤ 0` (linear), or the unit disc with `x + y ≥ 3` (nonlinear).
