@@ -1,4 +1,10 @@
-//! Shared set-up of the criterion benchmarks (`cargo bench -p recede-benches`).
+//! The bench harness: `cargo xtask bench` (the matrix in [`measure`], the
+//! records in [`results`], tables and plots in [`render`]) and the shared
+//! set-up of the criterion benchmarks (`cargo bench -p recede-benches`).
+
+pub mod measure;
+pub mod render;
+pub mod results;
 
 use recede_nlp::{Nlp, NlpProblemData};
 

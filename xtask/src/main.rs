@@ -1,5 +1,6 @@
 //! Project automation. `cargo xtask test` runs exactly what CI runs;
-//! `cargo xtask paper` prints the Theorem 1 checks of the paper's designs.
+//! `cargo xtask paper` prints the Theorem 1 checks of the paper's designs;
+//! `cargo xtask bench` runs the bench matrix into `docs/src/results`.
 
 use std::process::{Command, ExitCode};
 
@@ -12,6 +13,7 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("test") => test(args.iter().any(|a| a == "--no-ipopt")),
         Some("paper") => paper(),
+        Some("bench") => bench(&args[1..]),
         Some("-h" | "--help") | None => {
             print_help();
             Ok(())
@@ -35,7 +37,11 @@ fn print_help() {
          commands:\n  \
          test    what CI runs: system packages, cargo fmt --check, clippy -D warnings, all tests\n          \
          --no-ipopt: everything but the crates that link the system Ipopt\n  \
-         paper   check Theorem 1's conditions (SC1, SC2, SC3, SC5a, SC5b) for the paper's designs"
+         paper   check Theorem 1's conditions (SC1, SC2, SC3, SC5a, SC5b) for the paper's designs\n  \
+         bench   the bench matrix (models x transcriptions x backends x N x starts, open and\n          \
+         closed loop) into docs/src/results: results.json, results.md, SVG plots\n          \
+         --quick: the representative subset (well under a minute)\n          \
+         --models, --solvers, --transcriptions: comma-separated filters; --out DIR; --repeat K"
     );
 }
 
@@ -117,4 +123,22 @@ fn paper() -> Result<()> {
         "paper",
     ]);
     run("paper", example)
+}
+
+/// The bench binary in a release build, with the arguments passed on.
+fn bench(args: &[String]) -> Result<()> {
+    system::ensure_requirements()?;
+    let mut bench = cargo();
+    bench.args([
+        "run",
+        "--quiet",
+        "--release",
+        "-p",
+        "recede-benches",
+        "--bin",
+        "bench",
+        "--",
+    ]);
+    bench.args(args);
+    run("bench", bench)
 }
