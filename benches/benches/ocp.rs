@@ -1,12 +1,14 @@
-//! Derivative evaluation per transcription, one unicycle OCP solve with
-//! Ipopt (multiple shooting, N = 20 and 50, cold and warm started), and the
-//! backends side by side on the unicycle from (1, 1, 0), N = 20 (the
-//! augmented-Lagrangian one by shooting only: on collocation one solve
-//! takes ~12 s, see `--bin backends`).
+//! Derivative evaluation per transcription and its growth with N, one
+//! unicycle OCP solve with Ipopt (multiple shooting, N = 10 to 200, cold
+//! and warm started), the backends side by side on the unicycle from
+//! (1, 1, 0), N = 20 (the augmented-Lagrangian one by shooting only: on
+//! collocation one solve takes seconds, see `--bin backends`), and one
+//! closed-loop step per backend.
 
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use recede::mpc::{Mpc, MpcSettings};
 use recede_argmin::AugLagSolver;
 use recede_benches::EvalBuffers;
 use recede_clarabel::SqpSolver;
@@ -18,7 +20,7 @@ const X0: [f64; 3] = [1.0, 1.0, 0.0];
 
 fn derivatives(c: &mut Criterion) {
     let mut group = c.benchmark_group("derivatives/unicycle");
-    for n in [20, 50] {
+    for n in [10, 20, 50, 100, 200] {
         let ocp = paper::unicycle(n).expect("valid OCP");
         for t in Transcription::ALL {
             let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &X0).expect("valid NLP");
@@ -34,7 +36,7 @@ fn derivatives(c: &mut Criterion) {
 fn ipopt_solve(c: &mut Criterion) {
     let mut group = c.benchmark_group("ipopt/unicycle/multiple-shooting");
     group.sample_size(20);
-    for n in [20, 50] {
+    for n in [10, 20, 50, 100, 200] {
         let ocp = paper::unicycle(n).expect("valid OCP");
         let mut nlp =
             OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &X0).expect("valid NLP");
@@ -75,5 +77,34 @@ fn backends(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, derivatives, ipopt_solve, backends);
+/// One closed-loop step (every terminal branch, from the auxiliary guess:
+/// `Mpc::run` forgets the previous plan) of the unicycle from (1, 1, 0),
+/// multiple shooting, N = 20, no time budget; the NLPs are built outside
+/// the timing.
+fn closed_loop_step(c: &mut Criterion) {
+    let ocp = paper::unicycle(20).expect("valid OCP");
+    let mut group = c.benchmark_group("closed-loop-step/unicycle/multiple-shooting");
+    group.sample_size(10);
+    for name in ["ipopt", "sqp", "argmin-lbfgs"] {
+        let settings = MpcSettings {
+            duration: 0.1,
+            budget_fraction: None,
+            ..MpcSettings::default()
+        };
+        let solver = recede::solver(name).expect("compiled-in backend");
+        let mut mpc = Mpc::new(&ocp, solver, settings).expect("valid loop");
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(mpc.run(&X0).map(|r| r.steps.len())));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    derivatives,
+    ipopt_solve,
+    backends,
+    closed_loop_step
+);
 criterion_main!(benches);

@@ -10,13 +10,17 @@ use crate::results::{Record, Results};
 
 type Error = Box<dyn std::error::Error>;
 
-const COLORS: [RGBColor; 6] = [
+const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
 fn x0(r: &Record) -> String {
@@ -241,16 +245,20 @@ fn err<E: std::fmt::Display>(e: E) -> Error {
     format!("plotting failed: {e}").into()
 }
 
+/// The `Solved` points of a growth series, as plot coordinates.
+fn solved_points(v: &[GrowthPoint]) -> Vec<(f64, f64)> {
+    v.iter()
+        .filter(|p| p.2 == "Solved" && p.1 > 0.0 && p.1.is_finite())
+        .map(|p| (p.0 as f64, p.1))
+        .collect()
+}
+
 /// `growth.svg`: cold solve time against N, log–log, one line per
-/// transcription and solver.
+/// transcription and solver, `Solved` points only (a time limit is not a
+/// time).
 pub fn growth_plot(results: &Results, path: &Path) -> Result<(), Error> {
     let g = growth(results);
-    let pts: Vec<(f64, f64)> = g
-        .values()
-        .flatten()
-        .filter(|p| p.1 > 0.0 && p.1.is_finite())
-        .map(|p| (p.0 as f64, p.1))
-        .collect();
+    let pts: Vec<(f64, f64)> = g.values().flat_map(|v| solved_points(v)).collect();
     if pts.len() < 2 {
         return Ok(());
     }
@@ -264,7 +272,7 @@ pub fn growth_plot(results: &Results, path: &Path) -> Result<(), Error> {
     root.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "Cold solve time against N (unicycle from (1, 1, 0))",
+            "Cold solve time against N, unicycle from (1, 1, 0), Solved only",
             ("sans-serif", 18),
         )
         .margin(10)
@@ -272,27 +280,26 @@ pub fn growth_plot(results: &Results, path: &Path) -> Result<(), Error> {
         .y_label_area_size(60)
         .build_cartesian_2d(
             (n0 * 0.9..n1 * 1.1).log_scale(),
-            (t0 * 0.8..t1 * 1.25).log_scale(),
+            // Headroom above the data for the legend.
+            (t0 * 0.8..t1 * 30.0).log_scale(),
         )
         .map_err(err)?;
     chart
         .configure_mesh()
+        .light_line_style(WHITE)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v}"))
         .x_desc("N (intervals)")
         .y_desc("solve time (ms)")
         .draw()
         .map_err(err)?;
     for (k, ((t, s), v)) in g.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
-        let style = if k / COLORS.len() == 0 {
-            color.stroke_width(2)
-        } else {
-            color.stroke_width(1)
-        };
-        let line: Vec<(f64, f64)> = v
-            .iter()
-            .filter(|p| p.1 > 0.0 && p.1.is_finite())
-            .map(|p| (p.0 as f64, p.1))
-            .collect();
+        let style = color.stroke_width(2);
+        let line = solved_points(v);
+        if line.is_empty() {
+            continue;
+        }
         chart
             .draw_series(LineSeries::new(line.clone(), style))
             .map_err(err)?

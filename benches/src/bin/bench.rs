@@ -4,6 +4,7 @@
 //! of DESIGN.md), `results.md` (tables) and SVG plots into `DIR` (default
 //! `docs/src/results`).
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
@@ -36,6 +37,10 @@ struct Args {
     /// Most solves per open-loop configuration.
     #[arg(long, default_value_t = 5)]
     repeat: usize,
+    /// Render the tables and plots from this `results.json` instead of
+    /// running anything.
+    #[arg(long)]
+    render: Option<PathBuf>,
 }
 
 fn machine() -> Machine {
@@ -83,8 +88,39 @@ fn now() -> String {
         )
 }
 
+/// Writes `results.json`, `results.md` and the plots into `out`, each
+/// whole or not at all (a temporary file renamed into place).
+fn write_outputs(
+    results: &Results,
+    out: &std::path::Path,
+    json: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    std::fs::create_dir_all(out)?;
+    let write = |name: &str, text: &str| -> Result<(), Box<dyn std::error::Error>> {
+        let tmp = out.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, text)?;
+        std::fs::rename(&tmp, out.join(name))?;
+        Ok(())
+    };
+    if json {
+        write("results.json", &serde_json::to_string_pretty(results)?)?;
+    }
+    write("results.md", &render::markdown(results)?)?;
+    render::growth_plot(results, &out.join("growth.svg"))?;
+    render::closed_loop_plot(results, &out.join("closed-loop-steps.svg"))?;
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
+    if let Some(path) = &args.render {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let results: Results =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_outputs(&results, &args.out, false)?;
+        eprintln!("rendered {} into {}", path.display(), args.out.display());
+        return Ok(());
+    }
     if args.repeat == 0 {
         return Err("--repeat must be at least 1".into());
     }
@@ -126,40 +162,40 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if jobs.is_empty() {
         return Err("the filters leave nothing to run".into());
     }
-    let started = now();
+    // The commit is read before the run: the run is of this tree.
+    let (started, commit) = (now(), commit());
     let bar = ProgressBar::new(jobs.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")?
             .progress_chars("=> "),
     );
+    // Without a terminal (CI logs) the bar is hidden: print a line a job.
+    let lines = !std::io::stderr().is_terminal();
     let clock = Instant::now();
     let mut records = Vec::new();
-    for job in &jobs {
+    for (k, job) in jobs.iter().enumerate() {
         bar.set_message(job.label());
+        if lines {
+            eprintln!(
+                "[{:>4.0} s] {}/{} {}",
+                clock.elapsed().as_secs_f64(),
+                k + 1,
+                jobs.len(),
+                job.label()
+            );
+        }
         records.extend(measure::run(job, &settings).map_err(|e| format!("{}: {e}", job.label()))?);
         bar.inc(1);
     }
     bar.finish_and_clear();
     let results = Results {
         machine: machine(),
-        commit: commit(),
+        commit,
         started,
         settings,
         records,
     };
-    std::fs::create_dir_all(&args.out)?;
-    let write = |name: &str, text: &str| -> Result<(), Box<dyn std::error::Error>> {
-        // Whole files or nothing: a temporary file renamed into place.
-        let path = args.out.join(name);
-        let tmp = args.out.join(format!(".{name}.tmp"));
-        std::fs::write(&tmp, text)?;
-        std::fs::rename(&tmp, &path)?;
-        Ok(())
-    };
-    write("results.json", &serde_json::to_string_pretty(&results)?)?;
-    write("results.md", &render::markdown(&results)?)?;
-    render::growth_plot(&results, &args.out.join("growth.svg"))?;
-    render::closed_loop_plot(&results, &args.out.join("closed-loop-steps.svg"))?;
+    write_outputs(&results, &args.out, true)?;
     eprintln!(
         "{} configurations, {} records in {:.1} s; wrote {}/results.json, results.md, growth.svg, closed-loop-steps.svg",
         jobs.len(),
