@@ -4,7 +4,7 @@
 //! default guess and warm (re-targeted one interval along the cold plan,
 //! the cold plan shifted, its multipliers passed), each repeated up to
 //! `max_repeats` times but no longer than 2 s. Closed loop: one
-//! [`recede_mpc::Mpc`] run with the real-time budget.
+//! [`recede::mpc::Mpc`] run with the real-time budget.
 //!
 //! Timing runs are isolated by running one configuration at a time in one
 //! process (no two timed solves share the machine's two cores), building
