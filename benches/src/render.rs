@@ -4,6 +4,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
 use crate::results::{Record, Results};
@@ -245,6 +246,21 @@ fn err<E: std::fmt::Display>(e: E) -> Error {
     format!("plotting failed: {e}").into()
 }
 
+/// The series legend, top left on a translucent box.
+fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>) -> Result<(), Error>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
+}
+
 /// The `Solved` points of a growth series, as plot coordinates.
 fn solved_points(v: &[GrowthPoint]) -> Vec<(f64, f64)> {
     v.iter()
@@ -309,13 +325,7 @@ pub fn growth_plot(results: &Results, path: &Path) -> Result<(), Error> {
             .draw_series(line.into_iter().map(|p| Circle::new(p, 3, color.filled())))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart)?;
     root.present().map_err(err)
 }
 
@@ -400,13 +410,7 @@ pub fn closed_loop_plot(results: &Results, path: &Path) -> Result<(), Error> {
             }))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart)?;
     root.present().map_err(err)
 }
 

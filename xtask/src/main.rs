@@ -170,7 +170,14 @@ fn docs() -> Result<()> {
         }
     };
     let mut api = cargo();
-    api.args(["doc", "--no-deps", "--lib", "--workspace", "--exclude", "xtask"]);
+    api.args([
+        "doc",
+        "--no-deps",
+        "--lib",
+        "--workspace",
+        "--exclude",
+        "xtask",
+    ]);
     run("API reference", api)?;
     let mut build = Command::new(book);
     build.args(["build", "docs"]);

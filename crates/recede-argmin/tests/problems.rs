@@ -6,35 +6,17 @@
 
 use recede_argmin::{AugLagSettings, AugLagSolver, LineSearchMethod};
 use recede_nlp::examples::{Hs071, hock_schittkowski};
-use recede_nlp::{
-    CommonSettings, EvalError, Nlp, NlpDims, NlpProblemData, SolveError, Solver, Status, WarmStart,
-};
+use recede_nlp::{CommonSettings, EvalError, Nlp, NlpDims, SolveError, Solver, Status, WarmStart};
 
-#[path = "../../recede-nlp/tests/support/faulty.rs"]
-mod faulty;
-use faulty::Infeasible;
+#[path = "../../recede-nlp/tests/support/backend_checks.rs"]
+mod backend_checks;
+use backend_checks::{Infeasible, assert_hock_schittkowski_solution, stationarity};
 
 const METHODS: [LineSearchMethod; 2] =
     [LineSearchMethod::MoreThuente, LineSearchMethod::HagerZhang];
 
 fn solver(method: LineSearchMethod) -> AugLagSolver {
     AugLagSolver::new(AugLagSettings::default().line_search(method)).unwrap()
-}
-
-/// `‖∇f + Jᵀλ − μ_L + μ_U‖∞` at the solution, from the NLP itself.
-fn stationarity(nlp: &mut dyn Nlp, sol: &recede_nlp::Solution) -> f64 {
-    let d = NlpProblemData::read(nlp).unwrap();
-    let mut r = vec![0.0; d.dims.n];
-    nlp.gradient(&sol.z, &mut r).unwrap();
-    let mut jac = vec![0.0; d.dims.nnz_jacobian];
-    nlp.jacobian_values(&sol.z, &mut jac).unwrap();
-    for ((&row, &col), v) in d.jac_rows.iter().zip(&d.jac_cols).zip(&jac) {
-        r[col] += sol.lambda[row] * v;
-    }
-    for (j, rj) in r.iter_mut().enumerate() {
-        *rj += sol.z_upper_multipliers[j] - sol.z_lower_multipliers[j];
-    }
-    r.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
 }
 
 #[test]
@@ -65,20 +47,8 @@ fn hs071_reaches_the_known_optimum_with_both_line_searches() {
 fn hock_schittkowski_set_reaches_the_known_optima() {
     for method in METHODS {
         for mut p in hock_schittkowski() {
-            let n = p.dims().n;
             let sol = solver(method).solve(&mut p, None).unwrap();
-            assert_eq!(sol.status, Status::Solved, "{} {method:?}", p.name);
-            assert!(
-                (sol.objective - p.optimal_value).abs() <= 1e-7 * (1.0 + p.optimal_value.abs()),
-                "{} {method:?}: f = {} vs {}",
-                p.name,
-                sol.objective,
-                p.optimal_value
-            );
-            for (a, b) in sol.z.iter().zip(&p.minimiser[..n]) {
-                assert!((a - b).abs() < 1e-4, "{} {method:?}: {:?}", p.name, sol.z);
-            }
-            assert!(sol.max_violation <= 1e-8, "{}", p.name);
+            assert_hock_schittkowski_solution(&mut p, &sol, &format!("{method:?}"), 1e-4);
         }
     }
 }
@@ -211,7 +181,9 @@ fn bounds_are_kept_exactly_at_every_evaluation() {
 
 #[test]
 fn callback_errors_and_panics_are_reported_not_propagated() {
-    faulty::assert_callback_failures_are_reported(&mut solver(LineSearchMethod::MoreThuente));
+    backend_checks::assert_callback_failures_are_reported(&mut solver(
+        LineSearchMethod::MoreThuente,
+    ));
 }
 
 #[test]

@@ -6,29 +6,13 @@
 use recede_clarabel::{Globalisation, HessianModel, SqpSettings, SqpSolver};
 use recede_nlp::examples::{Hs071, hock_schittkowski};
 
-#[path = "../../recede-nlp/tests/support/faulty.rs"]
-mod faulty;
-use faulty::Infeasible;
-use recede_nlp::{CommonSettings, Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
+#[path = "../../recede-nlp/tests/support/backend_checks.rs"]
+mod backend_checks;
+use backend_checks::{Infeasible, assert_hock_schittkowski_solution, stationarity};
+use recede_nlp::{CommonSettings, SolveError, Solver, Status, WarmStart};
 
 fn sqp(model: HessianModel) -> SqpSolver {
     SqpSolver::new(SqpSettings::default().hessian(model)).unwrap()
-}
-
-/// `‖∇f + Jᵀλ − μ_L + μ_U‖∞` at the solution.
-fn stationarity(nlp: &mut dyn Nlp, sol: &recede_nlp::Solution) -> f64 {
-    let d = NlpProblemData::read(nlp).unwrap();
-    let mut r = vec![0.0; d.dims.n];
-    nlp.gradient(&sol.z, &mut r).unwrap();
-    let mut jac = vec![0.0; d.dims.nnz_jacobian];
-    nlp.jacobian_values(&sol.z, &mut jac).unwrap();
-    for ((&row, &col), v) in d.jac_rows.iter().zip(&d.jac_cols).zip(&jac) {
-        r[col] += sol.lambda[row] * v;
-    }
-    for (j, rj) in r.iter_mut().enumerate() {
-        *rj += sol.z_upper_multipliers[j] - sol.z_lower_multipliers[j];
-    }
-    r.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
 }
 
 #[test]
@@ -73,22 +57,9 @@ fn hs071_reaches_the_known_optimum_with_both_hessian_models() {
 fn hock_schittkowski_set_reaches_the_known_optima() {
     for model in [HessianModel::Exact, HessianModel::DampedBfgs] {
         for mut p in hock_schittkowski() {
-            let n = p.dims().n;
             let mut solver = sqp(model);
             let sol = solver.solve(&mut p, None).unwrap();
-            assert_eq!(sol.status, Status::Solved, "{} {model:?}", p.name);
-            assert!(
-                (sol.objective - p.optimal_value).abs() <= 1e-7 * (1.0 + p.optimal_value.abs()),
-                "{} {model:?}: f = {} vs {}",
-                p.name,
-                sol.objective,
-                p.optimal_value
-            );
-            for (a, b) in sol.z.iter().zip(&p.minimiser[..n]) {
-                assert!((a - b).abs() < 1e-5, "{} {model:?}: {:?}", p.name, sol.z);
-            }
-            assert!(sol.max_violation <= 1e-8, "{}", p.name);
-            assert!(stationarity(&mut p, &sol) < 1e-6, "{} {model:?}", p.name);
+            assert_hock_schittkowski_solution(&mut p, &sol, &format!("{model:?}"), 1e-5);
             eprintln!(
                 "{} {model:?}: {} iterations, {} QP iterations",
                 p.name,
@@ -235,7 +206,7 @@ fn full_steps_without_line_search_still_solve_a_convex_problem() {
 
 #[test]
 fn callback_errors_and_panics_are_reported_not_propagated() {
-    faulty::assert_callback_failures_are_reported(&mut sqp(HessianModel::Exact));
+    backend_checks::assert_callback_failures_are_reported(&mut sqp(HessianModel::Exact));
 }
 
 #[test]

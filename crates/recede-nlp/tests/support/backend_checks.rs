@@ -1,9 +1,57 @@
-//! Problems that go wrong on purpose, shared by the backends' tests
-//! (included by path): an infeasible problem and HS071 with a gradient
-//! that fails after some calls.
+//! Checks and problems shared by the backends' tests (included by path):
+//! the Hock–Schittkowski solution check, an independent stationarity
+//! measure, an infeasible problem, and HS071 with a gradient that fails
+//! after some calls.
 
-use recede_nlp::examples::Hs071;
-use recede_nlp::{EvalError, Nlp, NlpDims, SolveError, Solver, Status};
+use recede_nlp::examples::{Hs071, HsProblem};
+use recede_nlp::{EvalError, Nlp, NlpDims, NlpProblemData, Solution, SolveError, Solver, Status};
+
+/// `‖∇f + Jᵀλ − μ_L + μ_U‖∞` at the solution, computed from the NLP
+/// itself (not from the backend's residuals).
+pub fn stationarity(nlp: &mut dyn Nlp, sol: &Solution) -> f64 {
+    let d = NlpProblemData::read(nlp).unwrap();
+    let mut r = vec![0.0; d.dims.n];
+    nlp.gradient(&sol.z, &mut r).unwrap();
+    let mut jac = vec![0.0; d.dims.nnz_jacobian];
+    nlp.jacobian_values(&sol.z, &mut jac).unwrap();
+    for ((&row, &col), v) in d.jac_rows.iter().zip(&d.jac_cols).zip(&jac) {
+        r[col] += sol.lambda[row] * v;
+    }
+    for (j, rj) in r.iter_mut().enumerate() {
+        *rj += sol.z_upper_multipliers[j] - sol.z_lower_multipliers[j];
+    }
+    r.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
+}
+
+/// A Hock–Schittkowski solution: `Solved`, the known optimal value to 1e-7
+/// (relative to `1 + |f*|`), the minimiser to `minimiser_tol`, violation
+/// at most 1e-8, stationarity of the returned multipliers below 1e-6.
+pub fn assert_hock_schittkowski_solution(
+    p: &mut HsProblem,
+    sol: &Solution,
+    label: &str,
+    minimiser_tol: f64,
+) {
+    let n = p.dims().n;
+    assert_eq!(sol.status, Status::Solved, "{} {label}", p.name);
+    assert!(
+        (sol.objective - p.optimal_value).abs() <= 1e-7 * (1.0 + p.optimal_value.abs()),
+        "{} {label}: f = {} vs {}",
+        p.name,
+        sol.objective,
+        p.optimal_value
+    );
+    for (a, b) in sol.z.iter().zip(&p.minimiser[..n]) {
+        assert!(
+            (a - b).abs() < minimiser_tol,
+            "{} {label}: {:?}",
+            p.name,
+            sol.z
+        );
+    }
+    assert!(sol.max_violation <= 1e-8, "{} {label}", p.name);
+    assert!(stationarity(p, sol) < 1e-6, "{} {label}", p.name);
+}
 
 /// A gradient that fails after three calls ends the solve as
 /// `EvaluationError` at a finite point; one that panics becomes
