@@ -7,6 +7,7 @@ use std::process::{Command, ExitCode};
 
 use anyhow::{Context, Result, bail};
 
+mod docs;
 mod system;
 
 fn main() -> ExitCode {
@@ -15,7 +16,7 @@ fn main() -> ExitCode {
         Some("test") => test(args.iter().any(|a| a == "--no-ipopt")),
         Some("paper") => paper(),
         Some("bench") => bench(&args[1..]),
-        Some("docs") => docs(),
+        Some("docs") => docs::build(args.iter().any(|a| a == "--check")),
         Some("-h" | "--help") | None => {
             print_help();
             Ok(())
@@ -45,7 +46,9 @@ fn print_help() {
          --quick: the representative subset (well under a minute)\n          \
          --models, --solvers, --transcriptions: comma-separated filters; --out DIR; --repeat K\n  \
          docs    the docs site: mdBook (docs/) into docs/book, the API reference (rustdoc) into\n          \
-         docs/book/api; installs mdbook 0.4 with cargo install when it is missing"
+         docs/book/api; installs mdbook 0.4 with cargo install when it is missing\n          \
+         --check: fail on broken local links or images, and render the results page in headless\n          \
+         Chromium (installed when missing and possible) to docs/book/benchmarks.png"
     );
 }
 
@@ -145,65 +148,4 @@ fn bench(args: &[String]) -> Result<()> {
     ]);
     bench.args(args);
     run("bench", bench)
-}
-
-/// `mdbook` on the PATH or in cargo's bin directory.
-fn mdbook() -> Option<std::path::PathBuf> {
-    let candidates = std::env::var_os("PATH")
-        .map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
-        .unwrap_or_default()
-        .into_iter()
-        .chain(std::env::var_os("CARGO_HOME").map(|h| std::path::PathBuf::from(h).join("bin")))
-        .chain(std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".cargo/bin")));
-    candidates.map(|d| d.join("mdbook")).find(|p| p.is_file())
-}
-
-/// The book (mdBook) and the API reference (rustdoc, copied to `api/`).
-fn docs() -> Result<()> {
-    let book = match mdbook() {
-        Some(p) => p,
-        None => {
-            let mut install = cargo();
-            install.args(["install", "mdbook", "--locked", "--version", "^0.4"]);
-            run("install mdbook", install)?;
-            mdbook().context("mdbook was installed but is not on the PATH or in ~/.cargo/bin")?
-        }
-    };
-    let mut api = cargo();
-    api.args([
-        "doc",
-        "--no-deps",
-        "--lib",
-        "--workspace",
-        "--exclude",
-        "xtask",
-    ]);
-    run("API reference", api)?;
-    let mut build = Command::new(book);
-    build.args(["build", "docs"]);
-    run("book", build)?;
-    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(
-        || std::path::PathBuf::from("target"),
-        std::path::PathBuf::from,
-    );
-    copy_dir(&target.join("doc"), std::path::Path::new("docs/book/api"))?;
-    eprintln!(
-        "xtask: docs: docs/book/index.html (API reference in docs/book/api/recede/index.html)"
-    );
-    Ok(())
-}
-
-fn copy_dir(from: &std::path::Path, to: &std::path::Path) -> Result<()> {
-    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
-    for entry in std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))? {
-        let entry = entry?;
-        let dest = to.join(entry.file_name());
-        if entry.file_type()?.is_dir() {
-            copy_dir(&entry.path(), &dest)?;
-        } else {
-            std::fs::copy(entry.path(), &dest)
-                .with_context(|| format!("copying to {}", dest.display()))?;
-        }
-    }
-    Ok(())
 }

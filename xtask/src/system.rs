@@ -52,25 +52,42 @@ pub fn ensure_requirements() -> Result<()> {
     if missing.is_empty() {
         return Ok(());
     }
-    let command = format!("apt-get install -y {}", missing.join(" "));
+    install(
+        &missing,
+        "or `cargo xtask test --no-ipopt` to test everything that does not link Ipopt",
+    )
+}
+
+/// Installs Debian `packages` when we are root with apt, else fails with
+/// the command to run (and `alternative`).
+fn install(packages: &[&str], alternative: &str) -> Result<()> {
+    let command = format!("apt-get install -y {}", packages.join(" "));
     if !(is_root() && probe_ok(&["apt-get", "--version"])) {
         bail!(
-            "missing system packages; run: sudo apt-get update && sudo {command} \
-             (or `cargo xtask test --no-ipopt` to test everything that does not link Ipopt)"
+            "missing system packages; run: sudo apt-get update && sudo {command} ({alternative})"
         );
     }
-    eprintln!("xtask: installing {}", missing.join(" "));
+    eprintln!("xtask: installing {}", packages.join(" "));
     let update = Command::new("apt-get").args(["update", "-q"]).status()?;
     if !update.success() {
         bail!("apt-get update failed; run: apt-get update && {command}");
     }
     let status = Command::new("apt-get")
         .args(["install", "-y", "-q"])
-        .args(&missing)
+        .args(packages)
         .env("DEBIAN_FRONTEND", "noninteractive")
         .status()?;
     if !status.success() {
         bail!("installing failed; run: {command}");
     }
     Ok(())
+}
+
+/// Debian's Chromium, installed when missing and possible.
+pub fn ensure_chromium() -> Result<std::path::PathBuf> {
+    let path = Path::new("/usr/bin/chromium");
+    if !path.exists() {
+        install(&["chromium"], "the render check needs a headless browser")?;
+    }
+    Ok(path.to_path_buf())
 }

@@ -1,0 +1,206 @@
+//! `cargo xtask docs [--check]`: the book, the API reference, and a check
+//! that the built site holds together and renders.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+
+use crate::{cargo, run, system};
+
+/// `mdbook` on the PATH or in cargo's bin directory.
+fn mdbook() -> Option<PathBuf> {
+    let candidates = std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .unwrap_or_default()
+        .into_iter()
+        .chain(std::env::var_os("CARGO_HOME").map(|h| PathBuf::from(h).join("bin")))
+        .chain(std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo/bin")));
+    candidates.map(|d| d.join("mdbook")).find(|p| p.is_file())
+}
+
+/// The book (mdBook) and the API reference (rustdoc, copied to `api/`).
+pub fn build(check: bool) -> Result<()> {
+    let book = match mdbook() {
+        Some(p) => p,
+        None => {
+            let mut install = cargo();
+            install.args(["install", "mdbook", "--locked", "--version", "^0.4"]);
+            run("install mdbook", install)?;
+            mdbook().context("mdbook was installed but is not on the PATH or in ~/.cargo/bin")?
+        }
+    };
+    let mut api = cargo();
+    api.args([
+        "doc",
+        "--no-deps",
+        "--lib",
+        "--workspace",
+        "--exclude",
+        "xtask",
+    ]);
+    run("API reference", api)?;
+    let mut build = Command::new(book);
+    build.args(["build", "docs"]);
+    run("book", build)?;
+    let target =
+        std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| PathBuf::from("target"), PathBuf::from);
+    copy_dir(&target.join("doc"), Path::new("docs/book/api"))?;
+    eprintln!(
+        "xtask: docs: docs/book/index.html (API reference in docs/book/api/recede/index.html)"
+    );
+    if check {
+        check_links(Path::new("docs/book"))?;
+        screenshot(
+            Path::new("docs/book/benchmarks.html"),
+            Path::new("docs/book/benchmarks.png"),
+        )?;
+    }
+    Ok(())
+}
+
+fn copy_dir(from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    for entry in std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))? {
+        let entry = entry?;
+        let dest = to.join(entry.file_name());
+        if entry.file_type()?.is_dir() {
+            copy_dir(&entry.path(), &dest)?;
+        } else {
+            std::fs::copy(entry.path(), &dest)
+                .with_context(|| format!("copying to {}", dest.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Local `href`/`src` targets of the book's pages (not the API reference,
+/// which rustdoc checks itself) that do not exist; fails listing them.
+fn check_links(book: &Path) -> Result<()> {
+    let mut pages = Vec::new();
+    collect_html(book, &book.join("api"), &mut pages)?;
+    let (mut checked, mut broken) = (0, Vec::new());
+    for page in &pages {
+        let html =
+            std::fs::read_to_string(page).with_context(|| format!("reading {}", page.display()))?;
+        for target in local_targets(&html) {
+            checked += 1;
+            let resolved = page.parent().unwrap_or(book).join(&target);
+            if !resolved.exists() {
+                broken.push(format!("{}: {target}", page.display()));
+            }
+        }
+    }
+    if !broken.is_empty() {
+        bail!(
+            "{} broken local links or images:\n  {}",
+            broken.len(),
+            broken.join("\n  ")
+        );
+    }
+    eprintln!(
+        "xtask: docs --check: {} pages, {checked} local links and images, none broken",
+        pages.len()
+    );
+    Ok(())
+}
+
+fn collect_html(dir: &Path, skip: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+    for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+        let path = entry?.path();
+        if path == skip {
+            continue;
+        }
+        if path.is_dir() {
+            collect_html(&path, skip, out)?;
+        } else if path.extension().is_some_and(|e| e == "html") {
+            out.push(path);
+        }
+    }
+    Ok(())
+}
+
+/// The local targets of `href="…"` and `src="…"` in `html`, without
+/// fragment or query; external, `mailto:`, `javascript:` and pure-fragment
+/// links are left out.
+fn local_targets(html: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for attr in ["href=\"", "src=\""] {
+        let mut rest = html;
+        while let Some(i) = rest.find(attr) {
+            rest = &rest[i + attr.len()..];
+            let Some(end) = rest.find('"') else { break };
+            let value = &rest[..end];
+            let external = value.contains("://")
+                || value.starts_with("mailto:")
+                || value.starts_with("javascript:")
+                || value.starts_with("data:")
+                || value.starts_with('#')
+                || value.is_empty();
+            if !external {
+                let path = value.split(['#', '?']).next().unwrap_or("");
+                if !path.is_empty() {
+                    out.push(path.to_string());
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Renders `page` in headless Chromium to `png` (the flags this machine
+/// needs: no sandbox as root, no background networking on a closed
+/// network, a fresh profile).
+fn screenshot(page: &Path, png: &Path) -> Result<()> {
+    let chromium = system::ensure_chromium()?;
+    let page =
+        std::fs::canonicalize(page).with_context(|| format!("{} missing", page.display()))?;
+    let png_abs = std::env::current_dir()?.join(png);
+    let profile = std::env::temp_dir().join(format!("recede-chromium-{}", std::process::id()));
+    let mut cmd = Command::new(chromium);
+    cmd.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--hide-scrollbars",
+        "--window-size=1280,2400",
+        "--virtual-time-budget=5000",
+    ]);
+    cmd.arg(format!("--user-data-dir={}", profile.display()));
+    cmd.arg(format!("--screenshot={}", png_abs.display()));
+    cmd.arg(format!("file://{}", page.display()));
+    // Chromium logs D-Bus errors on a machine without a session bus; the
+    // screenshot's existence is the test.
+    cmd.stderr(std::process::Stdio::null());
+    run("render the results page", cmd)?;
+    let _ = std::fs::remove_dir_all(&profile);
+    let size = std::fs::metadata(&png_abs).map(|m| m.len()).unwrap_or(0);
+    if size == 0 {
+        bail!("Chromium wrote no screenshot to {}", png_abs.display());
+    }
+    eprintln!(
+        "xtask: docs --check: screenshot of the results page: {} ({size} bytes)",
+        png.display()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::local_targets;
+
+    #[test]
+    fn local_targets_skip_external_and_fragments() {
+        let html = r##"<a href="guide/sqp.html#limits">x</a><img src="results/growth.svg">
+            <a href="https://x.org/a">e</a><a href="#top">t</a><a href="mailto:a@b">m</a>"##;
+        assert_eq!(
+            local_targets(html),
+            vec!["guide/sqp.html", "results/growth.svg"]
+        );
+    }
+}
