@@ -3,7 +3,7 @@
 //! and warm started), the backends side by side on the unicycle from
 //! (1, 1, 0), N = 20 (the augmented-Lagrangian one by shooting only: on
 //! collocation one solve takes seconds, see `--bin backends`), and one
-//! closed-loop step per backend.
+//! closed-loop step per backend and its growth with N.
 
 use std::hint::black_box;
 
@@ -79,23 +79,29 @@ fn backends(c: &mut Criterion) {
 
 /// One closed-loop step (every terminal branch, from the auxiliary guess:
 /// `Mpc::run` forgets the previous plan) of the unicycle from (1, 1, 0),
-/// multiple shooting, N = 20, no time budget; the NLPs are built outside
-/// the timing.
+/// multiple shooting, no time budget, for N = 10 to 100 (the L-BFGS backend
+/// at N = 20 only: one step takes over a second there); the NLPs are built
+/// outside the timing.
 fn closed_loop_step(c: &mut Criterion) {
-    let ocp = paper::unicycle(20).expect("valid OCP");
     let mut group = c.benchmark_group("closed-loop-step/unicycle/multiple-shooting");
     group.sample_size(10);
-    for name in ["ipopt", "sqp", "argmin-lbfgs"] {
-        let settings = MpcSettings {
-            duration: 0.1,
-            budget_fraction: None,
-            ..MpcSettings::default()
-        };
-        let solver = recede::solver(name).expect("compiled-in backend");
-        let mut mpc = Mpc::new(&ocp, solver, settings).expect("valid loop");
-        group.bench_function(name, |b| {
-            b.iter(|| black_box(mpc.run(&X0).map(|r| r.steps.len())));
-        });
+    for n in [10, 20, 50, 100] {
+        let ocp = paper::unicycle(n).expect("valid OCP");
+        for name in ["ipopt", "sqp", "argmin-lbfgs"] {
+            if name == "argmin-lbfgs" && n != 20 {
+                continue;
+            }
+            let settings = MpcSettings {
+                duration: 0.1,
+                budget_fraction: None,
+                ..MpcSettings::default()
+            };
+            let solver = recede::solver(name).expect("compiled-in backend");
+            let mut mpc = Mpc::new(&ocp, solver, settings).expect("valid loop");
+            group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+                b.iter(|| black_box(mpc.run(&X0).map(|r| r.steps.len())));
+            });
+        }
     }
     group.finish();
 }
