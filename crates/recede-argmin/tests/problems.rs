@@ -6,11 +6,11 @@
 
 use recede_argmin::{AugLagSettings, AugLagSolver, LineSearchMethod};
 use recede_nlp::examples::{Hs071, hock_schittkowski};
-use recede_nlp::{CommonSettings, EvalError, Nlp, NlpDims, SolveError, Solver, Status, WarmStart};
+use recede_nlp::{CommonSettings, SolveError, Solver, Status, WarmStart};
 
 #[path = "../../recede-nlp/tests/support/backend_checks.rs"]
 mod backend_checks;
-use backend_checks::{Infeasible, assert_hock_schittkowski_solution, stationarity};
+use backend_checks::{Hooked, Infeasible, assert_hock_schittkowski_solution, stationarity};
 
 const METHODS: [LineSearchMethod; 2] =
     [LineSearchMethod::MoreThuente, LineSearchMethod::HagerZhang];
@@ -97,82 +97,25 @@ fn warm_start_from_the_solution_converges_at_once() {
     assert!(err.to_string().contains("warm start z"), "{err}");
 }
 
-/// HS071 recording every point it is evaluated at.
-struct Recording {
-    inner: Hs071,
-    worst: f64,
-}
-
-impl Recording {
-    fn see(&mut self, z: &[f64]) {
-        for &v in z {
-            // HS071's box is [1, 5].
-            self.worst = self.worst.max(1.0 - v).max(v - 5.0);
-        }
-    }
-}
-
-impl Nlp for Recording {
-    fn dims(&self) -> NlpDims {
-        self.inner.dims()
-    }
-    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        self.inner.variable_bounds(l, u)
-    }
-    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        self.inner.constraint_bounds(l, u)
-    }
-    fn initial_point(&self, z: &mut [f64]) {
-        // Outside the box: the solver must project it.
-        z.copy_from_slice(&[0.0, 6.0, 5.0, 1.0]);
-    }
-    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        self.inner.jacobian_structure(r, c)
-    }
-    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        self.inner.hessian_structure(r, c)
-    }
-    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
-        self.see(z);
-        self.inner.objective(z)
-    }
-    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        self.see(z);
-        self.inner.gradient(z, g)
-    }
-    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        self.see(z);
-        self.inner.constraints(z, g)
-    }
-    fn jacobian_values(&mut self, z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
-        self.see(z);
-        self.inner.jacobian_values(z, v)
-    }
-    fn hessian_values(
-        &mut self,
-        z: &[f64],
-        s: f64,
-        l: &[f64],
-        v: &mut [f64],
-    ) -> Result<(), EvalError> {
-        self.inner.hessian_values(z, s, l, v)
-    }
-}
-
 #[test]
 fn bounds_are_kept_exactly_at_every_evaluation() {
     for method in METHODS {
-        let mut nlp = Recording {
+        // Every point the NLP sees, against HS071's box [1, 5], from a start
+        // outside it that the solver must project.
+        let mut worst = f64::NEG_INFINITY;
+        let mut nlp = Hooked {
             inner: Hs071::new(),
-            worst: f64::NEG_INFINITY,
+            start: Some([0.0, 6.0, 5.0, 1.0]),
+            hook: |_: &'static str, z: &[f64]| {
+                for &v in z {
+                    worst = worst.max(1.0 - v).max(v - 5.0);
+                }
+                Ok(())
+            },
         };
         let sol = solver(method).solve(&mut nlp, None).unwrap();
         assert_eq!(sol.status, Status::Solved, "{method:?}");
-        assert!(
-            nlp.worst <= 0.0,
-            "{method:?}: evaluated {} outside",
-            nlp.worst
-        );
+        assert!(worst <= 0.0, "{method:?}: evaluated {worst} outside");
         // x1 sits on its lower bound exactly, with a positive multiplier.
         assert_eq!(sol.z[0], 1.0);
         assert!(sol.z_lower_multipliers[0] > 0.1);

@@ -1,7 +1,7 @@
 //! Checks and problems shared by the backends' tests (included by path):
 //! the Hock–Schittkowski solution check, an independent stationarity
-//! measure, an infeasible problem, and HS071 with a gradient that fails
-//! after some calls.
+//! measure, an infeasible problem, and HS071 behind an evaluation hook
+//! (to fail, panic or record).
 
 use recede_nlp::examples::{Hs071, HsProblem};
 use recede_nlp::{EvalError, Nlp, NlpDims, NlpProblemData, Solution, SolveError, Solver, Status};
@@ -58,18 +58,10 @@ pub fn assert_hock_schittkowski_solution(
 /// `SolveError::CallbackPanicked` naming the backend and carrying the
 /// message; the solver solves HS071 afterwards.
 pub fn assert_callback_failures_are_reported(solver: &mut dyn Solver) {
-    let mut nlp = Failing {
-        inner: Hs071::new(),
-        calls: 0,
-        after: 3,
-        panic: false,
-    };
-    let sol = solver.solve(&mut nlp, None).unwrap();
+    let sol = solver.solve(&mut failing(false), None).unwrap();
     assert_eq!(sol.status, Status::EvaluationError);
     assert!(sol.z.iter().all(|v| v.is_finite()));
-    nlp.calls = 0;
-    nlp.panic = true;
-    match solver.solve(&mut nlp, None) {
+    match solver.solve(&mut failing(true), None) {
         Err(SolveError::CallbackPanicked { backend, message }) => {
             assert_eq!(backend, solver.name());
             assert!(message.contains("gradient exploded"), "{message}");
@@ -160,19 +152,19 @@ impl Nlp for Infeasible {
     }
 }
 
-/// HS071 whose gradient fails (an error or a panic) after `after` calls.
-pub struct Failing {
+/// HS071 with a hook called before every evaluation as `hook(what, z)`
+/// (`what`: `"objective"`, `"gradient"`, …); an error from the hook is
+/// returned instead of evaluating. `start` replaces the initial point.
+pub struct Hooked<F> {
     /// The problem.
     pub inner: Hs071,
-    /// Gradient calls so far.
-    pub calls: usize,
-    /// Calls that succeed.
-    pub after: usize,
-    /// Panic instead of returning an error.
-    pub panic: bool,
+    /// Another initial point, if any.
+    pub start: Option<[f64; 4]>,
+    /// Called before each evaluation.
+    pub hook: F,
 }
 
-impl Nlp for Failing {
+impl<F: FnMut(&'static str, &[f64]) -> Result<(), EvalError>> Nlp for Hooked<F> {
     fn dims(&self) -> NlpDims {
         self.inner.dims()
     }
@@ -183,7 +175,10 @@ impl Nlp for Failing {
         self.inner.constraint_bounds(l, u)
     }
     fn initial_point(&self, z: &mut [f64]) {
-        self.inner.initial_point(z)
+        match self.start {
+            Some(start) => z.copy_from_slice(&start),
+            None => self.inner.initial_point(z),
+        }
     }
     fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
         self.inner.jacobian_structure(r, c)
@@ -192,25 +187,19 @@ impl Nlp for Failing {
         self.inner.hessian_structure(r, c)
     }
     fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        (self.hook)("objective", z)?;
         self.inner.objective(z)
     }
     fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        self.calls += 1;
-        if self.calls > self.after {
-            if self.panic {
-                panic!("gradient exploded");
-            }
-            return Err(EvalError {
-                what: "gradient",
-                index: 0,
-            });
-        }
+        (self.hook)("gradient", z)?;
         self.inner.gradient(z, g)
     }
     fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        (self.hook)("constraints", z)?;
         self.inner.constraints(z, g)
     }
     fn jacobian_values(&mut self, z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        (self.hook)("jacobian", z)?;
         self.inner.jacobian_values(z, v)
     }
     fn hessian_values(
@@ -220,6 +209,29 @@ impl Nlp for Failing {
         l: &[f64],
         v: &mut [f64],
     ) -> Result<(), EvalError> {
+        (self.hook)("hessian", z)?;
         self.inner.hessian_values(z, s, l, v)
+    }
+}
+
+/// HS071 whose gradient fails after three calls: with an error, or by
+/// panicking with "gradient exploded".
+fn failing(panic: bool) -> Hooked<impl FnMut(&'static str, &[f64]) -> Result<(), EvalError>> {
+    let mut calls = 0;
+    Hooked {
+        inner: Hs071::new(),
+        start: None,
+        hook: move |what, _: &[f64]| {
+            if what == "gradient" {
+                calls += 1;
+                if calls > 3 {
+                    if panic {
+                        panic!("gradient exploded");
+                    }
+                    return Err(EvalError { what, index: 0 });
+                }
+            }
+            Ok(())
+        },
     }
 }
