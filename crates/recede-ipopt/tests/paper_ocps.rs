@@ -22,8 +22,9 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use recede_ipopt::IpoptSolver;
-use recede_models::design::{Design, TerminalSet};
-use recede_nlp::{Solver, Status};
+use recede_models::design::{CarBranch, Design, TerminalSet};
+use recede_models::scalar::wrap;
+use recede_nlp::{Solver, Status, WarmStart};
 use recede_ocp::{OcpNlp, Transcription, paper, solve_ocp};
 
 #[test]
@@ -118,4 +119,56 @@ fn car_ocp_through_every_transcription() {
         "first curvature {:?}",
         s.trajectory.controls[0]
     );
+}
+
+/// The paper's five-branch form accepts a wrong heading at the origin: the
+/// S2 heading equality `(x² − y²) sin θ − 2xy cos θ = 0` scales like ρ², so
+/// within the terminal tolerance (1e-6) a plan ending within ~1e-3 of the
+/// origin satisfies it with any heading. From (0, 0.5, π) Ipopt's S2-upper
+/// plan (value 36.41) ends there heading 1.3 rad off: not in S. The
+/// curvature form, warm-started with the same controls, moves the end onto
+/// the lower unit arc (value 46.30) and its end state is in S.
+#[test]
+fn paper_form_s2_accepts_a_wrong_heading_at_the_origin_and_the_curvature_form_does_not() {
+    let x0 = [0.0, 0.5, PI];
+    let t = Transcription::MultipleShooting;
+    let paper_ocp = paper::car(20).unwrap();
+    let mut solver = IpoptSolver::default();
+    let s2_upper = CarBranch::S2Upper.index();
+    let mut nlp = OcpNlp::new(&paper_ocp, t, s2_upper, 0.0, &x0).unwrap();
+    let z = nlp.constant_guess(&[1.0, 1.0]).unwrap();
+    let warm = |z: Vec<f64>| WarmStart {
+        z,
+        lambda: None,
+        bound_multipliers: None,
+    };
+    let sol = solver.solve(&mut nlp, Some(&warm(z))).unwrap();
+    let end = nlp.trajectory(&sol.z).unwrap().states.pop().unwrap();
+    let set = paper_ocp.design().terminal_set();
+    println!("paper form: {:?} {} end {end:?}", sol.status, sol.objective);
+    assert!(sol.max_violation <= 1e-6, "{}", sol.max_violation);
+    assert!(set.constraint_violation(s2_upper, &end) <= 1e-6);
+    assert!(end[0].hypot(end[1]) < 1e-3, "{end:?}");
+    assert!(wrap(end[2]).abs() > 0.5, "{end:?}");
+    assert!(set.distance(&end) > 0.5, "{}", set.distance(&end));
+
+    let controls = nlp.trajectory(&sol.z).unwrap().controls.concat();
+    let curv = paper::car_curvature(20).unwrap();
+    let mut cn = OcpNlp::new(&curv, t, 0, 0.0, &x0).unwrap();
+    let z = cn.encode_controls(&controls).unwrap();
+    let sol = solver.solve(&mut cn, Some(&warm(z))).unwrap();
+    let end = cn.trajectory(&sol.z).unwrap().states.pop().unwrap();
+    println!(
+        "curvature form: {:?} {} end {end:?}",
+        sol.status, sol.objective
+    );
+    assert!(sol.status.is_success(), "{:?}", sol.status);
+    assert!(
+        curv.design().terminal_set().distance(&end) < 1e-5,
+        "{end:?}"
+    );
+    assert!(set.distance(&end) < 1e-5, "{end:?}");
+    assert!(sol.objective > 40.0, "{}", sol.objective);
+    // It turns right first (the paper's case y < Rmin).
+    assert!(sol.z[1] < -0.5, "first curvature {}", sol.z[1]);
 }

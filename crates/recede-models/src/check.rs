@@ -229,7 +229,7 @@ impl<D: Design> AdFunction for TerminalCostFn<'_, D> {
         1
     }
     fn eval<S: Scalar>(&self, z: &[S], out: &mut [S], _scratch: &mut [S]) {
-        out[0] = self.design.terminal_cost(self.branch, z[0], &z[1..]);
+        out[0] = self.design.terminal_cost(self.branch, z[0], &z[1..], &[]);
     }
 }
 
@@ -297,9 +297,9 @@ fn gradient_mismatch<D: Design>(design: &D, branch: usize, x: &[f64], grad: &[f6
         for h in [1e-5, 1e-6, 1e-7, 1e-8] {
             let h = h * x[j].abs().max(1.0);
             xp[j] = x[j] + h;
-            let wp = design.terminal_cost(branch, 0.0, &xp);
+            let wp = design.terminal_cost(branch, 0.0, &xp, &[]);
             xp[j] = x[j] - h;
-            let wm = design.terminal_cost(branch, 0.0, &xp);
+            let wm = design.terminal_cost(branch, 0.0, &xp, &[]);
             let gap = ((wp - wm) / (2.0 * h) - g).abs() / (1.0 + g.abs());
             if gap < best {
                 best = gap;
@@ -330,6 +330,18 @@ pub fn check_design<D: Design>(
     settings.validate()?;
     let model = design.model();
     let set = design.terminal_set();
+    // SC3 and SC5a differentiate W(x) along the flow; a parametrised branch
+    // gives W(x, p) with p implicit in x.
+    if let Some(b) = set.branches().iter().find(|b| b.n_param > 0) {
+        return Err(ModelError::Unsupported {
+            what: "checking a design with terminal parameters",
+            reason: format!(
+                "branch `{}` has {} parameters; check the same set and W in implicit branches \
+                 (e.g. CarTerminalForm::Branches)",
+                b.name, b.n_param
+            ),
+        });
+    }
     let (nx, nu) = (model.nx(), model.nu());
     let tol = settings.tolerance;
     let mut rng = StdRng::seed_from_u64(settings.seed);
@@ -355,7 +367,7 @@ pub fn check_design<D: Design>(
     );
     let origin_branch = set.nearest_branch(&origin).0;
     sc3.record(
-        -design.terminal_cost(origin_branch, 0.0, &origin).abs(),
+        -design.terminal_cost(origin_branch, 0.0, &origin, &[]).abs(),
         &origin,
     );
     let mut sc5a = ConditionReport::new(
@@ -405,7 +417,7 @@ pub fn check_design<D: Design>(
         let fun = TerminalCostFn { design, branch };
         z[0] = 0.0;
         z[1..].copy_from_slice(&xs);
-        let w = design.terminal_cost(branch, 0.0, &xs);
+        let w = design.terminal_cost(branch, 0.0, &xs, &[]);
         ws.jacobian(&fun, &z, &mut w_val, &mut grad);
         let grad_ok = grad.iter().all(|g| g.is_finite());
         sc3.record(if grad_ok { w } else { f64::NEG_INFINITY }, &xs);

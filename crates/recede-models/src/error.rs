@@ -47,6 +47,14 @@ pub enum ModelError {
         /// Why.
         reason: String,
     },
+    /// An operation that does not apply to this design.
+    #[error("{what} is not supported: {reason}")]
+    Unsupported {
+        /// The operation.
+        what: &'static str,
+        /// Why, and what to do instead.
+        reason: String,
+    },
     /// The adaptive integrator could not meet its tolerance.
     #[error("integration failed at t = {t}: {reason}")]
     Integration {

@@ -6,6 +6,11 @@
 /// met in distance computations (a single refined cell is not: the lowest
 /// grid value can sit in the wrong basin).
 pub(crate) fn minimize_1d(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
+    argmin_1d(f, a, b, n).1
+}
+
+/// [`minimize_1d`] with the minimiser: `(argmin, min)`.
+pub(crate) fn argmin_1d(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> (f64, f64) {
     let n = n.max(3);
     let step = (b - a) / (n - 1) as f64;
     let grid: Vec<f64> = (0..n).map(|k| f(a + step * k as f64)).collect();
@@ -21,16 +26,22 @@ pub(crate) fn minimize_1d(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f
         })
         .collect();
     minima.sort_by(|&i, &j| grid[i].total_cmp(&grid[j]));
-    let mut best = grid.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut best = (0..n)
+        .map(|k| (a + step * k as f64, grid[k]))
+        .fold((a, f64::INFINITY), |m, c| if c.1 < m.1 { c } else { m });
     for &k in minima.iter().take(8) {
         let lo = a + step * k.saturating_sub(1) as f64;
         let hi = (a + step * (k + 1) as f64).min(b);
-        best = best.min(golden(&f, lo, hi));
+        let c = golden(&f, lo, hi);
+        if c.1 < best.1 {
+            best = c;
+        }
     }
     best
 }
 
-fn golden(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+/// Golden-section search on `[lo, hi]`: the best point seen and its value.
+fn golden(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> (f64, f64) {
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let mut x1 = hi - g * (hi - lo);
     let mut x2 = lo + g * (hi - lo);
@@ -50,7 +61,9 @@ fn golden(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
             f2 = f(x2);
         }
     }
-    f1.min(f2).min(f(lo)).min(f(hi))
+    [(x1, f1), (x2, f2), (lo, f(lo)), (hi, f(hi))]
+        .into_iter()
+        .fold((x1, f64::INFINITY), |m, c| if c.1 < m.1 { c } else { m })
 }
 
 /// A radius in `[0, r]`: uniform half of the time, log-uniform over four

@@ -90,8 +90,8 @@ impl<D: Design> Design for ScaledW<D> {
     fn running_cost<S: Scalar>(&self, t: S, x: &[S], u: &[S]) -> S {
         self.inner.running_cost(t, x, u)
     }
-    fn terminal_cost<S: Scalar>(&self, b: usize, t: S, x: &[S]) -> S {
-        self.inner.terminal_cost(b, t, x) * self.factor
+    fn terminal_cost<S: Scalar>(&self, b: usize, t: S, x: &[S], p: &[S]) -> S {
+        self.inner.terminal_cost(b, t, x, p) * self.factor
     }
     fn auxiliary_plan(&self, x: &[f64]) -> Result<Vec<Segment>, ModelError> {
         self.inner.auxiliary_plan(x)
@@ -163,4 +163,16 @@ fn reports_are_reproducible_and_invalid_settings_rejected() {
             Err(ModelError::InvalidParameter { .. })
         ));
     }
+}
+
+#[test]
+fn designs_with_terminal_parameters_are_refused_with_the_alternative_named() {
+    use recede_models::design::CarTerminalForm;
+    let d = CarDesign::new(CarLike::unit()).with_terminal_form(CarTerminalForm::Curvature);
+    let err = check_design(&d, &CheckSettings::default()).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("terminal parameters") && msg.contains("Branches"),
+        "{msg}"
+    );
 }

@@ -6,7 +6,9 @@
 
 use proptest::prelude::*;
 use recede_models::ad::{AdFunction, AdWorkspace, DynamicsFn, Rk4StepFn};
-use recede_models::design::{CarBranch, CarDesign, Design, TerminalSet, UnicycleDesign};
+use recede_models::design::{
+    CarBranch, CarDesign, CarTerminalForm, Design, TerminalSet, UnicycleDesign,
+};
 use recede_models::{BrockettIntegrator, CarLike, Dynamics, KinematicBicycle, Scalar, Unicycle};
 
 /// Checks the Jacobian of `f` against central differences of its values,
@@ -103,10 +105,11 @@ impl<D: Design> AdFunction for RunningCostFn<'_, D> {
     }
 }
 
+/// `(x, p) ↦ (W, eq, ineq)` of one branch, `p` its terminal parameters.
 struct TerminalFn<'a, D>(&'a D, usize);
 impl<D: Design> AdFunction for TerminalFn<'_, D> {
     fn n_in(&self) -> usize {
-        self.0.model().nx()
+        self.0.model().nx() + self.0.terminal_set().branches()[self.1].n_param
     }
     fn n_out(&self) -> usize {
         let b = self.0.terminal_set().branches()[self.1];
@@ -114,11 +117,12 @@ impl<D: Design> AdFunction for TerminalFn<'_, D> {
     }
     fn eval<S: Scalar>(&self, z: &[S], out: &mut [S], _: &mut [S]) {
         let b = self.0.terminal_set().branches()[self.1];
-        out[0] = self.0.terminal_cost(self.1, S::cst(0.0), z);
+        let (x, p) = z.split_at(self.0.model().nx());
+        out[0] = self.0.terminal_cost(self.1, S::cst(0.0), x, p);
         let (eq, ineq) = out[1..].split_at_mut(b.n_eq);
         self.0
             .terminal_set()
-            .branch_constraints(self.1, z, eq, ineq);
+            .branch_constraints(self.1, x, p, eq, ineq);
     }
 }
 
@@ -185,5 +189,22 @@ proptest! {
             }
             assert_derivatives(&TerminalFn(&d, b.index()), &xb, &w[..6]);
         }
+    }
+
+    #[test]
+    fn car_curvature_branch_derivatives(
+        x in state(),
+        u in -3.1..3.1f64,
+        s in 0.0..3.0f64,
+        tiny in any::<bool>(),
+        w in weights(),
+    ) {
+        // Through u = 0 (S1) and across the Taylor switches at |u| = 0.1 and
+        // |u / 2| = 0.1.
+        let d = CarDesign::new(CarLike::unit()).with_terminal_form(CarTerminalForm::Curvature);
+        let u = if tiny { u * 0.1 } else { u };
+        let mut z = x.clone();
+        z.extend([u, s]);
+        assert_derivatives(&TerminalFn(&d, 0), &z, &w[..7]);
     }
 }

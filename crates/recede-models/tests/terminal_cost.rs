@@ -6,9 +6,12 @@
 
 use std::f64::consts::PI;
 
+use rand::Rng;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use recede_models::design::{CarBranch, CarDesign, Design, TerminalSet, UnicycleDesign, plan_cost};
+use recede_models::design::{
+    CarBranch, CarDesign, CarTerminalForm, Design, TerminalSet, UnicycleDesign, plan_cost,
+};
 use recede_models::integrate::DormandPrinceSettings;
 use recede_models::{CarLike, ModelError, Unicycle};
 
@@ -76,14 +79,76 @@ fn car_w_matches_quadrature_on_every_branch() {
     }
 }
 
+/// The curvature form describes the same set with the same W: on samples
+/// of S its branch holds with the parameters of the nearest arc, and W
+/// agrees; the image of random parameters lies in S with the same W; off
+/// S the distances agree.
+#[test]
+fn car_curvature_form_is_the_same_set_and_cost() {
+    for car in [CarLike::unit(), CarLike::new(2.0, 0.5).unwrap()] {
+        let paper = CarDesign::new(car.clone());
+        let curv = CarDesign::new(car.clone()).with_terminal_form(CarTerminalForm::Curvature);
+        let (sp, sc) = (paper.terminal_set(), curv.terminal_set());
+        let r = car.r_min();
+        let mut rng = StdRng::seed_from_u64(11);
+        let mut arcs_seen = 0;
+        for _ in 0..400 {
+            let x = sp.sample(&mut rng, 6.0 * r);
+            let (b, _) = sp.nearest_branch(&x);
+            let b = CarBranch::from_index(b).unwrap();
+            let bc = sc.branch_of(b);
+            let mut p = vec![0.0; sc.branches()[bc].n_param];
+            if bc == 0 {
+                arcs_seen += 1;
+                sc.parameters_at(bc, &x, &mut p);
+            }
+            assert!(sc.constraint_violation(bc, &x) < 1e-9, "{x:?} on {b:?}");
+            let (wp, wc) = (
+                paper.terminal_cost_at(0.0, &x),
+                curv.terminal_cost(bc, 0.0, &x, &p),
+            );
+            assert!((wp - wc).abs() <= 1e-9 * wp.max(1.0), "{x:?}: {wp} vs {wc}");
+            assert_eq!(curv.terminal_cost_at(0.0, &x), wc);
+        }
+        assert!(arcs_seen > 100, "{arcs_seen}");
+        // From parameters: x = Γ(u = κ s, s) lies in S, W equal.
+        for _ in 0..300 {
+            let kappa = (2.0 * rng.random::<f64>() - 1.0) / r;
+            let s_max = if kappa == 0.0 { 6.0 } else { PI / kappa.abs() };
+            let s = s_max * rng.random::<f64>();
+            let u = kappa * s;
+            let x = if kappa == 0.0 {
+                vec![-s, 0.0, 0.0]
+            } else {
+                vec![-u.sin() / kappa, (1.0 - u.cos()) / kappa, -u]
+            };
+            assert!(sp.distance(&x) < 1e-7, "Γ({kappa}, {s}) = {x:?}");
+            let mut eq = [0.0; 3];
+            let mut ineq = [0.0; 3];
+            sc.branch_constraints(0, &x, &[u, s], &mut eq, &mut ineq);
+            assert!(eq.iter().all(|e| e.abs() < 1e-12), "{eq:?}");
+            assert!(ineq.iter().all(|&v| v <= 1e-12), "{ineq:?}");
+            let wp = paper.terminal_cost_at(0.0, &x);
+            let wc = curv.terminal_cost(0, 0.0, &x, &[u, s]);
+            assert!((wp - wc).abs() <= 1e-6 * wp.max(1.0), "{x:?}: {wp} vs {wc}");
+        }
+        // Off S: the same distance.
+        for _ in 0..100 {
+            let x: Vec<f64> = (0..3).map(|_| 4.0 * rng.random::<f64>() - 2.0).collect();
+            assert!((sp.distance(&x) - sc.distance(&x)).abs() < 1e-12);
+        }
+    }
+}
+
 #[test]
 fn car_case_on_the_minimum_radius_semicircle() {
     // (0, 2 Rmin, π): the arc at full curvature, where an RK4 arc drifts.
     let d = CarDesign::new(CarLike::unit());
     let x = [0.0, 2.0, PI];
     let plan = d.auxiliary_plan(&x).unwrap();
-    assert_eq!(plan.len(), 1);
+    assert_eq!(plan.len(), 2);
     assert_eq!(plan[0].control, vec![1.0, 1.0]); // full speed, turn left at cmax
+    assert_eq!(plan[1].control, vec![0.0, 1.0]); // then rest, curvature kept
     let w = assert_w_is_cost_to_go(&d, &x);
     // r = 1, β = π: W = (6π + π³) / 3.
     assert!((w - (6.0 * PI + PI.powi(3)) / 3.0).abs() < 1e-12);
@@ -117,11 +182,11 @@ fn paper_formula_2_holds_on_the_lower_semicircles_only() {
     let d = CarDesign::new(CarLike::unit());
     for (r, b) in [(1.0, 0.4f64), (2.0, 2.5), (1.3, PI)] {
         let lower = [-r * b.sin(), r * (b.cos() - 1.0), b];
-        let w = d.terminal_cost(CarBranch::S2Lower.index(), 0.0, &lower);
+        let w = d.terminal_cost(CarBranch::S2Lower.index(), 0.0, &lower, &[]);
         assert!((paper_formula_2(1.0, lower[0], lower[1], lower[2]) - w).abs() < 1e-9 * w);
         // On the mirrored upper point (θ = −β < 0) the printed formula is wrong.
         let upper = [lower[0], -lower[1], -b];
-        let wu = d.terminal_cost(CarBranch::S2Upper.index(), 0.0, &upper);
+        let wu = d.terminal_cost(CarBranch::S2Upper.index(), 0.0, &upper, &[]);
         assert!((wu - w).abs() < 1e-12 * w, "symmetry");
         assert!((paper_formula_2(1.0, upper[0], upper[1], upper[2]) - wu).abs() > 1e-3 * wu);
     }

@@ -20,9 +20,11 @@ pub(crate) enum ElemKind {
     Collocation = 1,
     /// Obstacle constraints at a node.
     Path = 2,
-    /// `x_N ↦ (W, eq, ineq)` of the terminal branch.
+    /// `(x_N, p) ↦ (W, eq, ineq)` of the terminal branch, `p` its terminal
+    /// parameters.
     Terminal = 3,
-    /// Single shooting: all controls ↦ (total cost, path rows, terminal rows).
+    /// Single shooting: (all controls, p) ↦ (total cost, path rows,
+    /// terminal rows).
     Rollout = 4,
 }
 
@@ -53,6 +55,9 @@ impl<D: Design> ElementFn<'_, D> {
         let b = self.ocp.design().terminal_set().branches()[self.branch];
         b.n_eq + b.n_ineq
     }
+    fn terminal_params(&self) -> usize {
+        self.ocp.design().terminal_set().branches()[self.branch].n_param
+    }
 
     /// One interval of RK4 on `(x, q)` with `q̇ = L`, in place.
     fn integrate_interval<S: Scalar>(&self, k: usize, aug: &mut [S], u: &[S], scratch: &mut [S]) {
@@ -81,13 +86,14 @@ impl<D: Design> ElementFn<'_, D> {
         }
     }
 
-    fn terminal<S: Scalar>(&self, x: &[S], cost: &mut S, rows: &mut [S]) {
+    /// `W(x_N, p)` and the branch rows, `p` the terminal parameters.
+    fn terminal<S: Scalar>(&self, x: &[S], p: &[S], cost: &mut S, rows: &mut [S]) {
         let d = self.ocp.design();
         let b = d.terminal_set().branches()[self.branch];
-        *cost = d.terminal_cost(self.branch, S::cst(self.t0 + self.ocp.horizon()), x);
+        *cost = d.terminal_cost(self.branch, S::cst(self.t0 + self.ocp.horizon()), x, p);
         let (eq, ineq) = rows.split_at_mut(b.n_eq);
         d.terminal_set()
-            .branch_constraints(self.branch, x, eq, ineq);
+            .branch_constraints(self.branch, x, p, eq, ineq);
     }
 }
 
@@ -97,8 +103,9 @@ impl<D: Design> AdFunction for ElementFn<'_, D> {
         match self.kind {
             ElemKind::Interval => nx + nu,
             ElemKind::Collocation => nu + self.degree() * nx,
-            ElemKind::Path | ElemKind::Terminal => nx,
-            ElemKind::Rollout => self.ocp.intervals() * nu,
+            ElemKind::Path => nx,
+            ElemKind::Terminal => nx + self.terminal_params(),
+            ElemKind::Rollout => self.ocp.intervals() * nu + self.terminal_params(),
         }
     }
 
@@ -157,7 +164,7 @@ impl<D: Design> AdFunction for ElementFn<'_, D> {
             ElemKind::Path => self.obstacles(z, out),
             ElemKind::Terminal => {
                 let (cost, rows) = out.split_at_mut(1);
-                self.terminal(z, &mut cost[0], rows);
+                self.terminal(&z[..nx], &z[nx..], &mut cost[0], rows);
             }
             ElemKind::Rollout => {
                 let n_obs = self.ocp.obstacles().len();
@@ -174,7 +181,8 @@ impl<D: Design> AdFunction for ElementFn<'_, D> {
                 let (cost, rows) = out.split_at_mut(1);
                 let rows = &mut rows[self.ocp.intervals() * n_obs..];
                 let mut w = S::zero();
-                self.terminal(&aug[..nx], &mut w, rows);
+                let params = &z[self.ocp.intervals() * nu..];
+                self.terminal(&aug[..nx], params, &mut w, rows);
                 cost[0] = aug[nx] + w;
             }
         }

@@ -188,7 +188,8 @@ pub struct Trajectory {
 /// Variables: single shooting `z = (u_0, …, u_{N−1})`; multiple shooting
 /// `z = (u_0, x_1, u_1, x_2, …, u_{N−1}, x_N)`; Radau collocation of degree
 /// `d` `z = (u_0, X_{0,1..d}, u_1, X_{1,1..d}, …)` with `X_{k,d} = x_{k+1}`.
-/// In all three `u_0` comes first. Constraints, per interval: continuity or
+/// In all three `u_0` comes first, and the branch's terminal parameters (if
+/// it has any, within their bounds) come last. Constraints, per interval: continuity or
 /// collocation residuals (`= 0`), then the obstacles at the interval's end
 /// node (`>= 0`); last the terminal branch: equalities within
 /// `±terminal_tolerance`, inequalities `<= 0`.
@@ -255,9 +256,11 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             _ => None,
         };
         let layout = Layout::new(transcription, nx, nu, n_int);
-        let n = layout.n();
-        let n_obs = ocp.obstacles().len();
         let info = ocp.design().terminal_set().branches()[branch];
+        // The terminal parameters come last.
+        let n = layout.n() + info.n_param;
+        let params = layout.n()..n;
+        let n_obs = ocp.obstacles().len();
         let tol = ocp.terminal_tolerance();
 
         let mut elements = Vec::new();
@@ -274,7 +277,9 @@ impl<'a, D: Design> OcpNlp<'a, D> {
                 elements.push(Element::new(
                     ElemKind::Rollout,
                     0,
-                    vars(0, n).collect(),
+                    vars(0, layout.n())
+                        .chain(params.clone().map(Input::Var))
+                        .collect(),
                     outputs,
                 ));
             }
@@ -333,7 +338,9 @@ impl<'a, D: Design> OcpNlp<'a, D> {
                 elements.push(Element::new(
                     ElemKind::Terminal,
                     n_int,
-                    vars(layout.node(n_int - 1), nx).collect(),
+                    vars(layout.node(n_int - 1), nx)
+                        .chain(params.clone().map(Input::Var))
+                        .collect(),
                     outputs,
                 ));
             }
@@ -389,6 +396,10 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             let s = layout.control(k);
             zl[s..s + nu].copy_from_slice(b.lower());
             zu[s..s + nu].copy_from_slice(b.upper());
+        }
+        if !params.is_empty() {
+            let set = ocp.design().terminal_set();
+            set.parameter_bounds(branch, &mut zl[params.clone()], &mut zu[params.clone()]);
         }
         let dims = NlpDims {
             n,
@@ -538,6 +549,42 @@ impl<'a, D: Design> OcpNlp<'a, D> {
         &z[..self.layout.nu]
     }
 
+    /// The terminal parameters of the branch in `z` (empty for most
+    /// branches; the car's turning angle and arc length in its curvature form).
+    pub fn terminal_parameters<'z>(&self, z: &'z [f64]) -> &'z [f64] {
+        &z[self.layout.n()..]
+    }
+
+    /// A point of a sibling NLP (same OCP and transcription, any branch) as
+    /// a point of this one: the same controls and states, this branch's
+    /// terminal parameters at the end state — how a plan moves to the
+    /// branch its end state lies on.
+    pub fn from_sibling(&self, z: &[f64]) -> Result<Vec<f64>, OcpError> {
+        let l = self.layout;
+        if z.len() < l.n() {
+            return Err(OcpError::DimensionMismatch {
+                what: "sibling point",
+                expected: l.n(),
+                got: z.len(),
+            });
+        }
+        let mut out = z[..l.n()].to_vec();
+        out.resize(self.dims.n, 0.0);
+        if self.dims.n > l.n() {
+            let end = if l.states_per_interval == 0 {
+                let controls = self.controls(&out);
+                let states = self.rollout(&controls, None).0;
+                states.last().cloned().unwrap_or_else(|| self.x0.clone())
+            } else {
+                let k = l.node(l.intervals - 1);
+                out[k..k + l.nx].to_vec()
+            };
+            let set = self.ocp.design().terminal_set();
+            set.parameters_at(self.branch, &end, &mut out[l.n()..]);
+        }
+        Ok(out)
+    }
+
     /// The controls `u_0..u_{N−1}`, flattened.
     pub fn controls(&self, z: &[f64]) -> Vec<f64> {
         let nu = self.layout.nu;
@@ -597,9 +644,15 @@ impl<'a, D: Design> OcpNlp<'a, D> {
         Ok(self.encode(&states, &used))
     }
 
+    /// An NLP point from node states and controls; the terminal parameters
+    /// (if any) are those of the branch point nearest the last state.
     fn encode(&self, states: &[Vec<f64>], controls: &[f64]) -> Vec<f64> {
         let l = self.layout;
-        let mut z = vec![0.0; l.n()];
+        let mut z = vec![0.0; self.dims.n];
+        if let Some(end) = states.last().filter(|_| self.dims.n > l.n()) {
+            let set = self.ocp.design().terminal_set();
+            set.parameters_at(self.branch, end, &mut z[l.n()..]);
+        }
         let h = self.ocp.interval_length();
         let mut scratch = vec![0.0; rk4_scratch_len(l.nx)];
         for k in 0..l.intervals {

@@ -2,7 +2,7 @@
 //! foundation: the full-state unicycle design, the car's completed terminal
 //! set and derived-again `W`).
 
-use recede_models::design::{CarDesign, UnicycleDesign};
+use recede_models::design::{CarDesign, CarTerminalForm, UnicycleDesign};
 use recede_models::{CarLike, Unicycle};
 
 use crate::error::OcpError;
@@ -33,4 +33,19 @@ pub fn unicycle_quadratic(intervals: usize) -> Result<Ocp<UnicycleDesign>, OcpEr
 /// branches, terminal equalities to 1e-6.
 pub fn car(intervals: usize) -> Result<Ocp<CarDesign>, OcpError> {
     Ocp::new(CarDesign::new(CarLike::unit()), intervals)
+}
+
+/// The car as [`car`], with `S1 ∪ S2` as one branch parametrised by
+/// turning angle and arc length ([`CarTerminalForm::Curvature`]): the same set
+/// and `W`, three branches, terminal constraints regular at the origin.
+///
+/// ```
+/// let ocp = recede_ocp::paper::car_curvature(20).unwrap();
+/// assert_eq!(ocp.branch_count(), 3);
+/// ```
+pub fn car_curvature(intervals: usize) -> Result<Ocp<CarDesign>, OcpError> {
+    Ocp::new(
+        CarDesign::new(CarLike::unit()).with_terminal_form(CarTerminalForm::Curvature),
+        intervals,
+    )
 }

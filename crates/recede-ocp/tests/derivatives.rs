@@ -73,6 +73,10 @@ fn paper_unicycle_ocps() {
 fn paper_car_ocp_on_every_branch() {
     let ocp = paper::car(6).unwrap().with_substeps(2).unwrap();
     check_all(&ocp, &[0.3, -2.5, 2.8], 2);
+    // The curvature form: terminal parameters (κ, s) as the last variables.
+    let ocp = paper::car_curvature(6).unwrap().with_substeps(2).unwrap();
+    check_all(&ocp, &[0.3, -2.5, 2.8], 2);
+    check_all(&ocp, &[-0.2, 0.1, 0.05], 2);
 }
 
 #[test]

@@ -10,7 +10,7 @@ use crate::design::{BranchInfo, Design, Segment, TerminalSet};
 use crate::error::{ModelError, check_vector};
 use crate::models::CarLike;
 use crate::scalar::{Scalar, wrap, wrap_angle};
-use crate::util::{minimize_1d, sample_radius};
+use crate::util::{argmin_1d, sample_radius};
 
 /// The branches of the car's terminal set `S = S1 ∪ S2 ∪ S3`, with `S2` and
 /// `S3` split by the sign of `y` so that every branch is smooth.
@@ -51,31 +51,75 @@ impl CarBranch {
     }
 }
 
+/// How the car's terminal set is split into smooth branches for the NLPs.
+/// Both forms describe the same set with the same `W`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub enum CarTerminalForm {
+    /// The five implicit branches of [`CarBranch`] (the paper's split).
+    /// S2's heading equality has a vanishing gradient at the origin, where
+    /// many plans end (LICQ fails there).
+    #[default]
+    Branches,
+    /// `S1 ∪ S2` as one branch, the image of the arcs through the origin:
+    /// terminal parameters the remaining turning angle `u = κ s ∈ [−π, π]`
+    /// and arc length `s >= 0` with `|u| <= s/Rmin` (curvature within
+    /// `1/Rmin`), `x = Γ(u, s)` (`u = 0` is S1); then S3 upper and S3
+    /// lower. The equalities are `x − Γ(u, s) = 0` in effect, regular
+    /// everywhere, and one branch replaces three.
+    Curvature,
+}
+
+/// The branches of the curvature form, in index order.
+const CURVATURE_BRANCHES: [BranchInfo; 3] = [
+    BranchInfo {
+        name: "S1+S2 (turn, arc length)",
+        n_eq: 3,
+        n_ineq: 3,
+        n_param: 2,
+    },
+    CAR_BRANCHES[3],
+    CAR_BRANCHES[4],
+];
+
+/// What a branch index of either form stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Piece {
+    /// One of the paper's implicit branches.
+    Implicit(CarBranch),
+    /// The parametrised `S1 ∪ S2`.
+    Arcs,
+}
+
 const CAR_BRANCHES: [BranchInfo; 5] = [
     BranchInfo {
         name: "S1",
         n_eq: 2,
         n_ineq: 2,
+        n_param: 0,
     },
     BranchInfo {
         name: "S2 upper",
         n_eq: 1,
         n_ineq: 4,
+        n_param: 0,
     },
     BranchInfo {
         name: "S2 lower",
         n_eq: 1,
         n_ineq: 4,
+        n_param: 0,
     },
     BranchInfo {
         name: "S3 upper",
         n_eq: 1,
         n_ineq: 3,
+        n_param: 0,
     },
     BranchInfo {
         name: "S3 lower",
         n_eq: 1,
         n_ineq: 3,
+        n_param: 0,
     },
 ];
 
@@ -88,65 +132,226 @@ const CAR_BRANCHES: [BranchInfo; 5] = [
 ///   `x <= 0`, `−((x² − y²) cos θ + 2xy sin θ) <= 0` (same direction),
 ///   `±2 Rmin y − ρ² <= 0` (radius ≥ Rmin), `∓y <= 0` (upper / lower).
 /// - S3: `sin θ = 0`; `−x <= 0`, `2 Rmin ∓ y <= 0`, `cos θ <= 0`.
+///
+/// In the [`CarTerminalForm::Curvature`] form `S1 ∪ S2` is one branch with
+/// parameters `p = (u, s)`, the remaining turning angle `u = κ s` and arc
+/// length `s` of the arc of curvature κ into the origin:
+/// `x + s sinc u = 0`, `y − s u h(u) = 0` (`h(u) = (1 − cos u)/u²`),
+/// `sin(θ + u) = 0`; `−cos(θ + u) <= 0`, `±u − s/Rmin <= 0`; bounds
+/// `|u| <= π`, `s >= 0`.
+///
+/// ```
+/// use recede_models::design::{CarBranch, CarTerminalForm, CarTerminalSet, TerminalSet};
+/// let set = CarTerminalSet::new(1.0).unwrap().with_form(CarTerminalForm::Curvature);
+/// assert_eq!(set.branches().len(), 3);
+/// assert_eq!(set.branch_of(CarBranch::S2Upper), 0);
+/// // (0, 2, π): the top of the upper unit semicircle, half a turn to go.
+/// let pi = std::f64::consts::PI;
+/// let mut p = [0.0; 2];
+/// set.parameters_at(0, &[0.0, 2.0, pi], &mut p);
+/// assert!((p[0] - pi).abs() < 1e-6 && (p[1] - pi).abs() < 1e-6);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CarTerminalSet {
     r_min: f64,
+    form: CarTerminalForm,
 }
 
 impl CarTerminalSet {
-    /// The set for turning radius `r_min > 0`.
+    /// The set for turning radius `r_min > 0`, in the paper's five branches.
     pub fn new(r_min: f64) -> Result<Self, ModelError> {
         Ok(Self {
             r_min: crate::error::check_positive("r_min", r_min)?,
+            form: CarTerminalForm::Branches,
         })
+    }
+
+    /// The same set split into branches as `form` says.
+    pub fn with_form(mut self, form: CarTerminalForm) -> Self {
+        self.form = form;
+        self
     }
 
     /// Minimum turning radius.
     pub fn r_min(&self) -> f64 {
         self.r_min
     }
+
+    /// How the set is split into branches.
+    pub fn form(&self) -> CarTerminalForm {
+        self.form
+    }
+
+    /// The index of the branch that contains the paper's branch `b`.
+    pub fn branch_of(&self, b: CarBranch) -> usize {
+        match (self.form, b) {
+            (CarTerminalForm::Branches, b) => b.index(),
+            (CarTerminalForm::Curvature, CarBranch::S3Upper) => 1,
+            (CarTerminalForm::Curvature, CarBranch::S3Lower) => 2,
+            (CarTerminalForm::Curvature, _) => 0,
+        }
+    }
+
+    fn piece(&self, branch: usize) -> Option<Piece> {
+        match (self.form, branch) {
+            (CarTerminalForm::Branches, b) => CarBranch::from_index(b).map(Piece::Implicit),
+            (CarTerminalForm::Curvature, 0) => Some(Piece::Arcs),
+            (CarTerminalForm::Curvature, 1) => Some(Piece::Implicit(CarBranch::S3Upper)),
+            (CarTerminalForm::Curvature, 2) => Some(Piece::Implicit(CarBranch::S3Lower)),
+            _ => None,
+        }
+    }
+
+    /// Distance from `x` to the paper's branch `b`.
+    fn implicit_distance(&self, b: CarBranch, x: &[f64]) -> f64 {
+        let (px, py, th) = (x[0], x[1], x[2]);
+        let rm = self.r_min;
+        match b {
+            CarBranch::S1 => (px.max(0.0).powi(2) + py * py + wrap(th).powi(2)).sqrt(),
+            CarBranch::S2Lower => nearest_s2_lower(rm, px, py, th).0,
+            CarBranch::S2Upper => nearest_s2_lower(rm, px, -py, -th).0,
+            CarBranch::S3Upper | CarBranch::S3Lower => {
+                let sy = if b == CarBranch::S3Upper { py } else { -py };
+                (px.min(0.0).powi(2) + (sy - 2.0 * rm).min(0.0).powi(2) + wrap(th - PI).powi(2))
+                    .sqrt()
+            }
+        }
+    }
+
+    /// The paper's branch nearest `x` and its distance (either form: the
+    /// auxiliary strategy is defined per paper branch).
+    fn nearest_implicit(&self, x: &[f64]) -> (CarBranch, f64) {
+        CarBranch::ALL
+            .iter()
+            .map(|&b| (b, self.implicit_distance(b, x)))
+            .fold((CarBranch::S1, f64::INFINITY), |a, c| {
+                if c.1 < a.1 { c } else { a }
+            })
+    }
+
+    /// `(κ, s)` of the arc point nearest `x` among S1, S2 upper, S2 lower.
+    fn arc_parameters(&self, x: &[f64]) -> (f64, f64) {
+        let (px, py, th) = (x[0], x[1], x[2]);
+        let s1 = self.implicit_distance(CarBranch::S1, x);
+        let (dl, rl, bl) = nearest_s2_lower(self.r_min, px, py, th);
+        let (du, ru, bu) = nearest_s2_lower(self.r_min, px, -py, -th);
+        if s1 <= dl.min(du) || (rl * bl == 0.0 && ru * bu == 0.0) {
+            (0.0, (-px).max(0.0))
+        } else if dl <= du {
+            (-1.0 / rl, rl * bl)
+        } else {
+            (1.0 / ru, ru * bu)
+        }
+    }
 }
 
-/// Distance to the lower S2 family: points `r (−sin β, cos β − 1)` with
-/// heading β, `β ∈ [0, π]`, `r ≥ Rmin`; for fixed β the best `r` is a
-/// clamped projection, then minimise over β.
-fn distance_s2_lower(r_min: f64, x: f64, y: f64, th: f64) -> f64 {
-    minimize_1d(
+/// The point of the lower S2 family nearest `(x, y, θ)`: points
+/// `r (−sin β, cos β − 1)` with heading β, `β ∈ [0, π]`, `r ≥ Rmin`; for
+/// fixed β the best `r` is a clamped projection, then minimise over β.
+/// Returns `(distance, r, β)`.
+fn nearest_s2_lower(r_min: f64, x: f64, y: f64, th: f64) -> (f64, f64, f64) {
+    let radius = |b: f64| {
+        let (wx, wy) = (-b.sin(), b.cos() - 1.0);
+        let w2 = wx * wx + wy * wy;
+        if w2 > 0.0 {
+            ((x * wx + y * wy) / w2).max(r_min)
+        } else {
+            0.0
+        }
+    };
+    let (b, d2) = argmin_1d(
         |b| {
             let (wx, wy) = (-b.sin(), b.cos() - 1.0);
-            let w2 = wx * wx + wy * wy;
-            let r = if w2 > 0.0 {
-                ((x * wx + y * wy) / w2).max(r_min)
-            } else {
-                0.0
-            };
+            let r = radius(b);
             let da = wrap(th - b);
             (x - r * wx).powi(2) + (y - r * wy).powi(2) + da * da
         },
         0.0,
         PI,
         721,
-    )
-    .sqrt()
+    );
+    (d2.sqrt(), radius(b), b)
+}
+
+/// `sin u / u`, by its Taylor series near 0.
+fn sinc<S: Scalar>(u: S) -> S {
+    if u.value().abs() < 0.1 {
+        let u2 = u * u;
+        S::one()
+            - u2 * (S::cst(1.0 / 6.0)
+                - u2 * (S::cst(1.0 / 120.0) - u2 * (S::cst(1.0 / 5040.0) - u2 / 362_880.0)))
+    } else {
+        u.sin() / u
+    }
+}
+
+/// `(u − sin u) / u³`, by its Taylor series near 0 (even in `u`).
+fn g_arc<S: Scalar>(u: S) -> S {
+    if u.value().abs() < 0.1 {
+        let u2 = u * u;
+        S::cst(1.0 / 6.0)
+            - u2 * (S::cst(1.0 / 120.0)
+                - u2 * (S::cst(1.0 / 5040.0) - u2 * (S::cst(1.0 / 362_880.0) - u2 / 39_916_800.0)))
+    } else {
+        (u - u.sin()) / (u * u * u)
+    }
+}
+
+/// The arc constraints of the curvature form at `x` with `p = (u, s)`:
+/// `u = κ s` the remaining turning angle, `s` the remaining arc length.
+/// With `u` rather than κ as the parameter nothing is undetermined at the
+/// origin: `|κ| <= 1/Rmin` becomes `|u| <= s/Rmin`, which forces `u = 0` at
+/// `s = 0` (κ would be free there, a flat direction of the NLP).
+fn arc_constraints<S: Scalar>(r_min: f64, x: &[S], p: &[S], eq: &mut [S], ineq: &mut [S]) {
+    let (u, s) = (p[0], p[1]);
+    let half = sinc(u * 0.5);
+    // x = −sin(u)/κ = −s sinc u; y = (1 − cos u)/κ = s u h(u), with
+    // h(u) = (1 − cos u)/u² = sinc(u/2)²/2 (no cancellation).
+    eq[0] = x[0] + s * sinc(u);
+    eq[1] = x[1] - s * u * half * half * 0.5;
+    let a = x[2] + u;
+    eq[2] = a.sin();
+    ineq[0] = -a.cos();
+    ineq[1] = u - s / r_min;
+    ineq[2] = -u - s / r_min;
+}
+
+/// `W` on the arc with remaining turning angle `u` and length `s`:
+/// `∫ (x² + y² + θ²) dt` at speed `V`, `= (6 s³ g(u) + s u²) / (3V)` with
+/// `g(u) = (u − sin u)/u³`; `s³/(3V) = −x³/(3V)` on S1 (`u = 0`).
+fn w_arc<S: Scalar>(vmax: f64, u: S, s: S) -> S {
+    let s = if s.value() > 0.0 { s } else { S::zero() };
+    (s * s * s * g_arc(u) * 6.0 + s * u * u) / (3.0 * vmax)
 }
 
 impl TerminalSet for CarTerminalSet {
     fn branches(&self) -> &[BranchInfo] {
-        &CAR_BRANCHES
+        match self.form {
+            CarTerminalForm::Branches => &CAR_BRANCHES,
+            CarTerminalForm::Curvature => &CURVATURE_BRANCHES,
+        }
     }
 
-    fn branch_constraints<S: Scalar>(&self, branch: usize, x: &[S], eq: &mut [S], ineq: &mut [S]) {
+    fn branch_constraints<S: Scalar>(
+        &self,
+        branch: usize,
+        x: &[S],
+        p: &[S],
+        eq: &mut [S],
+        ineq: &mut [S],
+    ) {
         let (px, py) = (x[0], x[1]);
         let (s, c) = x[2].sin_cos();
         let rm = self.r_min;
-        match CarBranch::from_index(branch) {
-            Some(CarBranch::S1) => {
+        match self.piece(branch) {
+            Some(Piece::Arcs) => arc_constraints(rm, x, p, eq, ineq),
+            Some(Piece::Implicit(CarBranch::S1)) => {
                 eq[0] = py;
                 eq[1] = s;
                 ineq[0] = px;
                 ineq[1] = -c;
             }
-            Some(b @ (CarBranch::S2Upper | CarBranch::S2Lower)) => {
+            Some(Piece::Implicit(b @ (CarBranch::S2Upper | CarBranch::S2Lower))) => {
                 let sign = if b == CarBranch::S2Upper { 1.0 } else { -1.0 };
                 let a = px * px - py * py;
                 let b2 = px * py * 2.0;
@@ -156,7 +361,7 @@ impl TerminalSet for CarTerminalSet {
                 ineq[2] = py * (2.0 * rm * sign) - (px * px + py * py);
                 ineq[3] = -py * sign;
             }
-            Some(b @ (CarBranch::S3Upper | CarBranch::S3Lower)) => {
+            Some(Piece::Implicit(b @ (CarBranch::S3Upper | CarBranch::S3Lower))) => {
                 let sign = if b == CarBranch::S3Upper { 1.0 } else { -1.0 };
                 eq[0] = s;
                 ineq[0] = -px;
@@ -167,18 +372,25 @@ impl TerminalSet for CarTerminalSet {
         }
     }
 
+    fn parameter_bounds(&self, _branch: usize, lower: &mut [f64], upper: &mut [f64]) {
+        lower.copy_from_slice(&[-PI, 0.0]);
+        upper.copy_from_slice(&[PI, f64::INFINITY]);
+    }
+
+    fn parameters_at(&self, branch: usize, x: &[f64], p: &mut [f64]) {
+        if self.piece(branch) == Some(Piece::Arcs) {
+            let (kappa, s) = self.arc_parameters(x);
+            p.copy_from_slice(&[kappa * s, s]);
+        }
+    }
+
     fn branch_distance(&self, branch: usize, x: &[f64]) -> f64 {
-        let (px, py, th) = (x[0], x[1], x[2]);
-        let rm = self.r_min;
-        match CarBranch::from_index(branch) {
-            Some(CarBranch::S1) => (px.max(0.0).powi(2) + py * py + wrap(th).powi(2)).sqrt(),
-            Some(CarBranch::S2Lower) => distance_s2_lower(rm, px, py, th),
-            Some(CarBranch::S2Upper) => distance_s2_lower(rm, px, -py, -th),
-            Some(b @ (CarBranch::S3Upper | CarBranch::S3Lower)) => {
-                let sy = if b == CarBranch::S3Upper { py } else { -py };
-                (px.min(0.0).powi(2) + (sy - 2.0 * rm).min(0.0).powi(2) + wrap(th - PI).powi(2))
-                    .sqrt()
-            }
+        match self.piece(branch) {
+            Some(Piece::Implicit(b)) => self.implicit_distance(b, x),
+            Some(Piece::Arcs) => [CarBranch::S1, CarBranch::S2Upper, CarBranch::S2Lower]
+                .iter()
+                .map(|&b| self.implicit_distance(b, x))
+                .fold(f64::INFINITY, f64::min),
             None => f64::INFINITY,
         }
     }
@@ -241,7 +453,7 @@ fn beta_minus_sin<S: Scalar>(b: S) -> S {
 /// use recede_models::CarLike;
 /// let d = CarDesign::new(CarLike::unit());
 /// // On S1 at x = −3: ∫ x² dt while driving in at unit speed.
-/// let w = d.terminal_cost(CarBranch::S1.index(), 0.0, &[-3.0, 0.0, 0.0]);
+/// let w = d.terminal_cost(CarBranch::S1.index(), 0.0, &[-3.0, 0.0, 0.0], &[]);
 /// assert!((w - 9.0).abs() < 1e-12);
 /// ```
 #[derive(Debug, Clone, PartialEq)]
@@ -258,7 +470,10 @@ impl CarDesign {
         let r_min = model.r_min();
         Self {
             horizon: 2.0 * PI * r_min / model.vmax(),
-            set: CarTerminalSet { r_min },
+            set: CarTerminalSet {
+                r_min,
+                form: CarTerminalForm::Branches,
+            },
             model,
             membership_tol: 1e-6,
         }
@@ -268,6 +483,13 @@ impl CarDesign {
     pub fn with_horizon(mut self, horizon: f64) -> Result<Self, ModelError> {
         self.horizon = crate::error::check_positive("horizon", horizon)?;
         Ok(self)
+    }
+
+    /// Splits the terminal set into NLP branches as `form` says (the set and
+    /// `W` are the same).
+    pub fn with_terminal_form(mut self, form: CarTerminalForm) -> Self {
+        self.set.form = form;
+        self
     }
 
     /// Sets how far from `S` a state may be for the auxiliary strategy to
@@ -306,7 +528,13 @@ impl Design for CarDesign {
     type Set = CarTerminalSet;
 
     fn describe(&self) -> String {
-        "car/paper (exact, W derived again)".to_string()
+        match self.set.form {
+            CarTerminalForm::Branches => "car/paper (exact, W derived again)".to_string(),
+            CarTerminalForm::Curvature => {
+                "car/curvature (paper's S and W, S1+S2 parametrised by turning angle and arc length)"
+                    .to_string()
+            }
+        }
     }
 
     fn model(&self) -> &CarLike {
@@ -326,9 +554,14 @@ impl Design for CarDesign {
         x[0] * x[0] + x[1] * x[1] + th * th
     }
 
-    fn terminal_cost<S: Scalar>(&self, branch: usize, _t: S, x: &[S]) -> S {
+    fn terminal_cost<S: Scalar>(&self, branch: usize, _t: S, x: &[S], p: &[S]) -> S {
         let v = self.model.vmax();
-        match CarBranch::from_index(branch) {
+        let paper = match self.set.piece(branch) {
+            Some(Piece::Arcs) => return w_arc(v, p[0], p[1]),
+            Some(Piece::Implicit(b)) => Some(b),
+            None => None,
+        };
+        match paper {
             Some(CarBranch::S1) => {
                 let m = -x[0];
                 if m.value() > 0.0 {
@@ -354,7 +587,7 @@ impl Design for CarDesign {
         if at_origin {
             return Ok(Vec::new());
         }
-        let (branch, dist) = self.set.nearest_branch(x);
+        let (branch, dist) = self.set.nearest_implicit(x);
         if dist > self.membership_tol {
             return Err(ModelError::OutOfDomain {
                 what: "car auxiliary strategy",
@@ -376,22 +609,32 @@ impl Design for CarDesign {
             duration: d.max(0.0) / v,
             control: vec![v, 0.0],
         };
-        let plan = match CarBranch::from_index(branch) {
-            Some(CarBranch::S1) => vec![straight(-px)],
-            Some(CarBranch::S2Lower) => {
+        let plan = match branch {
+            CarBranch::S1 => vec![straight(-px)],
+            CarBranch::S2Lower => {
                 let r = (px * px + py * py) / (-2.0 * py);
                 let b = (wrap(x[2] - FRAC_PI_2) + FRAC_PI_2).clamp(0.0, PI);
                 vec![arc(r, b, false)]
             }
-            Some(CarBranch::S2Upper) => {
+            CarBranch::S2Upper => {
                 let r = (px * px + py * py) / (2.0 * py);
                 let b = (FRAC_PI_2 - wrap(x[2] + FRAC_PI_2)).clamp(0.0, PI);
                 vec![arc(r, b, true)]
             }
-            Some(CarBranch::S3Upper) => vec![straight(px), arc(0.5 * py, PI, true)],
-            Some(CarBranch::S3Lower) => vec![straight(px), arc(-0.5 * py, PI, false)],
-            None => Vec::new(),
+            CarBranch::S3Upper => vec![straight(px), arc(0.5 * py, PI, true)],
+            CarBranch::S3Lower => vec![straight(px), arc(-0.5 * py, PI, false)],
         };
-        Ok(plan.into_iter().filter(|s| s.duration > 0.0).collect())
+        let mut plan: Vec<Segment> = plan.into_iter().filter(|s| s.duration > 0.0).collect();
+        // At the origin the car rests, keeping its last curvature for one
+        // horizon: a grid interval that averages the plan across its end
+        // then scales the speed but keeps the arc (v c averages exactly only
+        // while c is constant); a zero curvature there would leave S.
+        if let Some(last) = plan.last().map(|s| s.control[1]) {
+            plan.push(Segment {
+                duration: self.horizon,
+                control: vec![0.0, last],
+            });
+        }
+        Ok(plan)
     }
 }

@@ -6,13 +6,18 @@
 //! constraints `eq(x) = 0`, `ineq(x) <= 0` (closed sets by construction), so
 //! a transcription can solve one NLP per branch. The terminal cost may differ
 //! per branch (the car's `W` does), so it takes the branch index.
+//!
+//! A branch may carry *terminal parameters* `p` (extra NLP variables within
+//! bounds): a branch written as the image of a smooth map `p ↦ x` keeps its
+//! constraints regular where an implicit description degenerates (the car's
+//! arcs through the origin, parametrised by turning angle and arc length).
 
 mod car;
 mod plan;
 mod quadratic;
 mod unicycle;
 
-pub use car::{CarBranch, CarDesign, CarTerminalSet};
+pub use car::{CarBranch, CarDesign, CarTerminalForm, CarTerminalSet};
 pub use plan::{
     Segment, plan_average, plan_cost, simulate_plan, simulate_plan_with_cost, truncate_plan,
 };
@@ -33,6 +38,8 @@ pub struct BranchInfo {
     pub n_eq: usize,
     /// Number of inequalities `ineq(x) <= 0`.
     pub n_ineq: usize,
+    /// Number of terminal parameters `p` (0 for an implicit branch).
+    pub n_param: usize,
 }
 
 /// A closed terminal set `S`, a finite union of smooth branches.
@@ -40,8 +47,30 @@ pub trait TerminalSet: Send + Sync {
     /// The branches, in index order.
     fn branches(&self) -> &[BranchInfo];
 
-    /// Writes the branch's constraint values at `x` (`eq = 0`, `ineq <= 0`).
-    fn branch_constraints<S: Scalar>(&self, branch: usize, x: &[S], eq: &mut [S], ineq: &mut [S]);
+    /// Writes the branch's constraint values at `x` with terminal
+    /// parameters `p` (`eq = 0`, `ineq <= 0`; `p` is empty when the branch
+    /// has none).
+    fn branch_constraints<S: Scalar>(
+        &self,
+        branch: usize,
+        x: &[S],
+        p: &[S],
+        eq: &mut [S],
+        ineq: &mut [S],
+    );
+
+    /// Bounds of the branch's terminal parameters (called only when it has
+    /// some; unbounded by default).
+    fn parameter_bounds(&self, _branch: usize, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(f64::INFINITY);
+    }
+
+    /// The terminal parameters of the branch's point nearest `x` (the guess
+    /// an NLP starts them from; called only when the branch has some).
+    fn parameters_at(&self, _branch: usize, _x: &[f64], p: &mut [f64]) {
+        p.fill(0.0);
+    }
 
     /// Euclidean distance from `x` to the branch, angle components taken
     /// modulo 2π.
@@ -68,12 +97,17 @@ pub trait TerminalSet: Send + Sync {
         self.distance(x) <= tol
     }
 
-    /// Largest constraint residual of `branch` at `x`: `max(|eq|, ineq⁺)`.
+    /// Largest constraint residual of `branch` at `x`: `max(|eq|, ineq⁺)`,
+    /// with the parameters of [`TerminalSet::parameters_at`].
     fn constraint_violation(&self, branch: usize, x: &[f64]) -> f64 {
         let info = self.branches()[branch];
+        let mut p = vec![0.0; info.n_param];
+        if info.n_param > 0 {
+            self.parameters_at(branch, x, &mut p);
+        }
         let mut eq = vec![0.0; info.n_eq];
         let mut ineq = vec![0.0; info.n_ineq];
-        self.branch_constraints(branch, x, &mut eq, &mut ineq);
+        self.branch_constraints(branch, x, &p, &mut eq, &mut ineq);
         eq.iter()
             .map(|v| v.abs())
             .chain(ineq.iter().map(|v| v.max(0.0)))
@@ -98,8 +132,10 @@ pub trait Design: Send + Sync {
     fn terminal_set(&self) -> &Self::Set;
     /// Running cost `L(t, x, u)`.
     fn running_cost<S: Scalar>(&self, t: S, x: &[S], u: &[S]) -> S;
-    /// Terminal cost `W(t, x)` on terminal branch `branch`.
-    fn terminal_cost<S: Scalar>(&self, branch: usize, t: S, x: &[S]) -> S;
+    /// Terminal cost `W(t, x)` on terminal branch `branch`, given the
+    /// branch's terminal parameters `p` (empty when it has none; on the
+    /// branch, `p` is determined by `x`).
+    fn terminal_cost<S: Scalar>(&self, branch: usize, t: S, x: &[S], p: &[S]) -> S;
     /// The auxiliary strategy from `x` as piecewise-constant controls with
     /// exact switching times; may be defined on `S` only (`OutOfDomain`
     /// elsewhere).
@@ -116,9 +152,15 @@ pub trait Design: Send + Sync {
         Ok(())
     }
 
-    /// `W` at `x`, on the nearest terminal branch.
+    /// `W` at `x`, on the nearest terminal branch (with its parameters at
+    /// `x`).
     fn terminal_cost_at(&self, t: f64, x: &[f64]) -> f64 {
-        let (b, _) = self.terminal_set().nearest_branch(x);
-        self.terminal_cost(b, t, x)
+        let set = self.terminal_set();
+        let (b, _) = set.nearest_branch(x);
+        let mut p = vec![0.0; set.branches()[b].n_param];
+        if !p.is_empty() {
+            set.parameters_at(b, x, &mut p);
+        }
+        self.terminal_cost(b, t, x, &p)
     }
 }

@@ -19,13 +19,22 @@ const FREE_BRANCHES: [BranchInfo; 1] = [BranchInfo {
     name: "free",
     n_eq: 0,
     n_ineq: 0,
+    n_param: 0,
 }];
 
 impl TerminalSet for FreeTerminalSet {
     fn branches(&self) -> &[BranchInfo] {
         &FREE_BRANCHES
     }
-    fn branch_constraints<S: Scalar>(&self, _b: usize, _x: &[S], _eq: &mut [S], _ineq: &mut [S]) {}
+    fn branch_constraints<S: Scalar>(
+        &self,
+        _b: usize,
+        _x: &[S],
+        _p: &[S],
+        _eq: &mut [S],
+        _ineq: &mut [S],
+    ) {
+    }
     fn branch_distance(&self, _b: usize, _x: &[f64]) -> f64 {
         0.0
     }
@@ -132,7 +141,7 @@ impl<M: Dynamics> Design for QuadraticDesign<M> {
             .fold(S::zero(), |acc, (&v, &w)| acc + v * v * w);
         self.weighted(&self.q, x) + ur
     }
-    fn terminal_cost<S: Scalar>(&self, _b: usize, _t: S, x: &[S]) -> S {
+    fn terminal_cost<S: Scalar>(&self, _b: usize, _t: S, x: &[S], _p: &[S]) -> S {
         self.weighted(&self.p, x)
     }
     fn auxiliary_plan(&self, x: &[f64]) -> Result<Vec<Segment>, ModelError> {

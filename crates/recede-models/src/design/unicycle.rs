@@ -86,6 +86,7 @@ const UNICYCLE_BRANCHES: [BranchInfo; 1] = [BranchInfo {
     name: "heading at origin",
     n_eq: 1,
     n_ineq: 1,
+    n_param: 0,
 }];
 
 impl TerminalSet for UnicycleTerminalSet {
@@ -93,7 +94,14 @@ impl TerminalSet for UnicycleTerminalSet {
         &UNICYCLE_BRANCHES
     }
 
-    fn branch_constraints<S: Scalar>(&self, _b: usize, x: &[S], eq: &mut [S], ineq: &mut [S]) {
+    fn branch_constraints<S: Scalar>(
+        &self,
+        _b: usize,
+        x: &[S],
+        _p: &[S],
+        eq: &mut [S],
+        ineq: &mut [S],
+    ) {
         let (s, c) = x[2].sin_cos();
         eq[0] = x[0] * s - x[1] * c;
         ineq[0] = x[0] * c + x[1] * s;
@@ -146,7 +154,7 @@ impl TerminalSet for UnicycleTerminalSet {
 /// let d = UnicycleDesign::full_state(Unicycle::paper());
 /// assert_eq!(d.horizon(), std::f64::consts::FRAC_PI_2);
 /// // W is the cost-to-go from S: at (-1, 0, 0) drive 1 m at speed 2.
-/// assert!((d.terminal_cost(0, 0.0, &[-1.0, 0.0, 0.0]) - 1.0 / 6.0).abs() < 1e-15);
+/// assert!((d.terminal_cost(0, 0.0, &[-1.0, 0.0, 0.0], &[]) - 1.0 / 6.0).abs() < 1e-15);
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct UnicycleDesign {
@@ -262,7 +270,7 @@ impl Design for UnicycleDesign {
         }
     }
 
-    fn terminal_cost<S: Scalar>(&self, _b: usize, _t: S, x: &[S]) -> S {
+    fn terminal_cost<S: Scalar>(&self, _b: usize, _t: S, x: &[S], _p: &[S]) -> S {
         let eps = self.smoothing;
         match self.cost {
             UnicycleCost::Paper => {
