@@ -3,7 +3,7 @@
 use std::time::{Duration, Instant};
 
 use recede_models::design::{
-    Design, Segment, plan_average, simulate_plan_with_cost, truncate_plan,
+    Design, Segment, TerminalSet, plan_average, simulate_plan_with_cost, truncate_plan,
 };
 use recede_models::integrate::DormandPrince;
 use recede_models::{Dynamics, ModelError};
@@ -121,6 +121,16 @@ impl<'a, D: Design> Mpc<'a, D> {
     /// Runs the loop from `x0` at `t = 0` until the duration or the stop
     /// radius; forgets any previous run's plan first.
     pub fn run(&mut self, x0: &[f64]) -> Result<MpcRun, MpcError> {
+        self.run_observed(x0, |_| {})
+    }
+
+    /// [`Mpc::run`], calling `observe` with each step's record as it is
+    /// made (progress bars, live plots, logging).
+    pub fn run_observed(
+        &mut self,
+        x0: &[f64],
+        mut observe: impl FnMut(&StepRecord),
+    ) -> Result<MpcRun, MpcError> {
         let model = self.ocp.model();
         if x0.len() != model.nx() {
             return Err(OcpError::DimensionMismatch {
@@ -158,6 +168,7 @@ impl<'a, D: Design> Mpc<'a, D> {
                 break;
             }
             let (record, next) = self.step(i, t, &x)?;
+            observe(&record);
             run.steps.push(record);
             x = next;
             i += 1;
@@ -204,8 +215,20 @@ impl<'a, D: Design> Mpc<'a, D> {
             };
             let nlp = &self.nlps[prev.branch];
             if let Ok(z) = nlp.shifted_guess(&prev.z, t - prev.t, Some(&mut tail)) {
-                if let Ok(v) = self.nlps[prev.branch].objective(&z) {
-                    candidate = Some((prev.branch, z, v));
+                // The auxiliary strategy keeps the state in S, not on one
+                // branch (the car's S3 runs into S2): the candidate belongs
+                // to the branch its end state lies on.
+                let branch = self.branch_of_end(prev.branch, &z);
+                let z = if branch == prev.branch {
+                    Some(z)
+                } else {
+                    candidate_duals = None;
+                    self.nlps[branch].from_sibling(&z).ok()
+                };
+                if let Some(z) = z {
+                    if let Ok(v) = self.nlps[branch].objective(&z) {
+                        candidate = Some((branch, z, v));
+                    }
                 }
             }
         }
@@ -228,20 +251,32 @@ impl<'a, D: Design> Mpc<'a, D> {
         // otherwise only while nothing is feasible.
         let manoeuvres = self.manoeuvres();
         let cold = candidate.is_none();
+        if cold {
+            candidate = self.feasible_default_guess();
+        }
+        // The candidate's branch first: with a budget the others are
+        // challengers that get what is left.
+        let own_branch = candidate.as_ref().map_or(0, |c| c.0);
+        let order: Vec<usize> = std::iter::once(own_branch)
+            .chain((0..n_branches).filter(|&b| b != own_branch))
+            .collect();
+        let unbudgeted = self.settings.warm_up && i == 0;
         for pass in 0..=manoeuvres.len() {
             if best.is_some() && !cold {
                 break;
             }
-            for b in 0..n_branches {
+            for &b in &order {
                 if best.is_some() && pass > 0 && !cold {
                     break;
                 }
-                if let Some(d) = deadline {
+                if let Some(d) = deadline.filter(|_| !unbudgeted) {
                     let left = d.saturating_duration_since(Instant::now());
                     if left.is_zero() {
                         break;
                     }
                     self.solver.settings_mut().time_limit = Some(left);
+                } else {
+                    self.solver.settings_mut().time_limit = None;
                 }
                 if self.fault.as_mut().is_some_and(|f| f(i, b)) {
                     injected += 1;
@@ -250,7 +285,7 @@ impl<'a, D: Design> Mpc<'a, D> {
                 let z = match (pass, candidate.as_ref()) {
                     (0, Some(c)) if c.0 == b => Ok(c.1.clone()),
                     (0, _) => self.nlps[b].default_guess(),
-                    (p, _) => self.nlps[b].constant_guess(&manoeuvres[p - 1]),
+                    (p, _) => self.nlps[b].guess_from_plan(&manoeuvres[p - 1]),
                 };
                 let Ok(z) = z else { continue };
                 let own = pass == 0 && candidate.as_ref().is_some_and(|c| c.0 == b);
@@ -402,16 +437,27 @@ impl<'a, D: Design> Mpc<'a, D> {
         Ok((record, next))
     }
 
-    /// Constant-control manoeuvres for the later passes: the corners of the
-    /// input box (full speed turning left or right, ...) and its midpoint.
-    fn manoeuvres(&self) -> Vec<Vec<f64>> {
+    /// Manoeuvres for the later passes, as plans over the horizon: each
+    /// corner of the input box held (full speed turning left or right,
+    /// ...), the box's midpoint, then each corner held for the first
+    /// eighth and quarter of the horizon and mirrored in one input after
+    /// (turn right, then left): the car's best plan from `(0, y < Rmin, π)`
+    /// has that shape, and no constant control is in its basin.
+    fn manoeuvres(&self) -> Vec<Vec<Segment>> {
         let b = self.ocp.model().input_bounds();
         let nu = b.len();
+        let horizon = self.ocp.horizon();
         let finite = |v: f64| if v.is_finite() { v } else { v.signum() };
-        let mut out = Vec::new();
+        let hold = |u: Vec<f64>| {
+            vec![Segment {
+                duration: horizon,
+                control: u,
+            }]
+        };
+        let mut corners = Vec::new();
         if nu <= 4 {
             for mask in 0..(1usize << nu) {
-                out.push(
+                corners.push(
                     (0..nu)
                         .map(|j| {
                             finite(if (mask >> j) & 1 == 1 {
@@ -420,16 +466,74 @@ impl<'a, D: Design> Mpc<'a, D> {
                                 b.lower()[j]
                             })
                         })
-                        .collect(),
+                        .collect::<Vec<f64>>(),
                 );
             }
         }
-        out.push(
-            (0..nu)
-                .map(|j| 0.5 * (finite(b.lower()[j]) + finite(b.upper()[j])))
-                .collect(),
-        );
+        let mid: Vec<f64> = (0..nu)
+            .map(|j| 0.5 * (finite(b.lower()[j]) + finite(b.upper()[j])))
+            .collect();
+        let mut out: Vec<Vec<Segment>> = corners.iter().cloned().map(hold).collect();
+        out.push(hold(mid));
+        for fraction in [0.125, 0.25] {
+            for corner in &corners {
+                for j in 0..nu {
+                    let mut mirrored = corner.clone();
+                    mirrored[j] = finite(b.lower()[j]) + finite(b.upper()[j]) - corner[j];
+                    if mirrored[j] == corner[j] {
+                        continue;
+                    }
+                    out.push(vec![
+                        Segment {
+                            duration: fraction * horizon,
+                            control: corner.clone(),
+                        },
+                        Segment {
+                            duration: (1.0 - fraction) * horizon,
+                            control: mirrored,
+                        },
+                    ]);
+                }
+            }
+        }
         out
+    }
+
+    /// On a cold step, the best default guess that is feasible (within the
+    /// candidate tolerance): where the auxiliary strategy is defined (x in
+    /// S) its plan is the proof's candidate, and the solver, pushed off it
+    /// into the interior, can end in a worse local minimum.
+    fn feasible_default_guess(&mut self) -> Option<(usize, Vec<f64>, f64)> {
+        let mut best: Option<(usize, Vec<f64>, f64)> = None;
+        for b in 0..self.nlps.len() {
+            let Ok(z) = self.nlps[b].default_guess() else {
+                continue;
+            };
+            if self.violation(b, &z) > self.settings.candidate_tolerance {
+                continue;
+            }
+            if let Ok(v) = self.nlps[b].objective(&z) {
+                if best.as_ref().is_none_or(|c| v < c.2) {
+                    best = Some((b, z, v));
+                }
+            }
+        }
+        best
+    }
+
+    /// The branch nearest the end state of `z` (a point of branch
+    /// `branch`'s NLP); `branch` itself when it is as near as any.
+    fn branch_of_end(&self, branch: usize, z: &[f64]) -> usize {
+        let Ok(traj) = self.nlps[branch].trajectory(z) else {
+            return branch;
+        };
+        let Some(end) = traj.states.last() else {
+            return branch;
+        };
+        let set = self.ocp.design().terminal_set();
+        let own = set.branch_distance(branch, end);
+        let (nearest, d) = set.nearest_branch(end);
+        if d < own { nearest } else { branch }
     }
 
     /// The plant over the segments, with `∫ L dt` as an extra state.

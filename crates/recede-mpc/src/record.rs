@@ -6,8 +6,9 @@ use serde::Serialize;
 pub enum PlanSource {
     /// A plan solved at this step, no worse than the shifted candidate.
     Solved,
-    /// The previous plan shifted by δ: a solved plan was worse (the proof's
-    /// bound forbids it).
+    /// The candidate — the previous plan shifted by δ, or on the first step
+    /// a feasible default guess (the auxiliary plan where x is in S) — was
+    /// kept: a solved plan was worse (the proof's bound forbids it).
     CandidateKept,
     /// Fallback: every solve failed, the shifted previous plan was applied.
     FallbackShifted,
@@ -20,6 +21,17 @@ pub enum PlanSource {
 }
 
 impl PlanSource {
+    /// The name used in records (kebab case, as serialised).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Solved => "solved",
+            Self::CandidateKept => "candidate-kept",
+            Self::FallbackShifted => "fallback-shifted",
+            Self::FallbackAuxiliary => "fallback-auxiliary",
+            Self::FallbackHold => "fallback-hold",
+        }
+    }
+
     /// Whether this is one of the fallbacks.
     pub fn is_fallback(self) -> bool {
         matches!(

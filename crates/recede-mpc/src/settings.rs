@@ -17,6 +17,10 @@ pub struct MpcSettings {
     /// Time budget of one step's solves as a fraction of δ (so the loop is
     /// real time), shared by the branches; `None` for no limit.
     pub budget_fraction: Option<f64>,
+    /// Solve the first step without the budget: the initialisation a
+    /// controller computes before it starts (the cold step tries every
+    /// manoeuvre on every branch).
+    pub warm_up: bool,
     /// Plant integrator tolerances.
     pub plant: DormandPrinceSettings,
     /// Slack of the acceptance rule and of the Lyapunov-decrease check,
@@ -36,7 +40,8 @@ pub struct MpcSettings {
 }
 
 impl Default for MpcSettings {
-    /// δ = 0.1, 10 s, no stop radius, multiple shooting, budget 0.5 δ,
+    /// δ = 0.1, 10 s, no stop radius, multiple shooting, budget 0.5 δ
+    /// (the first step too),
     /// plant tolerances 1e-10, value tolerance 1e-6, feasibility 1e-6,
     /// candidate feasibility 1e-2, primal-dual warm starts.
     fn default() -> Self {
@@ -46,6 +51,7 @@ impl Default for MpcSettings {
             stop_radius: None,
             transcription: Transcription::MultipleShooting,
             budget_fraction: Some(0.5),
+            warm_up: false,
             plant: DormandPrinceSettings::default(),
             value_tolerance: 1e-6,
             feasibility_tolerance: 1e-6,

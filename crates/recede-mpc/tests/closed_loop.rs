@@ -1,5 +1,5 @@
-//! The closed loop stabilises the unicycle (full state) and reproduces the
-//! car's discontinuous feedback; V decreases by the running cost; injected
+//! The closed loop stabilises the unicycle (full state) and the car, and
+//! reproduces the car's discontinuous feedback; V decreases by the running cost; injected
 //! solver failures are survived and recorded; bad settings are errors.
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
@@ -7,6 +7,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use recede_ipopt::IpoptSolver;
+use recede_models::design::CarDesign;
 use recede_mpc::{Mpc, MpcError, MpcRun, MpcSettings, PlanSource};
 use recede_ocp::{Ocp, Transcription, paper};
 
@@ -194,17 +195,80 @@ fn with_every_solve_failing_the_auxiliary_fallback_still_stabilises() {
     assert!(r.final_norm() < 1e-6, "{:?}", r.final_state);
 }
 
+/// The car's settings: the curvature form of the terminal set, δ = T/N (the
+/// shifted plan is then exactly the proof's candidate; with δ = 0.1 the
+/// resampled candidate lets the car postpone its manoeuvre step after
+/// step), no budget.
+fn car_settings(ocp: &Ocp<CarDesign>, duration: f64) -> MpcSettings {
+    MpcSettings {
+        delta: ocp.interval_length(),
+        duration,
+        stop_radius: Some(0.05),
+        ..untimed(Transcription::MultipleShooting)
+    }
+}
+
+/// The paper's discontinuity (Section 2): from (0, 2 Rmin, π) the car turns
+/// left along the upper semicircle (the auxiliary arc, value (6π + π³)/3 —
+/// kept as the candidate: Ipopt, pushed off it into the interior, ends at
+/// 20.37), from (0, 0.5, π), y < Rmin, it turns right first (value 46.30,
+/// then a left loop onto the lower unit arc).
 #[test]
 fn car_turns_left_above_rmin_and_right_below() {
-    let ocp = paper::car(20).unwrap();
-    let one_step = MpcSettings {
-        duration: 0.1,
-        ..untimed(Transcription::MultipleShooting)
-    };
+    let ocp = paper::car_curvature(20).unwrap();
+    let one_step = car_settings(&ocp, 0.1);
     let left = run(&ocp, one_step.clone(), &[0.0, 2.0, PI]);
     let right = run(&ocp, one_step, &[0.0, 0.5, PI]);
     assert!(left.steps[0].control[1] > 0.5, "{:?}", left.steps[0]);
+    let v_left = left.steps[0].value.unwrap();
+    assert!(
+        (v_left - (6.0 * PI + PI.powi(3)) / 3.0).abs() < 1e-2,
+        "{v_left}"
+    );
     assert!(right.steps[0].control[1] < -0.5, "{:?}", right.steps[0]);
+    let v_right = right.steps[0].value.unwrap();
+    assert!((v_right - 46.30).abs() < 0.1, "{v_right}");
+}
+
+/// The car reaches the 0.05 ball from the paper's two states and from a
+/// few states of the grid of `examples/car_grid.rs`, with no fallback, and
+/// V decreases by the running cost on every step up to 1e-3 of V (observed
+/// shortfalls up to 1.7e-4 V, where the auxiliary tail's switch inside an
+/// interval is averaged).
+#[test]
+fn car_reaches_the_origin_from_the_papers_states_and_a_grid() {
+    let ocp = paper::car_curvature(20).unwrap();
+    for x0 in [
+        [0.0, 2.0, PI],
+        [0.0, 0.5, PI],
+        [-2.0, -1.5, 0.0],
+        [2.0, 1.5, FRAC_PI_2],
+    ] {
+        let r = run(&ocp, car_settings(&ocp, 20.0), &x0);
+        let t = r.time_to_ball(0.05);
+        println!("car from {x0:?}: ball at {t:?}, final {:?}", r.final_state);
+        assert!(t.is_some(), "from {x0:?}: final {:?}", r.final_state);
+        assert_eq!(r.fallbacks(), 0, "from {x0:?}");
+        let mut checked = 0;
+        for w in r.steps.windows(2) {
+            let (prev, cur) = (&w[0], &w[1]);
+            if let (Some(v_prev), Some(v)) = (prev.value, cur.value) {
+                let shortfall = v - (v_prev - prev.running_cost);
+                assert!(
+                    shortfall <= 1e-3 * v_prev + 1e-7,
+                    "from {x0:?} at t = {}: V {v} vs {v_prev} − {}",
+                    cur.t,
+                    prev.running_cost
+                );
+                checked += 1;
+            }
+        }
+        assert!(
+            checked + 1 == r.steps.len(),
+            "{checked} of {}",
+            r.steps.len()
+        );
+    }
 }
 
 #[test]
