@@ -11,7 +11,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Parser, Subcommand};
-use recede::models::design::{CarDesign, Design, UnicycleDesign};
+use indicatif::{ProgressBar, ProgressStyle};
+use recede::models::design::{CarDesign, CarTerminalForm, Design, UnicycleDesign};
 use recede::models::{CarLike, Dynamics, Unicycle};
 use recede::mpc::{Mpc, MpcRun, MpcSettings};
 use recede::ocp::{Ocp, Transcription};
@@ -63,6 +64,9 @@ struct MapArgs {
     /// Grid points per axis.
     #[arg(long, default_value_t = 7)]
     n: usize,
+    /// Car design: `curvature` (default) or `paper` (see `recede run --help`).
+    #[arg(long, default_value = "curvature")]
+    design: String,
     /// Number of intervals N.
     #[arg(long, default_value_t = 20)]
     intervals: usize,
@@ -101,6 +105,7 @@ fn map_model<D: Design>(ocp: &Ocp<D>, a: &MapArgs) -> Result<Vec<MapPoint>> {
         }
     };
     let mut points = Vec::with_capacity(a.n * a.n);
+    let bar = progress_bar((a.n * a.n) as u64, "states")?;
     for i in 0..a.n {
         for j in 0..a.n {
             let x = [
@@ -119,9 +124,10 @@ fn map_model<D: Design>(ocp: &Ocp<D>, a: &MapArgs) -> Result<Vec<MapPoint>> {
                 source: format!("{:?}", step.source),
                 value: step.value,
             });
+            bar.inc(1);
         }
-        eprintln!("feedback-map: row {}/{} done", i + 1, a.n);
     }
+    bar.finish_and_clear();
     Ok(points)
 }
 
@@ -151,7 +157,13 @@ fn feedback_map(a: MapArgs) -> Result<()> {
     }
     let (points, turn_index, label) = match a.model.as_str() {
         "car" => (
-            map_model(&Ocp::new(CarDesign::new(CarLike::unit()), a.intervals)?, &a)?,
+            map_model(
+                &Ocp::new(
+                    CarDesign::new(CarLike::unit()).with_terminal_form(car_form(&a.design)?),
+                    a.intervals,
+                )?,
+                &a,
+            )?,
             1,
             "curvature c",
         ),
@@ -205,7 +217,10 @@ struct Scenario {
     /// `unicycle` or `car`.
     #[arg(long)]
     model: Option<String>,
-    /// Unicycle design: `full-state` (default), `paper` or `quadratic`.
+    /// Unicycle design: `full-state` (default), `paper` or `quadratic`; car:
+    /// `curvature` (default: S1 ∪ S2 as one branch parametrised by turning
+    /// angle and arc length) or `paper` (the five implicit branches, whose
+    /// S2 heading equality degenerates at the origin).
     #[arg(long)]
     design: Option<String>,
     /// Smoothing parameter of the paper's unicycle costs (0 = exact).
@@ -223,7 +238,8 @@ struct Scenario {
     /// Number of intervals N.
     #[arg(long)]
     intervals: Option<usize>,
-    /// Sampling interval δ in seconds.
+    /// Sampling interval δ in seconds (default 0.1 for the unicycle, the
+    /// grid step T/N for the car).
     #[arg(long)]
     delta: Option<f64>,
     /// Duration of the run in seconds.
@@ -235,6 +251,10 @@ struct Scenario {
     /// Time budget per step as a fraction of δ; 0 for none.
     #[arg(long)]
     budget: Option<f64>,
+    /// Solve the first step without the budget (the initialisation a
+    /// controller computes before it starts).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    warm_up: Option<bool>,
 }
 
 #[derive(Args)]
@@ -258,6 +278,7 @@ impl Scenario {
             smoothing: over.smoothing.or(self.smoothing),
             x0: over.x0.or(self.x0),
             transcription: over.transcription.or(self.transcription),
+            warm_up: over.warm_up.or(self.warm_up),
             solver: over.solver.or(self.solver),
             intervals: over.intervals.or(self.intervals),
             delta: over.delta.or(self.delta),
@@ -317,13 +338,44 @@ fn csv(run: &MpcRun, nx: usize, nu: usize) -> String {
     out
 }
 
-fn execute<D: Design>(ocp: &Ocp<D>, sc: &Scenario, x0: &[f64], out: &Path) -> Result<()> {
+/// The car's terminal-set form from its design name.
+fn car_form(name: &str) -> Result<CarTerminalForm> {
+    Ok(match name {
+        "paper" => CarTerminalForm::Branches,
+        "curvature" => CarTerminalForm::Curvature,
+        other => bail!("unknown design `{other}` for the car (expected curvature, paper)"),
+    })
+}
+
+/// A progress bar on stderr over `len` items; hidden when stderr is not a
+/// terminal (logs, tests), so errors stay one line.
+fn progress_bar(len: u64, what: &str) -> Result<ProgressBar> {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {what} {{msg}}"
+        ))?
+        .progress_chars("=> "),
+    );
+    Ok(bar)
+}
+
+/// Runs the scenario's closed loop; `default_delta` applies when the
+/// scenario sets no δ.
+fn execute<D: Design>(
+    ocp: &Ocp<D>,
+    sc: &Scenario,
+    default_delta: f64,
+    x0: &[f64],
+    out: &Path,
+) -> Result<()> {
     let solver_name = sc.solver.as_deref().unwrap_or("ipopt");
     let solver = recede::solver(solver_name)?;
     let transcription =
         Transcription::from_name(sc.transcription.as_deref().unwrap_or("multiple-shooting"))?;
+    let delta = sc.delta.unwrap_or(default_delta);
     let settings = MpcSettings {
-        delta: sc.delta.unwrap_or(0.1),
+        delta,
         duration: sc.duration.unwrap_or(8.0),
         stop_radius: sc.stop_radius,
         transcription,
@@ -332,10 +384,30 @@ fn execute<D: Design>(ocp: &Ocp<D>, sc: &Scenario, x0: &[f64], out: &Path) -> Re
             Some(b) => Some(b),
             None => Some(0.5),
         },
+        warm_up: sc.warm_up.unwrap_or(false),
         ..MpcSettings::default()
     };
+    let steps = (settings.duration / settings.delta).ceil() as u64;
     let mut mpc = Mpc::new(ocp, solver, settings)?;
-    let run = mpc.run(x0)?;
+    let bar = progress_bar(steps, "steps")?;
+    let run = mpc.run_observed(x0, |r| {
+        bar.set_message(format!(
+            "t = {:.2} s, V = {}, {}",
+            r.t,
+            r.value.map_or("-".to_string(), |v| format!("{v:.4}")),
+            r.source.name()
+        ));
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    let h = ocp.interval_length();
+    let steps_per_delta = delta / h;
+    if (steps_per_delta - steps_per_delta.round()).abs() > 1e-9 * steps_per_delta.max(1.0) {
+        println!(
+            "note: δ = {delta} is not a multiple of the grid step T/N = {h:.6}: the shifted \
+             plan was resampled, so the proof's candidate (and V's decrease) was only approximate"
+        );
+    }
     fs::create_dir_all(out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
     let file = RunFile {
@@ -406,18 +478,17 @@ fn run(args: RunArgs) -> Result<()> {
                 "quadratic" => UnicycleDesign::quadratic(m),
                 other => bail!("unknown design `{other}` (expected full-state, paper, quadratic)"),
             };
-            execute(&Ocp::new(d, n)?, &sc, &x0, &args.out)
+            execute(&Ocp::new(d, n)?, &sc, 0.1, &x0, &args.out)
         }
         "car" => {
-            if let Some(d) = sc.design.as_deref().filter(|d| *d != "paper") {
-                bail!("unknown design `{d}` for the car (expected paper)");
-            }
-            execute(
-                &Ocp::new(CarDesign::new(CarLike::unit()), n)?,
-                &sc,
-                &x0,
-                &args.out,
-            )
+            let form = car_form(sc.design.as_deref().unwrap_or("curvature"))?;
+            let d = CarDesign::new(CarLike::unit()).with_terminal_form(form);
+            // δ = T/N by default: the shifted plan is then exactly the
+            // proof's candidate (with δ = 0.1 the resampled candidate lets
+            // the car postpone its manoeuvre at every step).
+            let ocp = Ocp::new(d, n)?;
+            let h = ocp.interval_length();
+            execute(&ocp, &sc, h, &x0, &args.out)
         }
         other => bail!("unknown model `{other}` (expected unicycle, car)"),
     }
