@@ -235,3 +235,35 @@ fn unicycle_full_state_w_matches_quadrature_on_s() {
         assert_w_is_cost_to_go(&d, &[0.0, 0.0, -2.5]);
     }
 }
+
+/// The reachability test rules out only branches whose planar shadow is
+/// farther than `vmax · T`: never one that contains the state.
+#[test]
+fn car_branch_reachability_is_a_necessary_condition() {
+    for form in [CarTerminalForm::Branches, CarTerminalForm::Curvature] {
+        let d = CarDesign::new(CarLike::unit()).with_terminal_form(form);
+        let set = d.terminal_set();
+        let t = d.horizon();
+        let mut rng = StdRng::seed_from_u64(3);
+        for _ in 0..300 {
+            let x = set.sample(&mut rng, 8.0);
+            let (b, _) = set.nearest_branch(&x);
+            assert!(d.branch_reachable(b, &x, 1e-9), "{form:?} {x:?} on {b}");
+        }
+        // Far to the north-east: only S3 upper is within 2π.
+        let x = [10.0, 10.0, 0.0];
+        let reachable: Vec<usize> = (0..set.branches().len())
+            .filter(|&b| d.branch_reachable(b, &x, t))
+            .collect();
+        assert_eq!(
+            reachable,
+            vec![set.branch_of(CarBranch::S3Upper)],
+            "{form:?}"
+        );
+        // Far west on the axis: S1 (the arcs) and no S3.
+        let x = [-20.0, 0.0, 0.0];
+        assert!(d.branch_reachable(set.branch_of(CarBranch::S1), &x, t));
+        assert!(!d.branch_reachable(set.branch_of(CarBranch::S3Upper), &x, t));
+        assert!(!d.branch_reachable(set.branch_of(CarBranch::S3Lower), &x, t));
+    }
+}

@@ -229,6 +229,43 @@ impl CarTerminalSet {
             })
     }
 
+    /// A lower bound on the planar distance from `(px, py)` to the positions
+    /// of `piece`: exact for S1 and S3; for S2 (and the arcs) the distance to
+    /// the half-plane `x <= 0` outside the discs of radius Rmin centred on
+    /// `(0, ±Rmin)`, or 0 on S1's axis.
+    fn planar_distance(&self, piece: Piece, px: f64, py: f64) -> f64 {
+        let rm = self.r_min;
+        let outside_discs = |px: f64, py: f64| {
+            if px > 0.0 {
+                return px;
+            }
+            let c = if py >= 0.0 { rm } else { -rm };
+            (rm - px.hypot(py - c)).max(0.0)
+        };
+        match piece {
+            Piece::Implicit(CarBranch::S1) => px.max(0.0).hypot(py),
+            Piece::Implicit(CarBranch::S2Upper) => {
+                if py < 0.0 {
+                    px.max(0.0).hypot(py)
+                } else {
+                    outside_discs(px, py)
+                }
+            }
+            Piece::Implicit(CarBranch::S2Lower) => {
+                if py > 0.0 {
+                    px.max(0.0).hypot(py)
+                } else {
+                    outside_discs(px, py)
+                }
+            }
+            Piece::Arcs => outside_discs(px, py).min(px.max(0.0).hypot(py)),
+            Piece::Implicit(b @ (CarBranch::S3Upper | CarBranch::S3Lower)) => {
+                let sy = if b == CarBranch::S3Upper { py } else { -py };
+                (-px).max(0.0).hypot((2.0 * rm - sy).max(0.0))
+            }
+        }
+    }
+
     /// `(κ, s)` of the arc point nearest `x` among S1, S2 upper, S2 lower.
     fn arc_parameters(&self, x: &[f64]) -> (f64, f64) {
         let (px, py, th) = (x[0], x[1], x[2]);
@@ -575,6 +612,16 @@ impl Design for CarDesign {
             Some(CarBranch::S3Upper) => w_s3_upper(v, x[0], x[1]),
             Some(CarBranch::S3Lower) => w_s3_upper(v, x[0], -x[1]),
             None => S::cst(f64::NAN),
+        }
+    }
+
+    /// The car moves at most `vmax · horizon` in the plane: a branch whose
+    /// planar shadow is farther is out of reach.
+    fn branch_reachable(&self, branch: usize, x: &[f64], horizon: f64) -> bool {
+        let reach = self.model.vmax() * horizon;
+        match self.set.piece(branch) {
+            Some(piece) => self.set.planar_distance(piece, x[0], x[1]) <= reach * (1.0 + 1e-12),
+            None => false,
         }
     }
 

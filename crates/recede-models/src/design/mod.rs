@@ -152,6 +152,14 @@ pub trait Design: Send + Sync {
         Ok(())
     }
 
+    /// Whether terminal branch `branch` may be reachable from `x` within
+    /// `horizon`: `false` only when it certainly is not (a cheap necessary
+    /// condition, e.g. the distance at full speed), so a closed loop can skip
+    /// a hopeless NLP. `true` by default.
+    fn branch_reachable(&self, _branch: usize, _x: &[f64], _horizon: f64) -> bool {
+        true
+    }
+
     /// `W` at `x`, on the nearest terminal branch (with its parameters at
     /// `x`).
     fn terminal_cost_at(&self, t: f64, x: &[f64]) -> f64 {
