@@ -72,6 +72,8 @@ pub struct Mpc<'a, D> {
     fault: Option<FaultInjector>,
     plant: DormandPrince,
     g: Vec<Vec<f64>>,
+    /// The solver's own iteration limit, restored on cold steps.
+    full_iterations: Option<usize>,
 }
 
 impl<'a, D: Design> Mpc<'a, D> {
@@ -104,6 +106,7 @@ impl<'a, D: Design> Mpc<'a, D> {
             last_value: None,
             fault: None,
             g,
+            full_iterations: None,
         })
     }
 
@@ -254,15 +257,34 @@ impl<'a, D: Design> Mpc<'a, D> {
         if cold {
             candidate = self.feasible_default_guess();
         }
+        // A guess bounds what is accepted, but is no fallback: with every
+        // solve failed the exact auxiliary strategy applies, as always
+        // without a previous plan.
+        let candidate_is_guess = cold && candidate.is_some();
         // The candidate's branch first: with a budget the others are
         // challengers that get what is left.
         let own_branch = candidate.as_ref().map_or(0, |c| c.0);
+        // Branches out of reach within T are hopeless: not solved, counted.
+        let horizon = self.ocp.horizon();
         let order: Vec<usize> = std::iter::once(own_branch)
             .chain((0..n_branches).filter(|&b| b != own_branch))
+            .filter(|&b| {
+                candidate.as_ref().is_some_and(|c| c.0 == b)
+                    || design.branch_reachable(b, x, horizon)
+            })
             .collect();
         let unbudgeted = self.settings.warm_up && i == 0;
+        // Real-time iteration caps the warm solves only.
+        let full_iterations = *self
+            .full_iterations
+            .get_or_insert(self.solver.settings().max_iterations);
+        let rti = self.settings.iterations_per_step.is_some() && !cold;
+        self.solver.settings_mut().max_iterations = match self.settings.iterations_per_step {
+            Some(k) if rti => k,
+            _ => full_iterations,
+        };
         for pass in 0..=manoeuvres.len() {
-            if best.is_some() && !cold {
+            if (best.is_some() || (rti && pass > 0)) && !cold {
                 break;
             }
             for &b in &order {
@@ -305,8 +327,15 @@ impl<'a, D: Design> Mpc<'a, D> {
                         // bounds its value by the candidate's).
                         let usable = sol.status.is_success()
                             || matches!(sol.status, Status::MaxIterations | Status::TimeLimit);
+                        // A capped real-time iterate is not converged: it
+                        // gets the candidate's feasibility slack.
+                        let tol_here = if rti && sol.status == Status::MaxIterations {
+                            self.settings.candidate_tolerance
+                        } else {
+                            tol
+                        };
                         let feasible =
-                            usable && sol.objective.is_finite() && sol.max_violation <= tol;
+                            usable && sol.objective.is_finite() && sol.max_violation <= tol_here;
                         if feasible && best.as_ref().is_none_or(|bb| sol.objective < bb.2) {
                             let duals = Duals {
                                 lambda: sol.lambda,
@@ -349,8 +378,10 @@ impl<'a, D: Design> Mpc<'a, D> {
                 chosen_duals = Some(bst.4);
                 (PlanSource::Solved, Some((bst.0, bst.1, bst.2)), Some(bst.3))
             }
-            (None, Some(c)) => (PlanSource::FallbackShifted, Some(c), first_status),
-            (None, None) => {
+            (None, Some(c)) if !candidate_is_guess => {
+                (PlanSource::FallbackShifted, Some(c), first_status)
+            }
+            (None, _) => {
                 let src = if design.auxiliary_plan(x).is_ok() {
                     PlanSource::FallbackAuxiliary
                 } else {
@@ -433,6 +464,7 @@ impl<'a, D: Design> Mpc<'a, D> {
             lyapunov_decrease,
             lyapunov_margin,
             injected_faults: injected,
+            pruned_branches: n_branches - order.len(),
         };
         Ok((record, next))
     }

@@ -80,6 +80,9 @@ pub struct StepRecord {
     pub lyapunov_margin: Option<f64>,
     /// Solves skipped by an injected fault at this step.
     pub injected_faults: usize,
+    /// Terminal branches not solved because they are out of reach within
+    /// the horizon ([`recede_models::design::Design::branch_reachable`]).
+    pub pruned_branches: usize,
 }
 
 /// A whole closed-loop run.

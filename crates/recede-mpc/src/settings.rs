@@ -21,6 +21,11 @@ pub struct MpcSettings {
     /// controller computes before it starts (the cold step tries every
     /// manoeuvre on every branch).
     pub warm_up: bool,
+    /// Real-time iteration: on a step with a candidate, cap each solve at
+    /// this many iterations (1 = one QP per step for the SQP), the plan
+    /// usable if feasible and no worse than the candidate; cold steps solve
+    /// to convergence. `None` (default) for full solves.
+    pub iterations_per_step: Option<usize>,
     /// Plant integrator tolerances.
     pub plant: DormandPrinceSettings,
     /// Slack of the acceptance rule and of the Lyapunov-decrease check,
@@ -52,6 +57,7 @@ impl Default for MpcSettings {
             transcription: Transcription::MultipleShooting,
             budget_fraction: Some(0.5),
             warm_up: false,
+            iterations_per_step: None,
             plant: DormandPrinceSettings::default(),
             value_tolerance: 1e-6,
             feasibility_tolerance: 1e-6,
@@ -98,6 +104,9 @@ impl MpcSettings {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, v, "must be finite and >= 0");
             }
+        }
+        if self.iterations_per_step == Some(0) {
+            return bad("iterations_per_step", 0.0, "must be >= 1");
         }
         self.transcription.validate().map_err(MpcError::Ocp)?;
         self.plant.validate().map_err(MpcError::Model)

@@ -38,47 +38,32 @@ const STARTS: [[f64; 3]; 5] = [
     [0.5, 0.0, PI],
 ];
 
+/// Every transcription with Ipopt, from each paper state (the SQP in
+/// `closed_loop_sqp.rs`; every backend in `examples/closed_loop_matrix.rs`).
 #[test]
 fn unicycle_reaches_the_ball_from_the_paper_states() {
     let ocp = paper::unicycle(20).unwrap();
-    for x0 in STARTS {
-        let r = run(
-            &ocp,
-            MpcSettings {
-                stop_radius: Some(0.05),
-                ..untimed(Transcription::MultipleShooting)
-            },
-            &x0,
-        );
-        let t = r.time_to_ball(0.05);
-        assert!(
-            t.is_some_and(|t| t <= 8.0),
-            "from {x0:?}: final state {:?}",
-            r.final_state
-        );
-        assert_eq!(r.fallbacks(), 0, "from {x0:?}");
-        // Full state: θ goes to 0 as well, not only (x, y).
-        assert!(r.final_state[2].sin().atan2(r.final_state[2].cos()).abs() <= 0.05);
-    }
-    for (t, x0) in [
-        (Transcription::COLLOCATION, STARTS[1]),
-        (Transcription::COLLOCATION, STARTS[3]),
-        (Transcription::SingleShooting, STARTS[4]),
-    ] {
-        let r = run(
-            &ocp,
-            MpcSettings {
-                stop_radius: Some(0.05),
-                ..untimed(t)
-            },
-            &x0,
-        );
-        assert!(
-            r.time_to_ball(0.05).is_some_and(|s| s <= 8.0),
-            "{} from {x0:?}: {:?}",
-            t.name(),
-            r.final_state
-        );
+    for t in Transcription::ALL {
+        for x0 in STARTS {
+            let r = run(
+                &ocp,
+                MpcSettings {
+                    stop_radius: Some(0.05),
+                    ..untimed(t)
+                },
+                &x0,
+            );
+            let ball = r.time_to_ball(0.05);
+            assert!(
+                ball.is_some_and(|s| s <= 8.0),
+                "{} from {x0:?}: final state {:?}",
+                t.name(),
+                r.final_state
+            );
+            assert_eq!(r.fallbacks(), 0, "{} from {x0:?}", t.name());
+            // Full state: θ goes to 0 as well, not only (x, y).
+            assert!(r.final_state[2].sin().atan2(r.final_state[2].cos()).abs() <= 0.05);
+        }
     }
 }
 
@@ -271,6 +256,18 @@ fn car_reaches_the_origin_from_the_papers_states_and_a_grid() {
     }
 }
 
+/// Hopeless branches are not solved: from (10, 10, 0) only S3 upper is
+/// within vmax·T = 2π in the plane; from the paper's states every branch is.
+#[test]
+fn car_branches_out_of_reach_are_pruned_and_counted() {
+    let ocp = paper::car_curvature(20).unwrap();
+    let far = run(&ocp, car_settings(&ocp, 0.1), &[10.0, 10.0, 0.0]);
+    assert_eq!(far.steps[0].pruned_branches, 2, "{:?}", far.steps[0]);
+    assert_ne!(far.steps[0].branch, Some(0));
+    let near = run(&ocp, car_settings(&ocp, 0.1), &[0.0, 2.0, PI]);
+    assert_eq!(near.steps[0].pruned_branches, 0);
+}
+
 #[test]
 fn bad_settings_and_states_are_errors() {
     let ocp = paper::unicycle(20).unwrap();
@@ -303,6 +300,13 @@ fn bad_settings_and_states_are_errors() {
                 ..MpcSettings::default()
             },
             "budget_fraction",
+        ),
+        (
+            MpcSettings {
+                iterations_per_step: Some(0),
+                ..MpcSettings::default()
+            },
+            "iterations_per_step",
         ),
     ] {
         let e = make(s).unwrap();

@@ -1,8 +1,10 @@
 //! The closed loop with the SQP backend: the unicycle from the five
-//! paper states reaches the 0.05 ball through multiple shooting with no
-//! fallback, without a wall-clock budget (results must not depend on the
-//! machine). Measured: at 2.7–4.9 s; about 90 s for the five runs in the
-//! test profile on this 2-core machine.
+//! paper states reaches the 0.05 ball through multiple shooting (no
+//! fallback) and collocation (at most one), without a wall-clock budget
+//! (results must not depend on the machine). Measured: at 2.7–4.9 s; about
+//! 90 s for the five multiple-shooting runs in the test profile on this
+//! 2-core machine. Single shooting reaches it too (60 s a run in release,
+//! `examples/closed_loop_matrix.rs`): too slow for the test suite.
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
@@ -14,6 +16,17 @@ use recede_ocp::{Transcription, paper};
 
 #[test]
 fn unicycle_reaches_the_ball_with_the_sqp_backend() {
+    reaches_the_ball(Transcription::MultipleShooting, 0);
+}
+
+/// Collocation: from (2, −1, π) and (0.5, 0, π) one step each falls back
+/// (the shifted plan is applied) and the loop goes on to the ball.
+#[test]
+fn unicycle_reaches_the_ball_with_the_sqp_backend_through_collocation() {
+    reaches_the_ball(Transcription::COLLOCATION, 1);
+}
+
+fn reaches_the_ball(transcription: Transcription, max_fallbacks: usize) {
     let ocp = paper::unicycle(20).unwrap();
     for x0 in [
         [1.0, 1.0, 0.0],
@@ -25,7 +38,7 @@ fn unicycle_reaches_the_ball_with_the_sqp_backend() {
         let settings = MpcSettings {
             duration: 8.0,
             stop_radius: Some(0.05),
-            transcription: Transcription::MultipleShooting,
+            transcription,
             budget_fraction: None,
             ..MpcSettings::default()
         };
@@ -38,6 +51,48 @@ fn unicycle_reaches_the_ball_with_the_sqp_backend() {
             "from {x0:?}: {:?}",
             r.final_state
         );
+        assert!(
+            r.fallbacks() <= max_fallbacks,
+            "from {x0:?}: {}",
+            r.fallbacks()
+        );
+    }
+}
+
+/// Real-time iteration: with a candidate, each SQP solve is capped at three
+/// iterations (`iterations_per_step`), the plan used when within the
+/// candidate's feasibility slack and no worse. The quadratic unicycle still
+/// reaches the ball with no fallback from (1, 1, 0) and (2, −1, π)
+/// (measured 3.0 s and 4.7 s; `examples/rti.rs` has the step times).
+#[test]
+fn real_time_iteration_with_three_sqp_iterations_per_step() {
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    for x0 in [[1.0, 1.0, 0.0], [2.0, -1.0, PI]] {
+        let settings = MpcSettings {
+            duration: 8.0,
+            stop_radius: Some(0.05),
+            transcription: Transcription::MultipleShooting,
+            budget_fraction: None,
+            iterations_per_step: Some(3),
+            ..MpcSettings::default()
+        };
+        let mut mpc = Mpc::new(&ocp, Box::new(SqpSolver::default()), settings).unwrap();
+        let r = mpc.run(&x0).unwrap();
+        let t = r.time_to_ball(0.05);
+        println!(
+            "RTI from {x0:?}: ball at {t:?}, fallbacks {}",
+            r.fallbacks()
+        );
+        assert!(t.is_some(), "from {x0:?}: {:?}", r.final_state);
         assert_eq!(r.fallbacks(), 0, "from {x0:?}");
+        assert!(r.steps[0].iterations > 3, "the cold step solves fully");
+        for s in &r.steps[1..] {
+            assert!(
+                s.iterations <= 3,
+                "step {}: {} iterations",
+                s.step,
+                s.iterations
+            );
+        }
     }
 }

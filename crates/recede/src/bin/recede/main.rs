@@ -255,6 +255,10 @@ struct Scenario {
     /// controller computes before it starts).
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     warm_up: Option<bool>,
+    /// Real-time iteration: cap each solve after the first at this many
+    /// iterations (3 with `--solver sqp`: three QPs per step).
+    #[arg(long)]
+    iterations_per_step: Option<usize>,
 }
 
 #[derive(Args)]
@@ -279,6 +283,7 @@ impl Scenario {
             x0: over.x0.or(self.x0),
             transcription: over.transcription.or(self.transcription),
             warm_up: over.warm_up.or(self.warm_up),
+            iterations_per_step: over.iterations_per_step.or(self.iterations_per_step),
             solver: over.solver.or(self.solver),
             intervals: over.intervals.or(self.intervals),
             delta: over.delta.or(self.delta),
@@ -385,6 +390,7 @@ fn execute<D: Design>(
             None => Some(0.5),
         },
         warm_up: sc.warm_up.unwrap_or(false),
+        iterations_per_step: sc.iterations_per_step,
         ..MpcSettings::default()
     };
     let steps = (settings.duration / settings.delta).ceil() as u64;
