@@ -29,8 +29,11 @@ pub enum Model {
     UnicycleFullState,
     /// The unicycle with `L = W = x² + y² + θ²` and the paper's terminal set.
     UnicycleQuadratic,
-    /// The car-like vehicle, the paper's design.
+    /// The car-like vehicle, the paper's design in its five branches.
     Car,
+    /// The car with S1 ∪ S2 parametrised by turning angle and arc length
+    /// (the same set and W; the closed loop's form).
+    CarCurvature,
 }
 
 impl Model {
@@ -38,7 +41,7 @@ impl Model {
     pub fn name(self) -> &'static str {
         match self {
             Model::UnicycleFullState | Model::UnicycleQuadratic => "unicycle",
-            Model::Car => "car",
+            Model::Car | Model::CarCurvature => "car",
         }
     }
 
@@ -48,6 +51,7 @@ impl Model {
             Model::UnicycleFullState => "full-state",
             Model::UnicycleQuadratic => "quadratic",
             Model::Car => "paper",
+            Model::CarCurvature => "curvature",
         }
     }
 }
@@ -108,7 +112,11 @@ pub struct Filters {
 impl Filters {
     fn keep(&self, job: &Job) -> bool {
         (self.models.is_empty() || self.models.iter().any(|m| m == job.model.name()))
-            && (self.solvers.is_empty() || self.solvers.iter().any(|s| s == job.solver))
+            && (self.solvers.is_empty()
+                || self
+                    .solvers
+                    .iter()
+                    .any(|s| s == job.solver || s == backend_of(job.solver).0))
             && (self.transcriptions.is_empty() || self.transcriptions.contains(&job.transcription))
     }
 }
@@ -138,6 +146,9 @@ pub const GROWTH_N: [usize; 5] = [10, 20, 50, 100, 200];
 /// Quick: open loop of the full-state unicycle from (1, 1, 0) at N = 20
 /// and the growth study to N = 50 through multiple shooting; closed loop of
 /// the quadratic unicycle from (1, 1, 0) and (2, −1, π); every backend.
+/// Every closed-loop SQP job has a real-time-iteration twin, [`SQP_RTI`];
+/// the car's open loop runs in both terminal-set forms, its closed loop in
+/// the curvature form at δ = T/N over 20 s.
 pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job> {
     let mut jobs = Vec::new();
     let open = |model, transcription, solver, n, x0| Job {
@@ -174,6 +185,7 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
                 }
                 for x0 in CAR_STARTS {
                     jobs.push(open(Model::Car, t, s, 20, x0));
+                    jobs.push(open(Model::CarCurvature, t, s, 20, x0));
                 }
                 for n in GROWTH_N.into_iter().filter(|&n| n != 20) {
                     jobs.push(open(Model::UnicycleFullState, t, s, n, UNICYCLE_STARTS[0]));
@@ -196,13 +208,38 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
             for x0 in CAR_STARTS {
                 jobs.push(Job {
                     kind: Kind::ClosedLoop,
-                    ..open(Model::Car, ms, s, 20, x0)
+                    ..open(Model::CarCurvature, ms, s, 20, x0)
                 });
             }
         }
     }
+    // Real-time iteration where the backend offers it: the SQP at three
+    // iterations per warm step, beside its full solves.
+    let rti: Vec<Job> = jobs
+        .iter()
+        .filter(|j| j.kind == Kind::ClosedLoop && j.solver == "sqp")
+        .map(|j| Job {
+            solver: SQP_RTI,
+            ..j.clone()
+        })
+        .collect();
+    jobs.extend(rti);
     jobs.retain(|j| filters.keep(j));
     jobs
+}
+
+/// The SQP with real-time iteration (three iterations per warm step), a
+/// closed-loop-only pseudo-backend of the bench.
+pub const SQP_RTI: &str = "sqp-rti3";
+
+/// The backend behind a bench solver name and its iterations per warm
+/// step.
+fn backend_of(name: &str) -> (&str, Option<usize>) {
+    if name == SQP_RTI {
+        ("sqp", Some(3))
+    } else {
+        (name, None)
+    }
 }
 
 fn solver(
@@ -210,7 +247,7 @@ fn solver(
     settings: &BenchSettings,
     limit: Option<f64>,
 ) -> Result<Box<dyn Solver>, Error> {
-    let mut s = recede::solver(name)?;
+    let mut s = recede::solver(backend_of(name).0)?;
     let common = s.settings_mut();
     common.tolerance = settings.tolerance;
     common.constraint_tolerance = settings.tolerance;
@@ -307,11 +344,20 @@ fn closed_loop<D: Design>(
     ocp: &Ocp<D>,
     settings: &BenchSettings,
 ) -> Result<Vec<Record>, Error> {
+    // The car samples at δ = T/N (the shifted plan is then the proof's
+    // candidate) and computes its first plan before it starts.
+    let car = job.model.name() == "car";
     let mpc_settings = MpcSettings {
-        delta: settings.delta,
-        duration: settings.duration_s,
+        delta: if car {
+            ocp.interval_length()
+        } else {
+            settings.delta
+        },
+        duration: if car { 20.0 } else { settings.duration_s },
         transcription: job.transcription,
         budget_fraction: Some(settings.budget_fraction),
+        warm_up: car,
+        iterations_per_step: backend_of(job.solver).1,
         ..MpcSettings::default()
     };
     let mut mpc = Mpc::new(ocp, solver(job.solver, settings, None)?, mpc_settings)?;
@@ -360,5 +406,6 @@ pub fn run(job: &Job, settings: &BenchSettings) -> Result<Vec<Record>, Error> {
         Model::UnicycleFullState => dispatch(job, &paper::unicycle(job.n)?, settings),
         Model::UnicycleQuadratic => dispatch(job, &paper::unicycle_quadratic(job.n)?, settings),
         Model::Car => dispatch(job, &paper::car(job.n)?, settings),
+        Model::CarCurvature => dispatch(job, &paper::car_curvature(job.n)?, settings),
     }
 }
