@@ -29,6 +29,6 @@ mod mpc;
 mod record;
 mod settings;
 
-pub use mpc::{FaultInjector, Mpc, MpcError};
+pub use mpc::{Disturbance, FaultInjector, Mpc, MpcError};
 pub use record::{MpcRun, PlanSource, StepRecord};
 pub use settings::MpcSettings;

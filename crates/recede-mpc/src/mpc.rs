@@ -3,7 +3,7 @@
 use std::time::{Duration, Instant};
 
 use recede_models::design::{
-    Design, Segment, TerminalSet, plan_average, simulate_plan_with_cost, truncate_plan,
+    Design, Segment, TerminalSet, plan_average, simulate_plan_with_cost_on, truncate_plan,
 };
 use recede_models::integrate::DormandPrince;
 use recede_models::{Dynamics, ModelError};
@@ -17,6 +17,10 @@ use crate::settings::MpcSettings;
 /// Decides, per `(step, branch)`, whether to make that solve fail — for
 /// testing that the loop survives solver failures.
 pub type FaultInjector = Box<dyn FnMut(usize, usize) -> bool + Send>;
+
+/// Changes the plant's state at the end of each step, `(step, t_{i+1},
+/// state)`: additive disturbances, measurement errors.
+pub type Disturbance = Box<dyn FnMut(usize, f64, &mut [f64]) + Send>;
 
 /// Why the loop cannot start or go on (a failed solve is not one of them).
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -61,7 +65,7 @@ struct Duals {
 }
 
 /// The closed loop for one OCP and one solver.
-pub struct Mpc<'a, D> {
+pub struct Mpc<'a, D: Design> {
     ocp: &'a Ocp<D>,
     solver: Box<dyn Solver>,
     settings: MpcSettings,
@@ -74,6 +78,9 @@ pub struct Mpc<'a, D> {
     g: Vec<Vec<f64>>,
     /// The solver's own iteration limit, restored on cold steps.
     full_iterations: Option<usize>,
+    /// The plant's model when it differs from the design's (mismatch).
+    plant_model: Option<D::Model>,
+    disturbance: Option<Disturbance>,
 }
 
 impl<'a, D: Design> Mpc<'a, D> {
@@ -107,12 +114,42 @@ impl<'a, D: Design> Mpc<'a, D> {
             fault: None,
             g,
             full_iterations: None,
+            plant_model: None,
+            disturbance: None,
         })
     }
 
     /// Installs a fault injector (see [`FaultInjector`]).
     pub fn with_fault_injector(mut self, fault: FaultInjector) -> Self {
         self.fault = Some(fault);
+        self
+    }
+
+    /// Simulates the plant with `model` instead of the design's (model
+    /// mismatch: the controller still plans with the design's model).
+    pub fn with_plant_model(mut self, model: D::Model) -> Result<Self, MpcError> {
+        let own = self.ocp.model();
+        for (what, expected, got) in [
+            ("plant model states", own.nx(), model.nx()),
+            ("plant model inputs", own.nu(), model.nu()),
+        ] {
+            if expected != got {
+                return Err(OcpError::DimensionMismatch {
+                    what,
+                    expected,
+                    got,
+                }
+                .into());
+            }
+        }
+        self.plant_model = Some(model);
+        Ok(self)
+    }
+
+    /// Installs a disturbance applied to the plant's state at the end of
+    /// every step (see [`Disturbance`]); what it changed is recorded.
+    pub fn with_disturbance(mut self, disturbance: Disturbance) -> Self {
+        self.disturbance = Some(disturbance);
         self
     }
 
@@ -425,7 +462,21 @@ impl<'a, D: Design> Mpc<'a, D> {
             }
         };
 
-        let (next, running_cost) = self.simulate(t, x, &segments)?;
+        let (mut next, running_cost) = self.simulate(t, x, &segments)?;
+        let mut disturbance = Vec::new();
+        if let Some(d) = self.disturbance.as_mut() {
+            let before = next.clone();
+            d(i, t + delta, &mut next);
+            if let Some(index) = next.iter().position(|v| !v.is_finite()) {
+                return Err(OcpError::NonFinite {
+                    what: "disturbed plant state",
+                    index,
+                    value: next[index],
+                }
+                .into());
+            }
+            disturbance = next.iter().zip(&before).map(|(a, b)| a - b).collect();
+        }
         let value = chosen.as_ref().map(|c| c.2);
         let lyapunov_margin = match (self.last_value, value, source.is_fallback()) {
             (Some((v_prev, l_prev)), Some(v), false) => Some(v_prev - l_prev - v),
@@ -465,6 +516,7 @@ impl<'a, D: Design> Mpc<'a, D> {
             lyapunov_margin,
             injected_faults: injected,
             pruned_branches: n_branches - order.len(),
+            disturbance,
         };
         Ok((record, next))
     }
@@ -576,7 +628,9 @@ impl<'a, D: Design> Mpc<'a, D> {
         segments: &[Segment],
     ) -> Result<(Vec<f64>, f64), MpcError> {
         let design: &'a D = self.ocp.design();
-        Ok(simulate_plan_with_cost(
+        let model = self.plant_model.as_ref().unwrap_or(design.model());
+        Ok(simulate_plan_with_cost_on(
+            model,
             design,
             &mut self.plant,
             t0,

@@ -83,6 +83,9 @@ pub struct StepRecord {
     /// Terminal branches not solved because they are out of reach within
     /// the horizon ([`recede_models::design::Design::branch_reachable`]).
     pub pruned_branches: usize,
+    /// What the disturbance changed in the plant's state at the end of the
+    /// step (empty without one).
+    pub disturbance: Vec<f64>,
 }
 
 /// A whole closed-loop run.

@@ -7,7 +7,8 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use recede_ipopt::IpoptSolver;
-use recede_models::design::CarDesign;
+use recede_models::KinematicBicycle;
+use recede_models::design::{CarDesign, QuadraticDesign};
 use recede_mpc::{Mpc, MpcError, MpcRun, MpcSettings, PlanSource};
 use recede_ocp::{Ocp, Transcription, paper};
 
@@ -266,6 +267,53 @@ fn car_branches_out_of_reach_are_pruned_and_counted() {
     assert_ne!(far.steps[0].branch, Some(0));
     let near = run(&ocp, car_settings(&ocp, 0.1), &[0.0, 2.0, PI]);
     assert_eq!(near.steps[0].pruned_branches, 0);
+}
+
+/// Model mismatch and disturbances: a kinematic bicycle planned with a
+/// 2.5 m wheelbase is driven as one of 2.8 m, and its state is pushed by
+/// ±0.01 in x after every step. The run completes, each step records the
+/// disturbance, and the loop stays in control: ‖x‖ falls from 2.24 to a
+/// tenth of it (measured 0.15: the quadratic design, with no terminal set,
+/// keeps a lateral offset of 0.15 rather than manoeuvre it away).
+#[test]
+fn model_mismatch_and_disturbances_are_survived_and_recorded() {
+    let bicycle = |wheelbase| KinematicBicycle::new(wheelbase, 2.0, 1.0, 0.6).unwrap();
+    let design = QuadraticDesign::new(
+        bicycle(2.5),
+        vec![1.0, 1.0, 1.0],
+        vec![0.1, 0.1],
+        vec![10.0, 10.0, 10.0],
+        4.0,
+    )
+    .unwrap();
+    let ocp = Ocp::new(design, 20).unwrap();
+    let settings = MpcSettings {
+        duration: 10.0,
+        ..untimed(Transcription::MultipleShooting)
+    };
+    let mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings)
+        .unwrap()
+        .with_plant_model(bicycle(2.8))
+        .unwrap()
+        .with_disturbance(Box::new(|step, _t, x| {
+            x[0] += if step % 2 == 0 { 0.01 } else { -0.01 };
+        }));
+    let mut mpc = mpc;
+    let r = mpc.run(&[2.0, 1.0, 0.0]).unwrap();
+    assert_eq!(r.steps.len(), 100);
+    for s in &r.steps {
+        let expected = if s.step % 2 == 0 { 0.01 } else { -0.01 };
+        assert_eq!(s.disturbance.len(), 3, "step {}", s.step);
+        assert!(
+            (s.disturbance[0] - expected).abs() < 1e-15,
+            "{:?}",
+            s.disturbance
+        );
+        assert_eq!(&s.disturbance[1..], &[0.0, 0.0]);
+    }
+    println!("mismatch + disturbance: final {:?}", r.final_state);
+    let start = r.norm(&r.steps[0].state);
+    assert!(r.final_norm() < 0.1 * start, "{:?}", r.final_state);
 }
 
 #[test]

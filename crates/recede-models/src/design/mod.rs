@@ -19,7 +19,8 @@ mod unicycle;
 
 pub use car::{CarBranch, CarDesign, CarTerminalForm, CarTerminalSet};
 pub use plan::{
-    Segment, plan_average, plan_cost, simulate_plan, simulate_plan_with_cost, truncate_plan,
+    Segment, plan_average, plan_cost, simulate_plan, simulate_plan_with_cost,
+    simulate_plan_with_cost_on, truncate_plan,
 };
 pub use quadratic::{FreeTerminalSet, QuadraticDesign};
 pub use unicycle::{UnicycleCost, UnicycleDesign, UnicycleTerminalSet, heading_error, phi};

@@ -126,7 +126,20 @@ pub fn simulate_plan_with_cost<D: Design>(
     x0: &[f64],
     plan: &[Segment],
 ) -> Result<(Vec<f64>, f64), ModelError> {
-    let model = design.model();
+    simulate_plan_with_cost_on(design.model(), design, ode, t0, x0, plan)
+}
+
+/// As [`simulate_plan_with_cost`] with the dynamics of `model` (a plant
+/// that differs from the design's model: model mismatch) and the design's
+/// running cost.
+pub fn simulate_plan_with_cost_on<M: Dynamics, D: Design>(
+    model: &M,
+    design: &D,
+    ode: &mut DormandPrince,
+    t0: f64,
+    x0: &[f64],
+    plan: &[Segment],
+) -> Result<(Vec<f64>, f64), ModelError> {
     let nx = model.nx();
     let mut z = x0.to_vec();
     z.push(0.0);
