@@ -146,9 +146,11 @@ fn car_case_on_the_minimum_radius_semicircle() {
     let d = CarDesign::new(CarLike::unit());
     let x = [0.0, 2.0, PI];
     let plan = d.auxiliary_plan(&x).unwrap();
-    assert_eq!(plan.len(), 2);
+    assert_eq!(plan.len(), 1);
     assert_eq!(plan[0].control, vec![1.0, 1.0]); // full speed, turn left at cmax
-    assert_eq!(plan[1].control, vec![0.0, 1.0]); // then rest, curvature kept
+    let mut rest = [9.0; 2];
+    d.rest_control(&plan[0].control, &mut rest);
+    assert_eq!(rest, [0.0, 1.0]); // then rest, curvature kept
     let w = assert_w_is_cost_to_go(&d, &x);
     // r = 1, β = π: W = (6π + π³) / 3.
     assert!((w - (6.0 * PI + PI.powi(3)) / 3.0).abs() < 1e-12);

@@ -245,9 +245,22 @@ impl<'a, D: Design> Mpc<'a, D> {
             // terminal tolerance and leave S.
             let h = self.ocp.interval_length();
             let mut aux_plan: Option<(f64, Vec<Segment>)> = None;
+            let horizon = self.ocp.horizon();
             let mut tail = |t: f64, x: &[f64], u: &mut [f64]| {
                 if aux_plan.is_none() {
-                    aux_plan = design.auxiliary_plan(x).ok().map(|p| (t, p));
+                    aux_plan = design.auxiliary_plan(x).ok().map(|mut p| {
+                        // Then rest: an interval across the plan's end
+                        // averages the two.
+                        if let Some(last) = p.last().map(|s| s.control.clone()) {
+                            let mut rest = vec![0.0; last.len()];
+                            design.rest_control(&last, &mut rest);
+                            p.push(Segment {
+                                duration: horizon,
+                                control: rest,
+                            });
+                        }
+                        (t, p)
+                    });
                 }
                 if let Some((t_start, plan)) = &aux_plan {
                     plan_average(plan, t - t_start, t - t_start + h, u);

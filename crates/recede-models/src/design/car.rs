@@ -615,6 +615,12 @@ impl Design for CarDesign {
         }
     }
 
+    /// At rest the car keeps its curvature: `(0, c_last)`.
+    fn rest_control(&self, last: &[f64], u: &mut [f64]) {
+        u[0] = 0.0;
+        u[1] = last.get(1).copied().unwrap_or(0.0);
+    }
+
     /// The car moves at most `vmax · horizon` in the plane: a branch whose
     /// planar shadow is farther is out of reach.
     fn branch_reachable(&self, branch: usize, x: &[f64], horizon: f64) -> bool {
@@ -671,17 +677,6 @@ impl Design for CarDesign {
             CarBranch::S3Upper => vec![straight(px), arc(0.5 * py, PI, true)],
             CarBranch::S3Lower => vec![straight(px), arc(-0.5 * py, PI, false)],
         };
-        let mut plan: Vec<Segment> = plan.into_iter().filter(|s| s.duration > 0.0).collect();
-        // At the origin the car rests, keeping its last curvature for one
-        // horizon: a grid interval that averages the plan across its end
-        // then scales the speed but keeps the arc (v c averages exactly only
-        // while c is constant); a zero curvature there would leave S.
-        if let Some(last) = plan.last().map(|s| s.control[1]) {
-            plan.push(Segment {
-                duration: self.horizon,
-                control: vec![0.0, last],
-            });
-        }
-        Ok(plan)
+        Ok(plan.into_iter().filter(|s| s.duration > 0.0).collect())
     }
 }

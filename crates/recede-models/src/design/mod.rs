@@ -153,6 +153,16 @@ pub trait Design: Send + Sync {
         Ok(())
     }
 
+    /// The control that holds the system at rest once a plan has ended,
+    /// given the plan's last control (zero by default). A closed loop
+    /// averages a plan over grid intervals; across the plan's end the
+    /// average mixes the two, so a rest control that keeps, say, the car's
+    /// curvature keeps its arc (`v c` averages exactly only while `c` is
+    /// constant).
+    fn rest_control(&self, _last: &[f64], u: &mut [f64]) {
+        u.fill(0.0);
+    }
+
     /// Whether terminal branch `branch` may be reachable from `x` within
     /// `horizon`: `false` only when it certainly is not (a cheap necessary
     /// condition, e.g. the distance at full speed), so a closed loop can skip

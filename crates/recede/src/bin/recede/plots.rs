@@ -212,6 +212,9 @@ pub fn write_all(
         &t,
         &state_series,
     )?;
+    // The applied control is held over each step: draw it as a staircase.
+    let ends: Vec<f64> = t.iter().skip(1).copied().chain([run.final_time]).collect();
+    let t_stairs: Vec<f64> = t.iter().zip(&ends).flat_map(|(&a, &b)| [a, b]).collect();
     let control_series: Vec<(&str, Vec<f64>)> = inputs
         .iter()
         .enumerate()
@@ -220,16 +223,19 @@ pub fn write_all(
                 *n,
                 run.steps
                     .iter()
-                    .map(|s| s.control.get(j).copied().unwrap_or(f64::NAN))
+                    .flat_map(|s| {
+                        let u = s.control.get(j).copied().unwrap_or(f64::NAN);
+                        [u, u]
+                    })
                     .collect(),
             )
         })
         .collect();
     series(
         &out.join("controls.svg"),
-        "first control of each plan",
+        "control applied on each step (first control of each plan)",
         "input",
-        &t,
+        &t_stairs,
         &control_series,
     )?;
     let value: Vec<f64> = run
