@@ -80,6 +80,8 @@ pub struct Mpc<'a, D: Design> {
     full_iterations: Option<usize>,
     /// The plant's model when it differs from the design's (mismatch).
     plant_model: Option<D::Model>,
+    /// The manoeuvre guesses, built once ([`Mpc::manoeuvres`]).
+    manoeuvres: Vec<Vec<Segment>>,
     disturbance: Option<Disturbance>,
 }
 
@@ -115,6 +117,7 @@ impl<'a, D: Design> Mpc<'a, D> {
             g,
             full_iterations: None,
             plant_model: None,
+            manoeuvres: Self::manoeuvres(ocp),
             disturbance: None,
         })
     }
@@ -302,7 +305,6 @@ impl<'a, D: Design> Mpc<'a, D> {
         // turning left or right, ... — and its midpoint): on every branch
         // when there is no candidate (a cold start, where local minima bite),
         // otherwise only while nothing is feasible.
-        let manoeuvres = self.manoeuvres();
         let cold = candidate.is_none();
         if cold {
             candidate = self.feasible_default_guess();
@@ -333,7 +335,7 @@ impl<'a, D: Design> Mpc<'a, D> {
             Some(k) if rti => k,
             _ => full_iterations,
         };
-        for pass in 0..=manoeuvres.len() {
+        for pass in 0..=self.manoeuvres.len() {
             if (best.is_some() || (rti && pass > 0)) && !cold {
                 break;
             }
@@ -357,7 +359,7 @@ impl<'a, D: Design> Mpc<'a, D> {
                 let z = match (pass, candidate.as_ref()) {
                     (0, Some(c)) if c.0 == b => Ok(c.1.clone()),
                     (0, _) => self.nlps[b].default_guess(),
-                    (p, _) => self.nlps[b].guess_from_plan(&manoeuvres[p - 1]),
+                    (p, _) => self.nlps[b].guess_from_plan(&self.manoeuvres[p - 1]),
                 };
                 let Ok(z) = z else { continue };
                 let own = pass == 0 && candidate.as_ref().is_some_and(|c| c.0 == b);
@@ -540,10 +542,10 @@ impl<'a, D: Design> Mpc<'a, D> {
     /// eighth and quarter of the horizon and mirrored in one input after
     /// (turn right, then left): the car's best plan from `(0, y < Rmin, π)`
     /// has that shape, and no constant control is in its basin.
-    fn manoeuvres(&self) -> Vec<Vec<Segment>> {
-        let b = self.ocp.model().input_bounds();
+    fn manoeuvres(ocp: &Ocp<D>) -> Vec<Vec<Segment>> {
+        let b = ocp.model().input_bounds();
         let nu = b.len();
-        let horizon = self.ocp.horizon();
+        let horizon = ocp.horizon();
         let finite = |v: f64| if v.is_finite() { v } else { v.signum() };
         let hold = |u: Vec<f64>| {
             vec![Segment {
