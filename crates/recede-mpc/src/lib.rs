@@ -25,10 +25,12 @@
 //! assert!(run.final_norm() < 1.0);
 //! ```
 
+pub mod faults;
 mod mpc;
 mod record;
 mod settings;
 
-pub use mpc::{Disturbance, FaultInjector, Mpc, MpcError};
+pub use faults::{Fault, FaultInjector};
+pub use mpc::{Disturbance, Mpc, MpcError};
 pub use record::{MpcRun, PlanSource, StepRecord};
 pub use settings::MpcSettings;

@@ -1,5 +1,6 @@
 //! The loop itself.
 
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
 use recede_models::design::{
@@ -7,16 +8,14 @@ use recede_models::design::{
 };
 use recede_models::integrate::DormandPrince;
 use recede_models::{Dynamics, ModelError};
+use recede_nlp::guard::panic_message;
 use recede_nlp::{Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
 use recede_ocp::{Ocp, OcpError, OcpNlp};
 use thiserror::Error;
 
+use crate::faults::{Fault, FaultInjector};
 use crate::record::{MpcRun, PlanSource, StepRecord};
 use crate::settings::MpcSettings;
-
-/// Decides, per `(step, branch)`, whether to make that solve fail — for
-/// testing that the loop survives solver failures.
-pub type FaultInjector = Box<dyn FnMut(usize, usize) -> bool + Send>;
 
 /// Changes the plant's state at the end of each step, `(step, t_{i+1},
 /// state)`: additive disturbances, measurement errors.
@@ -44,6 +43,31 @@ pub enum MpcError {
     /// A malformed problem (not a failed solve).
     #[error(transparent)]
     Nlp(#[from] recede_nlp::NlpError),
+    /// The plant's model panicked while the plant was simulated.
+    #[error("the plant model panicked: {0}")]
+    PlantPanicked(String),
+    /// The loop started but could not go on (the plant integration failed,
+    /// a disturbance made the state non-finite, ...): `run` holds every
+    /// step recorded before, with the state and time where it stopped.
+    #[error("the closed loop stopped at step {step}: {cause}")]
+    Aborted {
+        /// The step that failed.
+        step: usize,
+        /// Why.
+        cause: Box<MpcError>,
+        /// The records up to the failure.
+        run: Box<MpcRun>,
+    },
+}
+
+impl MpcError {
+    /// The steps recorded before the loop stopped, when it had started.
+    pub fn partial_run(&self) -> Option<&MpcRun> {
+        match self {
+            Self::Aborted { run, .. } => Some(run),
+            _ => None,
+        }
+    }
 }
 
 /// The plan kept at a step, for the next step's shifted candidate.
@@ -210,7 +234,18 @@ impl<'a, D: Design> Mpc<'a, D> {
             if self.settings.stop_radius.is_some_and(|r| run.norm(&x) <= r) {
                 break;
             }
-            let (record, next) = self.step(i, t, &x)?;
+            let (record, next) = match self.step(i, t, &x) {
+                Ok(v) => v,
+                Err(cause) => {
+                    run.final_state = x;
+                    run.final_time = t;
+                    return Err(MpcError::Aborted {
+                        step: i,
+                        cause: Box::new(cause),
+                        run: Box::new(run),
+                    });
+                }
+            };
             observe(&record);
             run.steps.push(record);
             x = next;
@@ -240,7 +275,11 @@ impl<'a, D: Design> Mpc<'a, D> {
         // δ, completed by the auxiliary feedback (or its last control).
         let mut candidate: Option<(usize, Vec<f64>, f64)> = None;
         let mut candidate_duals: Option<Duals> = None;
-        if let Some(prev) = self.previous.take() {
+        // The previous plan itself, applied where it left off when its shift
+        // cannot be evaluated (a model that returned NaN along it) and every
+        // solve fails.
+        let previous = self.previous.take();
+        if let Some(prev) = previous.as_ref() {
             candidate_duals = prev.duals.clone().filter(|_| self.settings.dual_warm_start);
             // The auxiliary plan from the old horizon's end state, averaged
             // over each new interval: sampling the feedback k_aux instead
@@ -281,9 +320,13 @@ impl<'a, D: Design> Mpc<'a, D> {
                     candidate_duals = None;
                     self.nlps[branch].from_sibling(&z).ok()
                 };
-                if let Some(z) = z {
+                // The proof's candidate must be evaluable: a NaN from the
+                // model along the shift leaves the step without one.
+                if let Some(z) = z.filter(|z| z.iter().all(|v| v.is_finite())) {
                     if let Ok(v) = self.nlps[branch].objective(&z) {
-                        candidate = Some((branch, z, v));
+                        if v.is_finite() {
+                            candidate = Some((branch, z, v));
+                        }
                     }
                 }
             }
@@ -343,6 +386,19 @@ impl<'a, D: Design> Mpc<'a, D> {
                 if best.is_some() && pass > 0 && !cold {
                     break;
                 }
+                let fault = self.fault.as_mut().and_then(|f| f(i, b));
+                match fault {
+                    Some(Fault::Skip) => {
+                        injected += 1;
+                        continue;
+                    }
+                    Some(Fault::Stall(d)) => {
+                        injected += 1;
+                        std::thread::sleep(d);
+                    }
+                    Some(Fault::Error | Fault::Corrupt) => injected += 1,
+                    None => {}
+                }
                 if let Some(d) = deadline.filter(|_| !unbudgeted) {
                     let left = d.saturating_duration_since(Instant::now());
                     if left.is_zero() {
@@ -352,16 +408,16 @@ impl<'a, D: Design> Mpc<'a, D> {
                 } else {
                     self.solver.settings_mut().time_limit = None;
                 }
-                if self.fault.as_mut().is_some_and(|f| f(i, b)) {
-                    injected += 1;
-                    continue;
-                }
                 let z = match (pass, candidate.as_ref()) {
                     (0, Some(c)) if c.0 == b => Ok(c.1.clone()),
                     (0, _) => self.nlps[b].default_guess(),
                     (p, _) => self.nlps[b].guess_from_plan(&self.manoeuvres[p - 1]),
                 };
-                let Ok(z) = z else { continue };
+                // A guess built through a model that returned NaN is no
+                // start point.
+                let Some(z) = z.ok().filter(|z| z.iter().all(|v| v.is_finite())) else {
+                    continue;
+                };
                 let own = pass == 0 && candidate.as_ref().is_some_and(|c| c.0 == b);
                 let duals = candidate_duals.as_ref().filter(|_| own);
                 let warm = WarmStart {
@@ -369,7 +425,21 @@ impl<'a, D: Design> Mpc<'a, D> {
                     lambda: duals.map(|d| d.lambda.clone()),
                     bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
                 };
-                match self.solver.solve(&mut self.nlps[b], Some(&warm)) {
+                let result = match (self.solver.solve(&mut self.nlps[b], Some(&warm)), fault) {
+                    (Ok(_), Some(Fault::Error)) => Err(SolveError::Backend {
+                        backend: "fault-injection",
+                        message: "injected solver error".into(),
+                    }),
+                    (Ok(mut sol), Some(Fault::Corrupt)) => {
+                        if let Some(v) = sol.z.first_mut() {
+                            *v = f64::NAN;
+                        }
+                        sol.status = Status::Solved;
+                        Ok(sol)
+                    }
+                    (r, _) => r,
+                };
+                match result {
                     Ok(sol) => {
                         iterations += sol.stats.iterations;
                         let status = format!("{:?}", sol.status);
@@ -386,8 +456,12 @@ impl<'a, D: Design> Mpc<'a, D> {
                         } else {
                             tol
                         };
-                        let feasible =
-                            usable && sol.objective.is_finite() && sol.max_violation <= tol_here;
+                        // A plan with a non-finite entry is never applied,
+                        // whatever the backend says of it.
+                        let feasible = usable
+                            && sol.objective.is_finite()
+                            && sol.max_violation <= tol_here
+                            && sol.z.iter().all(|v| v.is_finite());
                         if feasible && best.as_ref().is_none_or(|bb| sol.objective < bb.2) {
                             let duals = Duals {
                                 lambda: sol.lambda,
@@ -420,6 +494,7 @@ impl<'a, D: Design> Mpc<'a, D> {
         let candidate_feasible =
             candidate_violation.is_some_and(|v| v <= self.settings.candidate_tolerance);
         let mut chosen_duals = None;
+        let mut stale: Option<Plan> = None;
         let (source, chosen, status) = match (best, candidate) {
             (Some(bst), Some(c)) if candidate_feasible && bst.2 > c.2 + vtol(c.2) => (
                 PlanSource::CandidateKept,
@@ -433,6 +508,10 @@ impl<'a, D: Design> Mpc<'a, D> {
             (None, Some(c)) if !candidate_is_guess => {
                 (PlanSource::FallbackShifted, Some(c), first_status)
             }
+            (None, None) if previous.is_some() => {
+                stale = previous;
+                (PlanSource::FallbackShifted, None, first_status)
+            }
             (None, _) => {
                 let src = if design.auxiliary_plan(x).is_ok() {
                     PlanSource::FallbackAuxiliary
@@ -445,8 +524,8 @@ impl<'a, D: Design> Mpc<'a, D> {
 
         // The controls to apply on [t, t + δ).
         let delta = self.settings.delta;
-        let segments: Vec<Segment> = match &chosen {
-            Some((b, z, _)) => {
+        let segments: Vec<Segment> = match (&chosen, &stale) {
+            (Some((b, z, _)), _) => {
                 let h = self.ocp.interval_length();
                 let traj = self.nlps[*b].trajectory(z)?;
                 traj.controls
@@ -459,7 +538,28 @@ impl<'a, D: Design> Mpc<'a, D> {
                     })
                     .collect()
             }
-            None => {
+            (None, Some(prev)) => {
+                let traj = self.nlps[prev.branch].trajectory(&prev.z)?;
+                let h = self.ocp.interval_length();
+                let mut plan: Vec<Segment> = traj
+                    .controls
+                    .iter()
+                    .map(|u| Segment {
+                        duration: h,
+                        control: u.clone(),
+                    })
+                    .collect();
+                if let Some(last) = plan.last().map(|s| s.control.clone()) {
+                    let mut rest = vec![0.0; last.len()];
+                    design.rest_control(&last, &mut rest);
+                    plan.push(Segment {
+                        duration: delta + (t - prev.t),
+                        control: rest,
+                    });
+                }
+                truncate_plan(&skip_plan(&plan, t - prev.t), delta)
+            }
+            (None, None) => {
                 let mut plan = design
                     .auxiliary_plan(x)
                     .map(|p| truncate_plan(&p, delta))
@@ -504,12 +604,15 @@ impl<'a, D: Design> Mpc<'a, D> {
             .filter(|_| !source.is_fallback())
             .map(|v| (v, running_cost));
         let branch = chosen.as_ref().map(|c| c.0);
-        self.previous = chosen.map(|(branch, z, _)| Plan {
-            branch,
-            z,
-            t,
-            duals: chosen_duals,
-        });
+        // A stale plan stays the previous one: the next shift starts from it.
+        self.previous = chosen
+            .map(|(branch, z, _)| Plan {
+                branch,
+                z,
+                t,
+                duals: chosen_duals,
+            })
+            .or(stale);
         let record = StepRecord {
             step: i,
             t,
@@ -644,13 +747,31 @@ impl<'a, D: Design> Mpc<'a, D> {
     ) -> Result<(Vec<f64>, f64), MpcError> {
         let design: &'a D = self.ocp.design();
         let model = self.plant_model.as_ref().unwrap_or(design.model());
-        Ok(simulate_plan_with_cost_on(
-            model,
-            design,
-            &mut self.plant,
-            t0,
-            x,
-            segments,
-        )?)
+        let plant = &mut self.plant;
+        // A user model may panic; the run's records must survive it.
+        match catch_unwind(AssertUnwindSafe(|| {
+            simulate_plan_with_cost_on(model, design, plant, t0, x, segments)
+        })) {
+            Ok(r) => Ok(r?),
+            Err(p) => Err(MpcError::PlantPanicked(panic_message(&*p))),
+        }
     }
+}
+
+/// `plan` from time `offset` on (its first `offset` seconds dropped).
+fn skip_plan(plan: &[Segment], offset: f64) -> Vec<Segment> {
+    let mut left = offset;
+    let mut out = Vec::with_capacity(plan.len());
+    for s in plan {
+        if left >= s.duration {
+            left -= s.duration;
+            continue;
+        }
+        out.push(Segment {
+            duration: s.duration - left,
+            control: s.control.clone(),
+        });
+        left = 0.0;
+    }
+    out
 }

@@ -9,6 +9,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use recede_ipopt::IpoptSolver;
 use recede_models::KinematicBicycle;
 use recede_models::design::{CarDesign, QuadraticDesign};
+use recede_mpc::faults::{Fault, at_steps};
 use recede_mpc::{Mpc, MpcError, MpcRun, MpcSettings, PlanSource};
 use recede_ocp::{Ocp, Transcription, paper};
 
@@ -120,7 +121,7 @@ fn injected_failures_are_survived_and_recorded() {
     };
     // Every solve of steps 3 to 6 fails.
     let mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings.clone()).unwrap();
-    let mut mpc = mpc.with_fault_injector(Box::new(|step, _branch| (3..=6).contains(&step)));
+    let mut mpc = mpc.with_fault_injector(at_steps(3..=6, Fault::Skip));
     let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
     assert_eq!(r.steps.len(), 40);
     for s in &r.steps {
@@ -143,7 +144,7 @@ fn injected_failures_are_survived_and_recorded() {
         let h = (step as u64 + 1)
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
-        step == 0 || (h >> 33) % 10 < 3
+        (step == 0 || (h >> 33) % 10 < 3).then_some(Fault::Skip)
     }));
     let r = mpc.run(&[2.0, -1.0, PI]).unwrap();
     assert_eq!(r.steps.len(), 40);
@@ -168,7 +169,7 @@ fn with_every_solve_failing_the_auxiliary_fallback_still_stabilises() {
         untimed(Transcription::MultipleShooting),
     )
     .unwrap();
-    let mut mpc = mpc.with_fault_injector(Box::new(|_, _| true));
+    let mut mpc = mpc.with_fault_injector(Box::new(|_, _| Some(Fault::Skip)));
     let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
     assert_eq!(r.fallbacks(), r.steps.len());
     assert!(
