@@ -121,9 +121,10 @@ extern "C" fn eval_f(
         let x = unsafe { slice(x, n) };
         let f = d.nlp.objective(x)?;
         if obj.is_null() {
-            return Err(EvalError {
+            return Err(EvalError::NonFinite {
                 what: "objective",
                 index: 0,
+                value: f64::NAN,
             });
         }
         // SAFETY: `obj` is non-null and points to one number.

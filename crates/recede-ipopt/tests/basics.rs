@@ -151,9 +151,10 @@ impl Nlp for Tiny {
     fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
         self.calls += 1;
         if self.nan_after.is_some_and(|k| self.calls > k) {
-            return Err(EvalError {
+            return Err(EvalError::NonFinite {
                 what: "objective",
                 index: 0,
+                value: f64::NAN,
             });
         }
         if self.panic_after.is_some_and(|k| self.calls > k) {

@@ -31,16 +31,20 @@ impl BoxBounds {
         for (i, (&l, &u)) in lower.iter().zip(&upper).enumerate() {
             if l.is_nan() || u.is_nan() {
                 return Err(ModelError::NonFinite {
-                    what: "bounds",
+                    what: if l.is_nan() {
+                        "lower bounds"
+                    } else {
+                        "upper bounds"
+                    },
                     index: i,
                     value: f64::NAN,
                 });
             }
             if l > u || l == f64::INFINITY || u == f64::NEG_INFINITY {
-                return Err(ModelError::InvalidParameter {
-                    name: "bounds",
-                    value: l,
-                    reason: "lower bound must not exceed upper bound (empty box)",
+                return Err(ModelError::EmptyBounds {
+                    index: i,
+                    lower: l,
+                    upper: u,
                 });
             }
         }

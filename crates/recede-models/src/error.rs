@@ -36,6 +36,19 @@ pub enum ModelError {
         /// What it must satisfy.
         reason: &'static str,
     },
+    /// A box whose lower end exceeds its upper end (or that is empty at an
+    /// infinite end).
+    #[error(
+        "bounds[{index}] = [{lower}, {upper}] is empty: the lower bound must not exceed the upper"
+    )]
+    EmptyBounds {
+        /// The entry.
+        index: usize,
+        /// Its lower bound.
+        lower: f64,
+        /// Its upper bound.
+        upper: f64,
+    },
     /// A state outside the domain of a function (e.g. an auxiliary control
     /// defined only on the terminal set).
     #[error("state {state:?} is outside the domain of {what}: {reason}")]

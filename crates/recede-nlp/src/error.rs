@@ -1,21 +1,54 @@
 use thiserror::Error;
 
-/// An evaluation callback could not produce a finite value.
+/// An evaluation callback could not produce a finite value, or was called
+/// with buffers of the wrong length.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("{what} is not finite at entry {index}")]
-pub struct EvalError {
-    /// Which callback: `"objective"`, `"gradient"`, `"constraints"`, ...
-    pub what: &'static str,
-    /// The first bad entry.
-    pub index: usize,
+pub enum EvalError {
+    /// A result is NaN or infinite.
+    #[error("{what}[{index}] = {value} is not finite")]
+    NonFinite {
+        /// Which callback: `"objective"`, `"gradient"`, `"constraints"`, ...
+        what: &'static str,
+        /// The first bad entry.
+        index: usize,
+        /// Its value (NaN or ±inf; NaN when the callback gave no value).
+        value: f64,
+    },
+    /// An argument or output buffer has the wrong length.
+    #[error("{what}: expected length {expected}, got {got}")]
+    Length {
+        /// Which argument.
+        what: &'static str,
+        /// Its length by the problem's dimensions.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
 }
 
 impl EvalError {
     /// `Err` naming the first non-finite entry of `v`, else `Ok`.
     pub fn check(what: &'static str, v: &[f64]) -> Result<(), EvalError> {
         match v.iter().position(|a| !a.is_finite()) {
-            Some(index) => Err(EvalError { what, index }),
+            Some(index) => Err(EvalError::NonFinite {
+                what,
+                index,
+                value: v[index],
+            }),
             None => Ok(()),
+        }
+    }
+
+    /// `Err` unless `got == expected`.
+    pub fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), EvalError> {
+        if got == expected {
+            Ok(())
+        } else {
+            Err(EvalError::Length {
+                what,
+                expected,
+                got,
+            })
         }
     }
 }
@@ -58,12 +91,14 @@ pub enum NlpError {
         col: usize,
     },
     /// A value that must be finite is not.
-    #[error("{what}[{index}] is not finite")]
+    #[error("{what}[{index}] = {value} is not finite")]
     NonFinite {
         /// Which vector.
         what: &'static str,
         /// The entry.
         index: usize,
+        /// Its value.
+        value: f64,
     },
     /// An evaluation failed.
     #[error(transparent)]

@@ -86,9 +86,12 @@ impl Nlp for Hs071 {
         }
     }
     fn objective(&mut self, x: &[f64]) -> Result<f64, EvalError> {
+        EvalError::check_len("z", x.len(), 4)?;
         Ok(x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2])
     }
     fn gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", x.len(), 4)?;
+        EvalError::check_len("gradient", g.len(), 4)?;
         g[0] = x[3] * (2.0 * x[0] + x[1] + x[2]);
         g[1] = x[0] * x[3];
         g[2] = x[0] * x[3] + 1.0;
@@ -96,11 +99,15 @@ impl Nlp for Hs071 {
         Ok(())
     }
     fn constraints(&mut self, x: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", x.len(), 4)?;
+        EvalError::check_len("constraints", g.len(), 2)?;
         g[0] = x[0] * x[1] * x[2] * x[3];
         g[1] = x.iter().map(|v| v * v).sum();
         Ok(())
     }
     fn jacobian_values(&mut self, x: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", x.len(), 4)?;
+        EvalError::check_len("jacobian", v.len(), 8)?;
         v[0] = x[1] * x[2] * x[3];
         v[1] = x[0] * x[2] * x[3];
         v[2] = x[0] * x[1] * x[3];
@@ -117,6 +124,9 @@ impl Nlp for Hs071 {
         l: &[f64],
         v: &mut [f64],
     ) -> Result<(), EvalError> {
+        EvalError::check_len("z", x.len(), 4)?;
+        EvalError::check_len("lambda", l.len(), 2)?;
+        EvalError::check_len("hessian", v.len(), 10)?;
         v[0] = s * 2.0 * x[3] + 2.0 * l[1];
         v[1] = s * x[3] + l[0] * x[2] * x[3];
         v[2] = 2.0 * l[1];

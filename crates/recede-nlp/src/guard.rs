@@ -157,13 +157,14 @@ mod tests {
         let mut g = Guarded::new(&mut nlp);
         assert_eq!(g.objective(&[0.0]), Err(CallbackPanic("boom".to_string())));
         let mut out = [0.0];
-        assert_eq!(
+        assert!(matches!(
             g.gradient(&[0.0], &mut out),
-            Ok(Err(EvalError {
+            Ok(Err(EvalError::NonFinite {
                 what: "gradient",
-                index: 0
-            }))
-        );
+                index: 0,
+                value
+            })) if value.is_nan()
+        ));
         assert_eq!((g.counts.objective, g.counts.gradient), (1, 1));
         let mut hs = Hs071::new();
         assert!(Guarded::new(&mut hs).objective(&[1.0; 4]).is_ok());

@@ -152,6 +152,7 @@ impl NlpProblemData {
             return Err(NlpError::NonFinite {
                 what: "initial point",
                 index,
+                value: d.z0[index],
             });
         }
         check_structure("Jacobian", &d.jac_rows, &d.jac_cols, m, n, false)?;

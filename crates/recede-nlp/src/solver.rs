@@ -126,7 +126,11 @@ impl WarmStart {
                 });
             }
             match v.iter().position(|a| !a.is_finite()) {
-                Some(index) => Err(NlpError::NonFinite { what, index }),
+                Some(index) => Err(NlpError::NonFinite {
+                    what,
+                    index,
+                    value: v[index],
+                }),
                 None => Ok(()),
             }
         };

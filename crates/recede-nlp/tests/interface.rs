@@ -188,8 +188,9 @@ fn malformed_problems_are_rejected() {
                     e,
                     NlpError::NonFinite {
                         what: "initial point",
-                        index: 1
-                    }
+                        index: 1,
+                        value,
+                    } if value.is_nan()
                 )
             },
         ),

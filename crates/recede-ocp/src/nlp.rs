@@ -804,6 +804,7 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
     }
 
     fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        EvalError::check_len("z", z.len(), self.dims.n)?;
         let mut f = 0.0;
         for e in self.elements.iter().filter(|e| e.has_objective()) {
             let ws = &mut self.workspaces[e.kind as usize];
@@ -817,14 +818,17 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
         if f.is_finite() {
             Ok(f)
         } else {
-            Err(EvalError {
+            Err(EvalError::NonFinite {
                 what: "objective",
                 index: 0,
+                value: f,
             })
         }
     }
 
     fn gradient(&mut self, z: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.dims.n)?;
+        EvalError::check_len("gradient", grad.len(), self.dims.n)?;
         grad.fill(0.0);
         for e in self.elements.iter().filter(|e| e.has_objective()) {
             let ws = &mut self.workspaces[e.kind as usize];
@@ -837,6 +841,8 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
     }
 
     fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.dims.n)?;
+        EvalError::check_len("constraints", g.len(), self.dims.m)?;
         for e in self.elements.iter().filter(|e| e.has_rows()) {
             let ws = &mut self.workspaces[e.kind as usize];
             element_value(&element_fn!(self, e), e, ws, &mut self.buf, z);
@@ -859,6 +865,8 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
     }
 
     fn jacobian_values(&mut self, z: &[f64], values: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.dims.n)?;
+        EvalError::check_len("jacobian", values.len(), self.dims.nnz_jacobian)?;
         values.fill(0.0);
         for e in self.elements.iter().filter(|e| e.has_rows()) {
             let ws = &mut self.workspaces[e.kind as usize];
@@ -880,6 +888,9 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
         lambda: &[f64],
         values: &mut [f64],
     ) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.dims.n)?;
+        EvalError::check_len("lambda", lambda.len(), self.dims.m)?;
+        EvalError::check_len("hessian", values.len(), self.dims.nnz_hessian)?;
         values.fill(0.0);
         for e in &self.elements {
             let func = element_fn!(self, e);

@@ -40,14 +40,19 @@ pub struct Ocp<D> {
 }
 
 impl<D: Design> Ocp<D> {
-    /// The OCP of `design` on `intervals >= 1` intervals over the design's
-    /// horizon, one RK4 step per interval, terminal equalities to 1e-6.
+    /// The largest `N` accepted: beyond it the NLP's buffers would not fit
+    /// a machine's memory, and no MPC horizon needs it.
+    pub const MAX_INTERVALS: usize = 100_000;
+
+    /// The OCP of `design` on `intervals` (1 to [`Ocp::MAX_INTERVALS`])
+    /// intervals over the design's horizon, one RK4 step per interval,
+    /// terminal equalities to 1e-6.
     pub fn new(design: D, intervals: usize) -> Result<Self, OcpError> {
-        if intervals == 0 {
+        if intervals == 0 || intervals > Self::MAX_INTERVALS {
             return Err(OcpError::InvalidParameter {
                 name: "intervals",
-                value: 0.0,
-                reason: "N must be >= 1",
+                value: intervals as f64,
+                reason: "N must be in 1..=100000",
             });
         }
         let horizon = design.horizon();
@@ -76,11 +81,11 @@ impl<D: Design> Ocp<D> {
 
     /// Sets the number of RK4 steps per interval (shooting methods).
     pub fn with_substeps(mut self, substeps: usize) -> Result<Self, OcpError> {
-        if substeps == 0 {
+        if substeps == 0 || substeps > 1000 {
             return Err(OcpError::InvalidParameter {
                 name: "substeps",
-                value: 0.0,
-                reason: "must be >= 1",
+                value: substeps as f64,
+                reason: "must be in 1..=1000",
             });
         }
         self.substeps = substeps;

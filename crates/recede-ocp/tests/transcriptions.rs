@@ -250,7 +250,7 @@ fn bad_input_is_a_typed_error() {
     // Inverted input bounds cannot even be built.
     assert!(matches!(
         BoxBounds::new(vec![1.0], vec![-1.0]),
-        Err(ModelError::InvalidParameter { .. })
+        Err(ModelError::EmptyBounds { index: 0, .. })
     ));
     let di = DoubleIntegrator::new(1.0).unwrap();
     assert!(QuadraticDesign::new(di.clone(), vec![1.0], vec![1.0], vec![1.0, 1.0], 1.0).is_err());

@@ -311,20 +311,27 @@ impl Nlp for HsProblem {
         }
     }
     fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        EvalError::check_len("z", z.len(), self.n)?;
         let f = self.values(z)[0];
         finite("objective", &[f]).map(|()| f)
     }
     fn gradient(&mut self, z: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.n)?;
+        EvalError::check_len("gradient", grad.len(), self.n)?;
         for (j, gj) in grad.iter_mut().enumerate() {
             *gj = self.column(z, j)[0];
         }
         finite("gradient", grad)
     }
     fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.n)?;
+        EvalError::check_len("constraints", g.len(), self.m)?;
         g.copy_from_slice(&self.values(z)[1..=self.m]);
         finite("constraints", g)
     }
     fn jacobian_values(&mut self, z: &[f64], values: &mut [f64]) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.n)?;
+        EvalError::check_len("jacobian", values.len(), self.n * self.m)?;
         for j in 0..self.n {
             let col = self.column(z, j);
             for i in 0..self.m {
@@ -340,6 +347,9 @@ impl Nlp for HsProblem {
         lambda: &[f64],
         values: &mut [f64],
     ) -> Result<(), EvalError> {
+        EvalError::check_len("z", z.len(), self.n)?;
+        EvalError::check_len("lambda", lambda.len(), self.m)?;
+        EvalError::check_len("hessian", values.len(), self.n * (self.n + 1) / 2)?;
         let mut k = 0;
         for i in 0..self.n {
             for j in 0..=i {

@@ -228,7 +228,11 @@ fn failing(panic: bool) -> Hooked<impl FnMut(&'static str, &[f64]) -> Result<(),
                     if panic {
                         panic!("gradient exploded");
                     }
-                    return Err(EvalError { what, index: 0 });
+                    return Err(EvalError::NonFinite {
+                        what,
+                        index: 0,
+                        value: f64::NAN,
+                    });
                 }
             }
             Ok(())
