@@ -40,6 +40,8 @@ pub use recede_clarabel as clarabel;
 #[cfg(feature = "argmin")]
 pub use recede_argmin as argmin;
 
+pub mod scenario;
+
 use recede_nlp::Solver;
 
 /// A solver name that no compiled-in backend has.

@@ -1,5 +1,5 @@
-//! `recede run`: a short run writes complete JSON and CSV; bad input gives a
-//! one-line error naming the offending value and a non-zero exit code.
+//! `recede run`: a short run writes complete JSON and CSV; an interrupted
+//! one leaves valid records; the feedback map. Bad input: tests/bad_inputs.rs.
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 #![cfg(feature = "ipopt")]
@@ -46,6 +46,7 @@ fn a_short_run_writes_json_and_csv() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(json["run"]["steps"].as_array().unwrap().len(), 5);
+    assert_eq!(json["status"], "complete");
     assert_eq!(json["scenario"]["x0"][0], -1.0);
     let csv = std::fs::read_to_string(out.join("run.csv")).unwrap();
     assert_eq!(csv.lines().count(), 6);
@@ -81,60 +82,55 @@ fn a_short_run_writes_json_and_csv() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// An interrupted run leaves a valid run.json behind: the file is rewritten
+/// atomically (temporary file + rename) every half second while the loop
+/// runs, so every read of it parses, and after a SIGKILL it holds the steps
+/// recorded up to its last checkpoint, marked `running`.
 #[test]
-fn bad_input_is_one_line_and_a_failure() {
-    let dir = temp("bad");
-    let bad_toml = dir.join("bad.toml");
-    std::fs::write(&bad_toml, "model = \"car\"\nx0 = [0.0, 2.0\n").unwrap();
-    let typo = dir.join("typo.toml");
-    std::fs::write(&typo, "modle = \"car\"\n").unwrap();
-    let out = dir.join("o");
-    let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["run", "--model", "bus"], "unknown model `bus`"),
-        (vec!["run", "--design", "fancy"], "unknown design `fancy`"),
-        (vec!["run", "--solver", "snopt"], "unknown solver `snopt`"),
-        (
-            vec!["run", "--transcription", "direct"],
-            "unknown transcription `direct`",
-        ),
-        (vec!["run", "--x0", "1,nan,0"], "x0[1] = NaN"),
-        (
-            vec!["run", "--x0", "1,1"],
-            "initial state: expected length 3, got 2",
-        ),
-        (vec!["run", "--delta", "5"], "delta = 5"),
-        (vec!["run", "--intervals", "0"], "intervals"),
-        (
-            vec!["run", "--scenario", bad_toml.to_str().unwrap()],
-            "scenario",
-        ),
-        (vec!["run", "--scenario", typo.to_str().unwrap()], "modle"),
-        (
-            vec!["run", "--scenario", "/nonexistent/s.toml"],
-            "cannot read scenario",
-        ),
-        (
-            vec![
-                "run",
-                "--duration",
-                "0.1",
-                "--budget",
-                "0",
-                "--out",
-                "/proc/recede-forbidden",
-            ],
-            "cannot create output directory",
-        ),
-    ];
-    for (mut args, expected) in cases {
-        if !args.contains(&"--out") {
-            args.extend(["--out", out.to_str().unwrap()]);
+fn an_interrupted_run_leaves_valid_records() {
+    let dir = temp("kill");
+    let out = dir.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_recede"))
+        .args(["run", "--duration", "100", "--budget", "0", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let json = out.join("run.json");
+    let start = std::time::Instant::now();
+    let (mut reads, mut last_steps) = (0, 0);
+    while last_steps < 20 {
+        assert!(
+            start.elapsed().as_secs() < 300,
+            "no checkpoint with 20 steps"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        if let Ok(text) = std::fs::read_to_string(&json) {
+            let v: serde_json::Value = serde_json::from_str(&text)
+                .unwrap_or_else(|e| panic!("read {reads}: {e}: {text:.200}"));
+            assert_eq!(v["status"], "running");
+            let steps = v["run"]["steps"].as_array().unwrap().len();
+            assert!(steps >= last_steps, "{steps} < {last_steps}");
+            last_steps = steps;
+            reads += 1;
         }
-        let (ok, _, stderr) = recede(&args);
-        assert!(!ok, "{args:?} succeeded");
-        assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
-        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["status"], "running");
+    let steps = v["run"]["steps"].as_array().unwrap();
+    assert!(steps.len() >= 20);
+    for (k, s) in steps.iter().enumerate() {
+        assert_eq!(s["step"], k);
+    }
+    println!(
+        "{reads} reads while running, {} steps recorded",
+        steps.len()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -174,20 +170,6 @@ fn feedback_map_writes_json_and_svg_and_rejects_bad_grids() {
             .unwrap()
             .contains("<circle")
     );
-    for (args, expected) in [
-        (vec!["feedback-map", "--n", "0"], "n = 0"),
-        (
-            vec!["feedback-map", "--x-min", "2", "--x-max", "1"],
-            "empty grid",
-        ),
-        (vec!["feedback-map", "--model", "bus"], "unknown model"),
-        (vec!["feedback-map", "--theta", "nan"], "theta = NaN"),
-    ] {
-        let (ok, _, stderr) = recede(&args);
-        assert!(
-            !ok && stderr.trim().lines().count() == 1 && stderr.contains(expected),
-            "{args:?}: {stderr}"
-        );
-    }
+    // Its bad grids: tests/bad_inputs.rs.
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -8,6 +8,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Parser, Subcommand};
@@ -16,7 +17,8 @@ use recede::models::design::{CarDesign, CarTerminalForm, Design, UnicycleDesign}
 use recede::models::{CarLike, Dynamics, Unicycle};
 use recede::mpc::{Mpc, MpcRun, MpcSettings};
 use recede::ocp::{Ocp, Transcription};
-use serde::{Deserialize, Serialize};
+use recede::scenario::{ResolvedScenario, Scenario, System};
+use serde::Serialize;
 
 mod plots;
 
@@ -210,57 +212,6 @@ fn feedback_map(a: MapArgs) -> Result<()> {
     Ok(())
 }
 
-/// A scenario: every field optional, flags override the file.
-#[derive(Args, Debug, Clone, Default, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct Scenario {
-    /// `unicycle` or `car`.
-    #[arg(long)]
-    model: Option<String>,
-    /// Unicycle design: `full-state` (default), `paper` or `quadratic`; car:
-    /// `curvature` (default: S1 ∪ S2 as one branch parametrised by turning
-    /// angle and arc length) or `paper` (the five implicit branches, whose
-    /// S2 heading equality degenerates at the origin).
-    #[arg(long)]
-    design: Option<String>,
-    /// Smoothing parameter of the paper's unicycle costs (0 = exact).
-    #[arg(long)]
-    smoothing: Option<f64>,
-    /// Initial state, comma-separated (`x,y,theta`).
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    x0: Option<Vec<f64>>,
-    /// `single-shooting`, `multiple-shooting`, `collocation`, `collocation-radau<d>`.
-    #[arg(long)]
-    transcription: Option<String>,
-    /// Solver backend: `ipopt` (default), `sqp`, `argmin-lbfgs`.
-    #[arg(long)]
-    solver: Option<String>,
-    /// Number of intervals N.
-    #[arg(long)]
-    intervals: Option<usize>,
-    /// Sampling interval δ in seconds (default 0.1 for the unicycle, the
-    /// grid step T/N for the car).
-    #[arg(long)]
-    delta: Option<f64>,
-    /// Duration of the run in seconds.
-    #[arg(long)]
-    duration: Option<f64>,
-    /// Stop once ‖x‖ (angles wrapped) is at most this.
-    #[arg(long)]
-    stop_radius: Option<f64>,
-    /// Time budget per step as a fraction of δ; 0 for none.
-    #[arg(long)]
-    budget: Option<f64>,
-    /// Solve the first step without the budget (the initialisation a
-    /// controller computes before it starts).
-    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
-    warm_up: Option<bool>,
-    /// Real-time iteration: cap each solve after the first at this many
-    /// iterations (3 with `--solver sqp`: three QPs per step).
-    #[arg(long)]
-    iterations_per_step: Option<usize>,
-}
-
 #[derive(Args)]
 struct RunArgs {
     /// A TOML scenario with the same fields as the flags (snake_case).
@@ -273,30 +224,15 @@ struct RunArgs {
     flags: Scenario,
 }
 
-impl Scenario {
-    /// `self` with the fields `over` sets replaced.
-    fn overridden_by(self, over: Scenario) -> Scenario {
-        Scenario {
-            model: over.model.or(self.model),
-            design: over.design.or(self.design),
-            smoothing: over.smoothing.or(self.smoothing),
-            x0: over.x0.or(self.x0),
-            transcription: over.transcription.or(self.transcription),
-            warm_up: over.warm_up.or(self.warm_up),
-            iterations_per_step: over.iterations_per_step.or(self.iterations_per_step),
-            solver: over.solver.or(self.solver),
-            intervals: over.intervals.or(self.intervals),
-            delta: over.delta.or(self.delta),
-            duration: over.duration.or(self.duration),
-            stop_radius: over.stop_radius.or(self.stop_radius),
-            budget: over.budget.or(self.budget),
-        }
-    }
-}
-
-/// What run.json holds: the settings used and every step.
+/// What run.json holds: the scenario as given, the design, and every step
+/// so far. `status` is `running` while the loop runs (the file is rewritten
+/// atomically every half second, so an interrupted run leaves its steps
+/// behind), then `complete`, or `aborted` with the error; in a file that is
+/// not complete, `final_state` and `final_time` are where the records end.
 #[derive(Serialize)]
 struct RunFile<'a> {
+    status: &'a str,
+    error: Option<String>,
     scenario: &'a Scenario,
     design: String,
     horizon: f64,
@@ -365,38 +301,70 @@ fn progress_bar(len: u64, what: &str) -> Result<ProgressBar> {
     Ok(bar)
 }
 
-/// Runs the scenario's closed loop; `default_delta` applies when the
-/// scenario sets no δ.
+/// Where a run's files go: `run.json`, `run.csv` and the plots.
+struct Output<'a> {
+    dir: &'a Path,
+    scenario: &'a Scenario,
+    design: String,
+    horizon: f64,
+}
+
+impl Output<'_> {
+    /// Creates the directory and writes a first, empty `run.json`: an
+    /// unwritable path fails here, before the loop runs.
+    fn prepare(&self, empty: &MpcRun) -> Result<()> {
+        fs::create_dir_all(self.dir)
+            .with_context(|| format!("cannot create output directory {}", self.dir.display()))?;
+        self.write_json("running", None, empty)
+    }
+
+    fn write_json(&self, status: &str, error: Option<String>, run: &MpcRun) -> Result<()> {
+        let file = RunFile {
+            status,
+            error,
+            scenario: self.scenario,
+            design: self.design.clone(),
+            horizon: self.horizon,
+            run,
+        };
+        write_atomically(
+            &self.dir.join("run.json"),
+            serde_json::to_string_pretty(&file)?.as_bytes(),
+        )
+    }
+}
+
+/// Runs the scenario's closed loop on `ocp`, writing its records as it goes.
 fn execute<D: Design>(
     ocp: &Ocp<D>,
     sc: &Scenario,
-    default_delta: f64,
-    x0: &[f64],
+    resolved: &ResolvedScenario,
     out: &Path,
 ) -> Result<()> {
-    let solver_name = sc.solver.as_deref().unwrap_or("ipopt");
-    let solver = recede::solver(solver_name)?;
-    let transcription =
-        Transcription::from_name(sc.transcription.as_deref().unwrap_or("multiple-shooting"))?;
-    let delta = sc.delta.unwrap_or(default_delta);
-    let settings = MpcSettings {
-        delta,
-        duration: sc.duration.unwrap_or(8.0),
-        stop_radius: sc.stop_radius,
-        transcription,
-        budget_fraction: match sc.budget {
-            Some(0.0) => None,
-            Some(b) => Some(b),
-            None => Some(0.5),
-        },
-        warm_up: sc.warm_up.unwrap_or(false),
-        iterations_per_step: sc.iterations_per_step,
-        ..MpcSettings::default()
-    };
+    let solver = recede::solver(&resolved.solver)?;
+    let settings = resolved.settings.clone();
+    let x0 = resolved.x0.as_slice();
+    let delta = settings.delta;
     let steps = (settings.duration / settings.delta).ceil() as u64;
+    let output = Output {
+        dir: out,
+        scenario: sc,
+        design: ocp.design().describe(),
+        horizon: ocp.horizon(),
+    };
+    let model = ocp.model();
+    let mut so_far = MpcRun {
+        steps: Vec::new(),
+        final_time: 0.0,
+        final_state: x0.to_vec(),
+        angle_states: model.angle_states().to_vec(),
+    };
+    output.prepare(&so_far)?;
     let mut mpc = Mpc::new(ocp, solver, settings)?;
     let bar = progress_bar(steps, "steps")?;
-    let run = mpc.run_observed(x0, |r| {
+    let mut last_write = Instant::now();
+    let mut write_error = None;
+    let result = mpc.run_observed(x0, |r| {
         bar.set_message(format!(
             "t = {:.2} s, V = {}, {}",
             r.t,
@@ -404,8 +372,40 @@ fn execute<D: Design>(
             r.source.name()
         ));
         bar.inc(1);
-    })?;
+        so_far.steps.push(r.clone());
+        so_far.final_time = r.t;
+        so_far.final_state.clone_from(&r.state);
+        if last_write.elapsed() >= CHECKPOINT_INTERVAL && write_error.is_none() {
+            write_error = output.write_json("running", None, &so_far).err();
+            last_write = Instant::now();
+        }
+    });
     bar.finish_and_clear();
+    let (run, error) = match result {
+        Ok(run) => (run, None),
+        Err(e) => match e.partial_run() {
+            Some(partial) => (partial.clone(), Some(e)),
+            None => return Err(e.into()),
+        },
+    };
+    let status = if error.is_some() {
+        "aborted"
+    } else {
+        "complete"
+    };
+    output.write_json(status, error.as_ref().map(|e| e.to_string()), &run)?;
+    let (nx, nu) = (x0.len(), model.input_bounds().len());
+    write_atomically(&out.join("run.csv"), csv(&run, nx, nu).as_bytes())?;
+    if let Some(e) = error {
+        bail!(
+            "{e} ({} steps recorded in {})",
+            run.steps.len(),
+            out.display()
+        );
+    }
+    if let Some(e) = write_error {
+        println!("note: a checkpoint of run.json failed ({e:#}); the final file was written");
+    }
     let h = ocp.interval_length();
     let steps_per_delta = delta / h;
     if (steps_per_delta - steps_per_delta.round()).abs() > 1e-9 * steps_per_delta.max(1.0) {
@@ -414,21 +414,6 @@ fn execute<D: Design>(
              plan was resampled, so the proof's candidate (and V's decrease) was only approximate"
         );
     }
-    fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output directory {}", out.display()))?;
-    let file = RunFile {
-        scenario: sc,
-        design: ocp.design().describe(),
-        horizon: ocp.horizon(),
-        run: &run,
-    };
-    write_atomically(
-        &out.join("run.json"),
-        serde_json::to_string_pretty(&file)?.as_bytes(),
-    )?;
-    let (nx, nu) = (x0.len(), ocp.model().input_bounds().len());
-    write_atomically(&out.join("run.csv"), csv(&run, nx, nu).as_bytes())?;
-    let model = ocp.model();
     let r_min = (model.name() == "car").then(|| 1.0 / model.input_bounds().upper()[1]);
     plots::write_all(
         &run,
@@ -451,52 +436,23 @@ fn execute<D: Design>(
     Ok(())
 }
 
+/// How often run.json is rewritten while the loop runs.
+const CHECKPOINT_INTERVAL: Duration = Duration::from_millis(500);
+
 fn run(args: RunArgs) -> Result<()> {
     let from_file = match &args.scenario {
         Some(path) => {
             let text = fs::read_to_string(path)
                 .with_context(|| format!("cannot read scenario {}", path.display()))?;
-            toml::from_str::<Scenario>(&text).map_err(|e| {
-                let line = e
-                    .span()
-                    .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
-                let message = e.message().trim().replace('\n', "; ");
-                match line {
-                    Some(l) => anyhow!("scenario {} line {l}: {message}", path.display()),
-                    None => anyhow!("scenario {}: {message}", path.display()),
-                }
-            })?
+            Scenario::from_toml(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?
         }
         None => Scenario::default(),
     };
     let sc = from_file.overridden_by(args.flags);
-    let x0 = sc.x0.clone().unwrap_or_else(|| vec![1.0, 1.0, 0.0]);
-    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
-        bail!("x0[{i}] = {} is not finite", x0[i]);
-    }
-    let n = sc.intervals.unwrap_or(20);
-    match sc.model.as_deref().unwrap_or("unicycle") {
-        "unicycle" => {
-            let m = Unicycle::paper();
-            let d = match sc.design.as_deref().unwrap_or("full-state") {
-                "full-state" => UnicycleDesign::full_state(m),
-                "paper" => UnicycleDesign::paper(m).with_smoothing(sc.smoothing.unwrap_or(0.0))?,
-                "quadratic" => UnicycleDesign::quadratic(m),
-                other => bail!("unknown design `{other}` (expected full-state, paper, quadratic)"),
-            };
-            execute(&Ocp::new(d, n)?, &sc, 0.1, &x0, &args.out)
-        }
-        "car" => {
-            let form = car_form(sc.design.as_deref().unwrap_or("curvature"))?;
-            let d = CarDesign::new(CarLike::unit()).with_terminal_form(form);
-            // δ = T/N by default: the shifted plan is then exactly the
-            // proof's candidate (with δ = 0.1 the resampled candidate lets
-            // the car postpone its manoeuvre at every step).
-            let ocp = Ocp::new(d, n)?;
-            let h = ocp.interval_length();
-            execute(&ocp, &sc, h, &x0, &args.out)
-        }
-        other => bail!("unknown model `{other}` (expected unicycle, car)"),
+    let resolved = sc.resolve()?;
+    match &resolved.system {
+        System::Unicycle(ocp) => execute(ocp, &sc, &resolved, &args.out),
+        System::Car(ocp) => execute(ocp, &sc, &resolved, &args.out),
     }
 }
 

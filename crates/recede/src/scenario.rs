@@ -1,0 +1,349 @@
+//! Scenarios: one closed-loop run of the paper's unicycle or car, described
+//! by a TOML file or the `recede run` flags (the same fields), checked
+//! field by field before anything is built — a wrong field is an error that
+//! names it and its value, never a panic or a silently replaced default.
+//!
+//! ```
+//! use recede::scenario::{Scenario, System};
+//! let sc = Scenario::from_toml("model = \"car\"\nx0 = [0.0, 2.0, 3.14159]\nduration = 5.0\n").unwrap();
+//! let resolved = sc.resolve().unwrap();
+//! // The car samples at the grid step T/N by default.
+//! let System::Car(ocp) = &resolved.system else { panic!("not the car") };
+//! assert_eq!(resolved.settings.delta, ocp.interval_length());
+//!
+//! let err = Scenario::from_toml("model = \"car\"\nintervals = 0\n").unwrap().resolve().unwrap_err();
+//! assert_eq!(err.to_string(), "scenario field intervals = 0: N must be in 1..=100000");
+//! let err = Scenario::from_toml("modle = \"car\"\n").unwrap_err();
+//! assert!(err.to_string().starts_with("scenario line 1 (`modle = \"car\"`): unknown field `modle`"), "{err}");
+//! ```
+
+use clap::Args;
+use recede_models::design::{CarDesign, CarTerminalForm, UnicycleDesign};
+use recede_models::{CarLike, Unicycle};
+use recede_mpc::{MpcError, MpcSettings};
+use recede_ocp::{Ocp, OcpError, Transcription};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// A scenario: every field optional (defaults below), flags override the
+/// file.
+#[derive(Args, Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// `unicycle` (default) or `car`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub model: Option<String>,
+    /// Unicycle design: `full-state` (default), `paper` or `quadratic`; car:
+    /// `curvature` (default: S1 ∪ S2 as one branch parametrised by turning
+    /// angle and arc length) or `paper` (the five implicit branches, whose
+    /// S2 heading equality degenerates at the origin).
+    #[arg(long, allow_hyphen_values = true)]
+    pub design: Option<String>,
+    /// Smoothing parameter of the paper's unicycle costs (0 = exact).
+    #[arg(long, allow_hyphen_values = true)]
+    pub smoothing: Option<f64>,
+    /// Initial state, comma-separated (`x,y,theta`; default 1,1,0).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub x0: Option<Vec<f64>>,
+    /// `single-shooting`, `multiple-shooting` (default), `collocation`,
+    /// `collocation-radau<d>`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub transcription: Option<String>,
+    /// Solver backend: `ipopt` (default), `sqp`, `argmin-lbfgs`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub solver: Option<String>,
+    /// Number of intervals N (default 20).
+    #[arg(long, allow_hyphen_values = true)]
+    pub intervals: Option<usize>,
+    /// Sampling interval δ in seconds (default 0.1 for the unicycle, the
+    /// grid step T/N for the car).
+    #[arg(long, allow_hyphen_values = true)]
+    pub delta: Option<f64>,
+    /// Duration of the run in seconds (default 8).
+    #[arg(long, allow_hyphen_values = true)]
+    pub duration: Option<f64>,
+    /// Stop once ‖x‖ (angles wrapped) is at most this.
+    #[arg(long, allow_hyphen_values = true)]
+    pub stop_radius: Option<f64>,
+    /// Time budget per step as a fraction of δ; 0 for none (default 0.5).
+    #[arg(long, allow_hyphen_values = true)]
+    pub budget: Option<f64>,
+    /// Solve the first step without the budget (the initialisation a
+    /// controller computes before it starts).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub warm_up: Option<bool>,
+    /// Real-time iteration: cap each solve after the first at this many
+    /// iterations (3 with `--solver sqp`: three QPs per step).
+    #[arg(long, allow_hyphen_values = true)]
+    pub iterations_per_step: Option<usize>,
+}
+
+/// A scenario that cannot be read or does not make sense.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ScenarioError {
+    /// The TOML is malformed or has an unknown field or a wrong type.
+    #[error("scenario line {line} (`{text}`): {message}")]
+    Syntax {
+        /// 1-based line of the offending text.
+        line: usize,
+        /// That line, trimmed: it names the field and the value.
+        text: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A field's value is out of range or unknown.
+    #[error("scenario field {field} = {value}: {reason}")]
+    Invalid {
+        /// The field, as in the file (snake_case).
+        field: &'static str,
+        /// Its value as given.
+        value: String,
+        /// What it must be.
+        reason: String,
+    },
+}
+
+fn invalid(field: &'static str, value: impl ToString, reason: impl ToString) -> ScenarioError {
+    ScenarioError::Invalid {
+        field,
+        value: value.to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+/// The system a scenario runs: its OCP.
+#[derive(Debug, Clone)]
+pub enum System {
+    /// The paper's unicycle.
+    Unicycle(Ocp<UnicycleDesign>),
+    /// The paper's car.
+    Car(Ocp<CarDesign>),
+}
+
+/// A checked scenario, ready to run.
+#[derive(Debug, Clone)]
+pub struct ResolvedScenario {
+    /// The OCP.
+    pub system: System,
+    /// The initial state.
+    pub x0: Vec<f64>,
+    /// The loop's settings (validated against the horizon).
+    pub settings: MpcSettings,
+    /// The backend's name (one of [`crate::solver_names`]).
+    pub solver: String,
+}
+
+impl Scenario {
+    /// Parses TOML text; unknown fields and wrong types are errors with the
+    /// line they are on.
+    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
+        toml::from_str::<Scenario>(text).map_err(|e| {
+            // The line the error starts on (1-based), counted in bytes: a
+            // span need not fall on a character boundary.
+            let start = e.span().map_or(0, |s| s.start.min(text.len()));
+            let mut line = text.as_bytes()[..start]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count()
+                + 1;
+            // An error found at the end of the text (an unclosed array)
+            // belongs to the last line with something on it.
+            let lines: Vec<&str> = text.lines().collect();
+            while line > 1 && lines.get(line - 1).is_none_or(|l| l.trim().is_empty()) {
+                line -= 1;
+            }
+            let line_text = lines.get(line - 1).map_or("", |l| l.trim());
+            ScenarioError::Syntax {
+                line,
+                text: line_text.chars().take(80).collect(),
+                message: e.message().trim().replace('\n', "; "),
+            }
+        })
+    }
+
+    /// `self` with the fields `over` sets replaced.
+    pub fn overridden_by(self, over: Scenario) -> Scenario {
+        Scenario {
+            model: over.model.or(self.model),
+            design: over.design.or(self.design),
+            smoothing: over.smoothing.or(self.smoothing),
+            x0: over.x0.or(self.x0),
+            transcription: over.transcription.or(self.transcription),
+            warm_up: over.warm_up.or(self.warm_up),
+            iterations_per_step: over.iterations_per_step.or(self.iterations_per_step),
+            solver: over.solver.or(self.solver),
+            intervals: over.intervals.or(self.intervals),
+            delta: over.delta.or(self.delta),
+            duration: over.duration.or(self.duration),
+            stop_radius: over.stop_radius.or(self.stop_radius),
+            budget: over.budget.or(self.budget),
+        }
+    }
+
+    /// Checks every field and builds the OCP and the loop's settings.
+    pub fn resolve(&self) -> Result<ResolvedScenario, ScenarioError> {
+        let n = self.intervals.unwrap_or(20);
+        let system = match self.model.as_deref().unwrap_or("unicycle") {
+            "unicycle" => {
+                let m = Unicycle::paper();
+                let design = match self.design.as_deref().unwrap_or("full-state") {
+                    "full-state" => UnicycleDesign::full_state(m),
+                    "paper" => {
+                        let eps = self.smoothing.unwrap_or(0.0);
+                        UnicycleDesign::paper(m)
+                            .with_smoothing(eps)
+                            .map_err(|e| invalid("smoothing", eps, e))?
+                    }
+                    "quadratic" => UnicycleDesign::quadratic(m),
+                    other => {
+                        return Err(invalid(
+                            "design",
+                            other,
+                            "unknown for the unicycle (expected full-state, paper, quadratic)",
+                        ));
+                    }
+                };
+                System::Unicycle(Ocp::new(design, n).map_err(|e| ocp_error(e, n))?)
+            }
+            "car" => {
+                let form = match self.design.as_deref().unwrap_or("curvature") {
+                    "curvature" => CarTerminalForm::Curvature,
+                    "paper" => CarTerminalForm::Branches,
+                    other => {
+                        return Err(invalid(
+                            "design",
+                            other,
+                            "unknown for the car (expected curvature, paper)",
+                        ));
+                    }
+                };
+                let design = CarDesign::new(CarLike::unit()).with_terminal_form(form);
+                System::Car(Ocp::new(design, n).map_err(|e| ocp_error(e, n))?)
+            }
+            other => return Err(invalid("model", other, "unknown (expected unicycle, car)")),
+        };
+        let paper_unicycle =
+            matches!(system, System::Unicycle(_)) && self.design.as_deref() == Some("paper");
+        if self.smoothing.is_some() && !paper_unicycle {
+            return Err(invalid(
+                "smoothing",
+                self.smoothing.unwrap_or_default(),
+                "applies only to the unicycle's paper design",
+            ));
+        }
+        let (horizon, h, nx) = match &system {
+            System::Unicycle(o) => (o.horizon(), o.interval_length(), 3),
+            System::Car(o) => (o.horizon(), o.interval_length(), 3),
+        };
+        let x0 = self.x0.clone().unwrap_or_else(|| vec![1.0, 1.0, 0.0]);
+        if x0.len() != nx {
+            return Err(invalid(
+                "x0",
+                format!("{x0:?}"),
+                format!("needs {nx} entries (x, y, theta)"),
+            ));
+        }
+        if let Some(v) = x0.iter().find(|v| !v.is_finite()) {
+            return Err(invalid(
+                "x0",
+                format!("{x0:?}"),
+                format!("{v} is not finite"),
+            ));
+        }
+        let solver = self.solver.clone().unwrap_or_else(|| "ipopt".into());
+        if !crate::solver_names().contains(&solver.as_str()) {
+            return Err(invalid(
+                "solver",
+                &solver,
+                format!("unknown (available: {})", crate::solver_names().join(", ")),
+            ));
+        }
+        let transcription_name = self.transcription.as_deref().unwrap_or("multiple-shooting");
+        let transcription = Transcription::from_name(transcription_name)
+            .map_err(|e| invalid("transcription", transcription_name, e))?;
+        let default_delta = match &system {
+            // δ = T/N for the car: the shifted plan is then exactly the
+            // proof's candidate (with δ = 0.1 the resampled candidate lets
+            // the car postpone its manoeuvre at every step).
+            System::Car(_) => h,
+            System::Unicycle(_) => 0.1,
+        };
+        let budget_fraction = match self.budget {
+            Some(0.0) => None,
+            Some(b) if !(b.is_finite() && b > 0.0) => {
+                return Err(invalid("budget", b, "must be finite and >= 0 (0 for none)"));
+            }
+            Some(b) => Some(b),
+            None => Some(0.5),
+        };
+        let settings = MpcSettings {
+            delta: self.delta.unwrap_or(default_delta),
+            duration: self.duration.unwrap_or(8.0),
+            stop_radius: self.stop_radius,
+            transcription,
+            budget_fraction,
+            warm_up: self.warm_up.unwrap_or(false),
+            iterations_per_step: self.iterations_per_step,
+            ..MpcSettings::default()
+        };
+        settings.validate(horizon).map_err(|e| match e {
+            MpcError::InvalidSetting {
+                name,
+                value,
+                reason,
+            } => invalid(field_of(name), value, reason),
+            other => invalid("settings", "", other),
+        })?;
+        Ok(ResolvedScenario {
+            system,
+            x0,
+            settings,
+            solver,
+        })
+    }
+}
+
+/// The scenario field a loop setting comes from.
+fn field_of(setting: &'static str) -> &'static str {
+    match setting {
+        "budget_fraction" => "budget",
+        other => other,
+    }
+}
+
+fn ocp_error(e: OcpError, n: usize) -> ScenarioError {
+    match e {
+        OcpError::InvalidParameter {
+            name: "intervals",
+            reason,
+            ..
+        } => invalid("intervals", n, reason),
+        other => invalid("intervals", n, other),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_override_the_file_field_by_field() {
+        let file = Scenario::from_toml("model = \"car\"\nduration = 3.0\n").unwrap();
+        let flags = Scenario {
+            duration: Some(1.0),
+            ..Scenario::default()
+        };
+        let sc = file.overridden_by(flags);
+        assert_eq!(sc.model.as_deref(), Some("car"));
+        assert_eq!(sc.duration, Some(1.0));
+    }
+
+    #[test]
+    fn defaults_resolve_to_the_unicycle() {
+        let r = Scenario::default().resolve().unwrap();
+        assert!(matches!(r.system, System::Unicycle(_)));
+        assert_eq!(r.x0, vec![1.0, 1.0, 0.0]);
+        assert_eq!(r.settings.delta, 0.1);
+        assert_eq!(r.settings.budget_fraction, Some(0.5));
+    }
+}
