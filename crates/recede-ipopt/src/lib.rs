@@ -17,4 +17,4 @@ mod settings;
 mod solver;
 
 pub use settings::{HessianMode, IpoptSettings, MuStrategy, OptionValue};
-pub use solver::IpoptSolver;
+pub use solver::{IpoptSolver, live_problems};

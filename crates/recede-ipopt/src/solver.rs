@@ -4,7 +4,7 @@ use std::ffi::CString;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use recede_ipopt_sys as sys;
@@ -266,14 +266,38 @@ extern "C" fn intermediate(
 /// Frees the Ipopt problem on every path.
 struct Problem(sys::IpoptProblem);
 
+/// Ipopt problems created and not yet freed, in this process.
+static LIVE_PROBLEMS: AtomicUsize = AtomicUsize::new(0);
+
+/// How many Ipopt problems are alive (created, not yet freed): 0 between
+/// solves, whatever way the last solve ended — the leak check of the
+/// tests (`tests/no_leaks.rs`).
+///
+/// ```
+/// use recede_ipopt::{IpoptSolver, live_problems};
+/// use recede_nlp::{examples::Hs071, Solver};
+/// IpoptSolver::default().solve(&mut Hs071::new(), None).unwrap();
+/// assert_eq!(live_problems(), 0);
+/// ```
+pub fn live_problems() -> usize {
+    LIVE_PROBLEMS.load(Ordering::SeqCst)
+}
+
 impl Drop for Problem {
     fn drop(&mut self) {
         // SAFETY: created by CreateIpoptProblem, freed exactly once here.
         unsafe { sys::FreeIpoptProblem(self.0) };
+        LIVE_PROBLEMS.fetch_sub(1, Ordering::SeqCst);
     }
 }
 
 impl Problem {
+    /// Owns `raw`, a non-null problem from CreateIpoptProblem.
+    fn new(raw: sys::IpoptProblem) -> Self {
+        LIVE_PROBLEMS.fetch_add(1, Ordering::SeqCst);
+        Self(raw)
+    }
+
     fn set(&self, name: &str, value: &OptionValue) -> Result<(), SolveError> {
         let bad = |reason: &str| SolveError::InvalidSetting {
             name: name.to_string(),
@@ -493,7 +517,7 @@ impl Solver for IpoptSolver {
                 message: "CreateIpoptProblem returned null".into(),
             });
         }
-        let problem = Problem(raw);
+        let problem = Problem::new(raw);
         for (name, value) in self.options(use_multipliers) {
             problem.set(name, &value)?;
         }
