@@ -70,12 +70,13 @@ fn run(step: &str, mut cmd: Command) -> Result<()> {
 /// Crates that link the system Ipopt (left out by `--no-ipopt`);
 /// `recede-clarabel` and `recede-argmin` do only in their tests, which
 /// compare with Ipopt.
-const IPOPT_CRATES: [&str; 5] = [
+const IPOPT_CRATES: [&str; 6] = [
     "recede-ipopt-sys",
     "recede-ipopt",
     "recede-clarabel",
     "recede-argmin",
     "recede-benches",
+    "recede-fuzz",
 ];
 
 fn test(no_ipopt: bool) -> Result<()> {
