@@ -7,7 +7,7 @@ use std::f64::consts::PI;
 
 use recede_models::design::{Design, QuadraticDesign};
 use recede_models::{BoxBounds, DoubleIntegrator, ModelError};
-use recede_nlp::{Nlp, NlpProblemData};
+use recede_nlp::{EvalError, Nlp, NlpProblemData};
 use recede_ocp::{Obstacle, Ocp, OcpError, OcpNlp, Transcription, paper};
 
 fn objective_and_violation(nlp: &mut OcpNlp<'_, impl Design>, z: &[f64]) -> (f64, f64) {
@@ -145,6 +145,49 @@ fn re_targeting_keeps_the_structure() {
             .starts_with("terminal S3 upper ineq")
     );
     assert_eq!(nlp.constraint_label(0), "collocation[0][0].x");
+}
+
+/// Regression (found by the `nlp_eval` fuzzer, session 5): a callback given
+/// a point or buffer of the wrong length indexed out of bounds and panicked;
+/// it is an `EvalError::Length` naming the argument, in every transcription.
+#[test]
+fn callbacks_reject_buffers_of_the_wrong_length() {
+    let ocp = paper::car(4).unwrap();
+    for t in [
+        Transcription::SingleShooting,
+        Transcription::MultipleShooting,
+        Transcription::COLLOCATION,
+    ] {
+        let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &[0.0, 2.0, PI]).unwrap();
+        let d = NlpProblemData::read(&nlp).unwrap();
+        let (n, m) = (d.dims.n, d.dims.m);
+        let z = d.z0.clone();
+        let length = |e: Result<(), EvalError>, what: &str| {
+            assert!(
+                matches!(e, Err(EvalError::Length { what: w, .. }) if w == what),
+                "{t:?} {what}: {e:?}"
+            );
+        };
+        length(nlp.objective(&z[..n - 1]).map(|_| ()), "z");
+        length(nlp.gradient(&z, &mut vec![0.0; n + 1]), "gradient");
+        length(
+            nlp.constraints(&z, &mut vec![0.0; m.saturating_sub(1)]),
+            "constraints",
+        );
+        length(
+            nlp.jacobian_values(&z[..1], &mut vec![0.0; d.dims.nnz_jacobian]),
+            "z",
+        );
+        length(nlp.jacobian_values(&z, &mut []), "jacobian");
+        length(
+            nlp.hessian_values(&z, 1.0, &[], &mut vec![0.0; d.dims.nnz_hessian]),
+            "lambda",
+        );
+        length(
+            nlp.hessian_values(&z, 1.0, &vec![0.0; m], &mut []),
+            "hessian",
+        );
+    }
 }
 
 #[test]
