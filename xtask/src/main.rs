@@ -1,13 +1,15 @@
 //! Project automation. `cargo xtask test` runs exactly what CI runs;
 //! `cargo xtask paper` prints the Theorem 1 checks of the paper's designs;
 //! `cargo xtask bench` runs the bench matrix into `docs/src/results`;
-//! `cargo xtask docs` builds the docs site with the API reference.
+//! `cargo xtask docs` builds the docs site with the API reference;
+//! `cargo xtask fuzz` and `cargo xtask reliability` run issue #8's checks.
 
 use std::process::{Command, ExitCode};
 
 use anyhow::{Context, Result, bail};
 
 mod docs;
+mod reliability;
 mod system;
 
 fn main() -> ExitCode {
@@ -17,6 +19,12 @@ fn main() -> ExitCode {
         Some("paper") => paper(),
         Some("bench") => bench(&args[1..]),
         Some("docs") => docs::build(args.iter().any(|a| a == "--check")),
+        Some("fuzz") => reliability::FuzzOptions::parse(&args[1..])
+            .and_then(|o| reliability::fuzz(&o))
+            .map(|_| ()),
+        Some("reliability") => {
+            reliability::FuzzOptions::parse(&args[1..]).and_then(|o| reliability::reliability(&o))
+        }
         Some("-h" | "--help") | None => {
             print_help();
             Ok(())
@@ -48,7 +56,13 @@ fn print_help() {
          docs    the docs site: mdBook (docs/) into docs/book, the API reference (rustdoc) into\n          \
          docs/book/api; installs mdbook 0.4 with cargo install when it is missing\n          \
          --check: fail on broken local links or images, and render the results page in headless\n          \
-         Chromium (installed when missing and possible) to docs/book/benchmarks.png"
+         Chromium (installed when missing and possible) to docs/book/benchmarks.png\n  \
+         fuzz    the fuzz targets (crates/recede-fuzz) for a bounded time: cargo-fuzz (libFuzzer) where\n          \
+         nightly and cargo-fuzz are installed, else proptest; keeps and minimises fuzz/corpus, copies\n          \
+         crashes to fuzz/regressions (replayed by the tests) and fails on one\n          \
+         --seconds N (each target, default 60), --targets a,b, --proptest\n  \
+         reliability  bad inputs, fault injection, leak checks (valgrind), concurrency, interruption and\n          \
+         the fuzzers (same options), counted into docs/src/results/reliability.md"
     );
 }
 

@@ -42,7 +42,11 @@ impl Nlp for Flaky {
     }
     fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
         // Infeasible: z in [2, 3] and in [-1, 1].
-        let (l0, u0) = if self.infeasible { (2.0, 3.0) } else { (-1.0, 1.0) };
+        let (l0, u0) = if self.infeasible {
+            (2.0, 3.0)
+        } else {
+            (-1.0, 1.0)
+        };
         l.copy_from_slice(&[l0, -1.0]);
         u.copy_from_slice(&[u0, 1.0]);
     }

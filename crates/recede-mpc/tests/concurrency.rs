@@ -29,10 +29,22 @@ fn solvers_and_loops_are_send() {
 /// The runs: (backend, transcription, start).
 const RUNS: [(&str, Transcription, [f64; 3]); 5] = [
     ("ipopt", Transcription::MultipleShooting, [1.0, 1.0, 0.0]),
-    ("ipopt", Transcription::MultipleShooting, [2.0, -1.0, std::f64::consts::PI]),
+    (
+        "ipopt",
+        Transcription::MultipleShooting,
+        [2.0, -1.0, std::f64::consts::PI],
+    ),
     ("sqp", Transcription::MultipleShooting, [1.0, 1.0, 0.0]),
-    ("sqp", Transcription::MultipleShooting, [-1.0, 0.5, std::f64::consts::FRAC_PI_2]),
-    ("argmin-lbfgs", Transcription::SingleShooting, [1.0, 1.0, 0.0]),
+    (
+        "sqp",
+        Transcription::MultipleShooting,
+        [-1.0, 0.5, std::f64::consts::FRAC_PI_2],
+    ),
+    (
+        "argmin-lbfgs",
+        Transcription::SingleShooting,
+        [1.0, 1.0, 0.0],
+    ),
 ];
 
 fn closed_loop(ocp: &Ocp<UnicycleDesign>, k: usize) -> MpcRun {
