@@ -50,7 +50,8 @@ pub fn build(check: bool) -> Result<()> {
         "xtask: docs: docs/book/index.html (API reference in docs/book/api/recede/index.html)"
     );
     if check {
-        check_links(Path::new("docs/book"))?;
+        let images = check_links(Path::new("docs/book"))?;
+        check_images_decode(&images)?;
         screenshot(
             Path::new("docs/book/benchmarks.html"),
             Path::new("docs/book/benchmarks.png"),
@@ -76,10 +77,12 @@ fn copy_dir(from: &Path, to: &Path) -> Result<()> {
 
 /// Local `href`/`src` targets of the book's pages (not the API reference,
 /// which rustdoc checks itself) that do not exist; fails listing them.
-fn check_links(book: &Path) -> Result<()> {
+/// Returns the images the pages show (resolved, each once).
+fn check_links(book: &Path) -> Result<Vec<PathBuf>> {
     let mut pages = Vec::new();
     collect_html(book, &book.join("api"), &mut pages)?;
     let (mut checked, mut broken) = (0, Vec::new());
+    let mut images = std::collections::BTreeSet::new();
     for page in &pages {
         let html =
             std::fs::read_to_string(page).with_context(|| format!("reading {}", page.display()))?;
@@ -88,6 +91,8 @@ fn check_links(book: &Path) -> Result<()> {
             let resolved = page.parent().unwrap_or(book).join(&target);
             if !resolved.exists() {
                 broken.push(format!("{}: {target}", page.display()));
+            } else if is_image(&target) {
+                images.insert(std::fs::canonicalize(&resolved)?);
             }
         }
     }
@@ -102,6 +107,95 @@ fn check_links(book: &Path) -> Result<()> {
         "xtask: docs --check: {} pages, {checked} local links and images, none broken",
         pages.len()
     );
+    Ok(images.into_iter().collect())
+}
+
+fn is_image(target: &str) -> bool {
+    let t = target.to_ascii_lowercase();
+    [".svg", ".png", ".jpg", ".jpeg", ".gif", ".webp"]
+        .iter()
+        .any(|e| t.ends_with(e))
+}
+
+/// The flags headless Chromium needs here: no sandbox as root, no
+/// background networking on a closed network, a fresh profile.
+fn chromium_command(profile: &Path) -> Result<Command> {
+    let chromium = system::ensure_chromium()?;
+    let mut cmd = Command::new(chromium);
+    cmd.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+    ]);
+    cmd.arg(format!("--user-data-dir={}", profile.display()));
+    // Chromium logs D-Bus errors on a machine without a session bus.
+    cmd.stderr(std::process::Stdio::null());
+    Ok(cmd)
+}
+
+/// Every image the book shows, decoded by Chromium: a page of `<img>`
+/// elements whose `decode()` promises write each result into the DOM,
+/// dumped after the scripts ran. A file that exists but is not a valid
+/// image (a truncated SVG, a PNG that is text) fails here.
+fn check_images_decode(images: &[PathBuf]) -> Result<()> {
+    let mut html = String::from(
+        "<!doctype html><meta charset=utf-8><body><pre id=out></pre><script>\nconst srcs = [",
+    );
+    for p in images {
+        html.push_str(&format!("\"file://{}\",", p.display()));
+    }
+    html.push_str(
+        "];\nPromise.all(srcs.map(s => { const i = new Image(); i.src = s;\n  \
+         return i.decode().then(() => `ok ${i.naturalWidth}x${i.naturalHeight} ${s}`,\n    \
+         () => `broken ${s}`); }))\n\
+         .then(r => { document.getElementById('out').textContent = 'done\\n' + r.join('\\n'); });\n\
+         </script>",
+    );
+    let dir = std::env::temp_dir().join(format!("recede-image-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let page = dir.join("images.html");
+    std::fs::write(&page, html)?;
+    let mut cmd = chromium_command(&dir.join("profile"))?;
+    cmd.args([
+        "--allow-file-access-from-files",
+        "--virtual-time-budget=20000",
+        "--dump-dom",
+    ]);
+    cmd.arg(format!("file://{}", page.display()));
+    let out = cmd.output().context("could not start Chromium")?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let dom = String::from_utf8_lossy(&out.stdout);
+    if !dom.contains("done") {
+        bail!(
+            "Chromium did not finish decoding the book's images (status {})",
+            out.status
+        );
+    }
+    let broken: Vec<&str> = dom.lines().filter(|l| l.starts_with("broken ")).collect();
+    let ok = dom.lines().filter(|l| l.starts_with("ok ")).count();
+    let empty: Vec<&str> = dom
+        .lines()
+        .filter(|l| l.starts_with("ok 0x") || l.contains("x0 "))
+        .collect();
+    if !broken.is_empty() || !empty.is_empty() || ok != images.len() {
+        bail!(
+            "{} of {} images did not decode in Chromium:\n  {}",
+            images.len() - ok + empty.len(),
+            images.len(),
+            broken
+                .iter()
+                .chain(&empty)
+                .copied()
+                .collect::<Vec<_>>()
+                .join("\n  ")
+        );
+    }
+    eprintln!("xtask: docs --check: {ok} images decoded by Chromium, none broken or empty");
     Ok(())
 }
 
@@ -148,35 +242,20 @@ fn local_targets(html: &str) -> Vec<String> {
     out
 }
 
-/// Renders `page` in headless Chromium to `png` (the flags this machine
-/// needs: no sandbox as root, no background networking on a closed
-/// network, a fresh profile).
+/// Renders `page` in headless Chromium to `png`.
 fn screenshot(page: &Path, png: &Path) -> Result<()> {
-    let chromium = system::ensure_chromium()?;
     let page =
         std::fs::canonicalize(page).with_context(|| format!("{} missing", page.display()))?;
     let png_abs = std::env::current_dir()?.join(png);
     let profile = std::env::temp_dir().join(format!("recede-chromium-{}", std::process::id()));
-    let mut cmd = Command::new(chromium);
+    let mut cmd = chromium_command(&profile)?;
     cmd.args([
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
         "--hide-scrollbars",
         "--window-size=1280,2400",
         "--virtual-time-budget=5000",
     ]);
-    cmd.arg(format!("--user-data-dir={}", profile.display()));
     cmd.arg(format!("--screenshot={}", png_abs.display()));
     cmd.arg(format!("file://{}", page.display()));
-    // Chromium logs D-Bus errors on a machine without a session bus; the
-    // screenshot's existence is the test.
-    cmd.stderr(std::process::Stdio::null());
     run("render the results page", cmd)?;
     let _ = std::fs::remove_dir_all(&profile);
     let size = std::fs::metadata(&png_abs).map(|m| m.len()).unwrap_or(0);
