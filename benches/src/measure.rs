@@ -360,6 +360,7 @@ fn closed_loop<D: Design>(
         iterations_per_step: backend_of(job.solver).1,
         ..MpcSettings::default()
     };
+    let delta = mpc_settings.delta;
     let mut mpc = Mpc::new(ocp, solver(job.solver, settings, None)?, mpc_settings)?;
     let run = mpc.run(&job.x0)?;
     let mut times: Vec<f64> = run.steps.iter().map(|s| s.solve_ms).collect();
@@ -386,6 +387,7 @@ fn closed_loop<D: Design>(
             step_ms_p95: p95,
             step_ms_max: max,
             failed_solves: run.fallbacks(),
+            delta_s: Some(delta),
         }),
     }])
 }

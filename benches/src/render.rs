@@ -180,24 +180,31 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
     writeln!(out, "## Closed loop\n")?;
     writeln!(
         out,
-        "δ = {} s, {} s simulated, solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`); step times are the wall time of a step's solves. `real-time factor` = step time / δ.\n",
+        "δ = {} s for the unicycle, T/N for the car (each row's δ is in its own column), {} s simulated (the car 20 s), solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`); step times are the wall time of a step's solves. `real-time factor` = step time / the row's δ.\n",
         s.delta, s.duration_s, s.budget_fraction
     )?;
     writeln!(
         out,
-        "| model | start | transcription | solver | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | total cost |"
+        "| model | start | transcription | solver | δ (s) | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | total cost |"
     )?;
-    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for r in &results.records {
         let Some(c) = &r.closed_loop else { continue };
+        // Files from before delta_s was kept: the settings' δ (wrong for
+        // the car, which samples at T/N — said with a mark).
+        let (delta, mark) = match c.delta_s {
+            Some(d) => (d, ""),
+            None => (s.delta, " (?)"),
+        };
         writeln!(
             out,
-            "| {}/{} | {} | {} | {} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {:.4} |",
+            "| {}/{} | {} | {} | {} | {:.3}{mark} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {:.4} |",
             r.model,
             r.variant,
             x0(r),
             r.transcription,
             r.solver,
+            delta,
             if c.converged { "yes" } else { "no" },
             c.time_to_ball_s
                 .map_or("never".to_string(), |t| format!("{t:.1}")),
@@ -205,8 +212,8 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
             ms(c.step_ms_median),
             ms(c.step_ms_p95),
             ms(c.step_ms_max),
-            c.step_ms_median / (1e3 * s.delta),
-            c.step_ms_max / (1e3 * s.delta),
+            c.step_ms_median / (1e3 * delta),
+            c.step_ms_max / (1e3 * delta),
             c.failed_solves,
             c.steps,
             c.total_cost,
@@ -380,7 +387,10 @@ pub fn closed_loop_plot(results: &Results, path: &Path) -> Result<(), Error> {
             BLACK.stroke_width(1),
         ))
         .map_err(err)?
-        .label(format!("budget {budget:.0} ms"))
+        .label(format!(
+            "budget {budget:.0} ms (δ = {} s; the car's: {} T/N)",
+            results.settings.delta, results.settings.budget_fraction
+        ))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
     let solvers: Vec<&str> = {
         let mut s: Vec<&str> = runs.iter().map(|r| r.0.solver.as_str()).collect();

@@ -123,6 +123,10 @@ pub struct ClosedLoopRecord {
     pub step_ms_max: f64,
     /// Steps whose solves failed or ran out of budget (a fallback applied).
     pub failed_solves: usize,
+    /// This run's sampling interval δ in seconds (the car samples at T/N,
+    /// not at the settings' δ); absent in files written before it was kept.
+    #[serde(default)]
+    pub delta_s: Option<f64>,
 }
 
 /// Median and nearest-rank 95th percentile of `v` (sorted in place).
