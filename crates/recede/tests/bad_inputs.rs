@@ -21,7 +21,7 @@ use recede::models::design::{CarDesign, Design, QuadraticDesign, UnicycleDesign}
 use recede::models::{BoxBounds, CarLike, Dynamics, KinematicBicycle, Unicycle};
 use recede::mpc::{Mpc, MpcSettings};
 use recede::nlp::examples::Hs071;
-use recede::nlp::{Solver, WarmStart};
+use recede::nlp::{EvalError, Nlp, NlpDims, Solver, WarmStart};
 use recede::ocp::{Ocp, OcpNlp, Transcription, paper, solve_ocp};
 use recede::scenario::Scenario;
 
@@ -127,6 +127,70 @@ impl Catalogue {
         }
         println!("{} bad inputs tried", self.outcomes.len());
         assert!(defects.is_empty(), "{}", defects.join("\n"));
+    }
+}
+
+/// Two variables, one constraint `z0 + z1`, one bound pair replaced.
+struct Misbounded {
+    variable: bool,
+    lower: f64,
+    upper: f64,
+}
+
+impl Nlp for Misbounded {
+    fn dims(&self) -> NlpDims {
+        NlpDims {
+            n: 2,
+            m: 1,
+            nnz_jacobian: 2,
+            nnz_hessian: 0,
+        }
+    }
+    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        l.fill(-1.0);
+        u.fill(1.0);
+        if self.variable {
+            (l[1], u[1]) = (self.lower, self.upper);
+        }
+    }
+    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        (l[0], u[0]) = if self.variable {
+            (-1.0, 1.0)
+        } else {
+            (self.lower, self.upper)
+        };
+    }
+    fn initial_point(&self, z: &mut [f64]) {
+        z.fill(0.0);
+    }
+    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
+        r.copy_from_slice(&[0, 0]);
+        c.copy_from_slice(&[0, 1]);
+    }
+    fn hessian_structure(&self, _r: &mut [usize], _c: &mut [usize]) {}
+    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
+        Ok(z[0] + z[1])
+    }
+    fn gradient(&mut self, _z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        g.fill(1.0);
+        Ok(())
+    }
+    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = z[0] + z[1];
+        Ok(())
+    }
+    fn jacobian_values(&mut self, _z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        v.fill(1.0);
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        _z: &[f64],
+        _s: f64,
+        _l: &[f64],
+        _v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        Ok(())
     }
 }
 
@@ -366,6 +430,25 @@ fn backends_reject_bad_settings_and_warm_starts_by_name() {
     ];
     for make in &backends {
         let name = make().name();
+        for (what, lower, upper, expected) in [
+            ("variable", 1.0, -1.0, &["variable bounds[1]", "[1, -1]"]),
+            ("variable", f64::NAN, 1.0, &["variable bounds[1]", "NaN"]),
+            ("constraint", 2.0, 1.0, &["constraint bounds[0]", "[2, 1]"]),
+        ] {
+            c.reject(
+                "backends",
+                format!("{name}: {what} bounds [{lower}, {upper}]"),
+                expected,
+                || {
+                    let mut nlp = Misbounded {
+                        variable: what == "variable",
+                        lower,
+                        upper,
+                    };
+                    make().solve(&mut nlp, None)
+                },
+            );
+        }
         for (field, value) in [
             ("tolerance", 0.0),
             ("tolerance", f64::NAN),
