@@ -12,16 +12,24 @@ use std::time::Duration;
 use recede_ipopt::{IpoptSettings, IpoptSolver, OptionValue, live_problems};
 use recede_nlp::{EvalError, Nlp, NlpDims, Solver, WarmStart};
 
-/// One variable, two constraint rows; its callbacks fail on demand.
+/// One variable, two constraint rows; its callbacks fail on demand (also
+/// the test problem of `tests/basics.rs`).
 #[derive(Default)]
-struct Flaky {
-    calls: usize,
-    nan_after: Option<usize>,
-    panic_after: Option<usize>,
-    cancel_after: Option<(usize, Arc<AtomicBool>)>,
-    infeasible: bool,
-    inverted: bool,
-    slow: bool,
+pub struct Flaky {
+    /// Objective evaluations so far.
+    pub calls: usize,
+    /// The objective returns a NaN error after this many calls.
+    pub nan_after: Option<usize>,
+    /// The objective panics after this many calls.
+    pub panic_after: Option<usize>,
+    /// The objective raises this cancel flag after this many calls.
+    pub cancel_after: Option<(usize, Arc<AtomicBool>)>,
+    /// `z ∈ [2, 3]` and `z ∈ [−1, 1]`.
+    pub infeasible: bool,
+    /// The variable's bounds are `[1, −1]`.
+    pub inverted: bool,
+    /// Each objective evaluation sleeps 5 ms.
+    pub slow: bool,
 }
 
 impl Nlp for Flaky {
@@ -109,6 +117,7 @@ impl Nlp for Flaky {
 }
 
 /// Runs every path; returns `(path, how it ended, live problems after)`.
+#[allow(dead_code)] // tests/basics.rs uses only Flaky
 pub fn run_every_path() -> Vec<(&'static str, String, usize)> {
     let mut out = Vec::new();
     let mut record = |path: &'static str, ended: String| out.push((path, ended, live_problems()));

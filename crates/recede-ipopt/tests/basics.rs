@@ -2,15 +2,11 @@
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use recede_ipopt::{HessianMode, IpoptSettings, IpoptSolver, OptionValue};
 use recede_nlp::examples::Hs071;
-use recede_nlp::{
-    CommonSettings, EvalError, Nlp, NlpDims, NlpProblemData, SolveError, Solver, Status, WarmStart,
-};
+use recede_nlp::{CommonSettings, Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
 
 #[test]
 fn hs071_reaches_the_known_optimum_with_consistent_multipliers() {
@@ -109,88 +105,10 @@ fn unknown_options_and_bad_values_are_rejected_by_name() {
     );
 }
 
-/// `min x² s.t. x >= 1 and x <= 0` (as two constraints): infeasible.
-/// With `fail`, the objective returns a NaN error or panics after some calls.
-#[derive(Default)]
-struct Tiny {
-    infeasible: bool,
-    nan_after: Option<usize>,
-    panic_after: Option<usize>,
-    cancel_after: Option<(usize, Arc<AtomicBool>)>,
-    calls: usize,
-}
-
-impl Nlp for Tiny {
-    fn dims(&self) -> NlpDims {
-        NlpDims {
-            n: 1,
-            m: 2,
-            nnz_jacobian: 2,
-            nnz_hessian: 1,
-        }
-    }
-    fn variable_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        l[0] = -10.0;
-        u[0] = 10.0;
-    }
-    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
-        l.copy_from_slice(&[1.0, f64::NEG_INFINITY]);
-        u.copy_from_slice(&[f64::INFINITY, if self.infeasible { 0.0 } else { 5.0 }]);
-    }
-    fn initial_point(&self, z: &mut [f64]) {
-        z[0] = 3.0;
-    }
-    fn jacobian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        r.copy_from_slice(&[0, 1]);
-        c.copy_from_slice(&[0, 0]);
-    }
-    fn hessian_structure(&self, r: &mut [usize], c: &mut [usize]) {
-        r[0] = 0;
-        c[0] = 0;
-    }
-    fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
-        self.calls += 1;
-        if self.nan_after.is_some_and(|k| self.calls > k) {
-            return Err(EvalError::NonFinite {
-                what: "objective",
-                index: 0,
-                value: f64::NAN,
-            });
-        }
-        if self.panic_after.is_some_and(|k| self.calls > k) {
-            panic!("model blew up at call {}", self.calls);
-        }
-        if let Some((k, flag)) = &self.cancel_after {
-            if self.calls > *k {
-                flag.store(true, Ordering::Relaxed);
-            }
-        }
-        Ok((z[0] - 0.2) * (z[0] - 0.2) + (z[0] * 3.0).sin())
-    }
-    fn gradient(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        g[0] = 2.0 * (z[0] - 0.2) + 3.0 * (z[0] * 3.0).cos();
-        Ok(())
-    }
-    fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
-        g[0] = z[0];
-        g[1] = z[0];
-        Ok(())
-    }
-    fn jacobian_values(&mut self, _z: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
-        v.copy_from_slice(&[1.0, 1.0]);
-        Ok(())
-    }
-    fn hessian_values(
-        &mut self,
-        z: &[f64],
-        s: f64,
-        _l: &[f64],
-        v: &mut [f64],
-    ) -> Result<(), EvalError> {
-        v[0] = s * (2.0 - 9.0 * (z[0] * 3.0).sin());
-        Ok(())
-    }
-}
+/// The failing-on-demand problem of `examples/every_path.rs`.
+#[path = "../examples/every_path.rs"]
+mod every_path;
+use every_path::Flaky as Tiny;
 
 #[test]
 fn an_infeasible_problem_returns_the_infeasible_status() {

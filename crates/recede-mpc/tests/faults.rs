@@ -9,7 +9,7 @@
 
 use std::io::Write;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use recede_argmin::AugLagSolver;
@@ -180,13 +180,32 @@ fn a_stalled_solver_runs_out_of_its_budget_and_falls_back() {
     report("ipopt: 60 ms stall at steps 2 and 5, 50 ms budget", &r, 10);
 }
 
-/// A user model that returns NaN while `poisoned` says so (the step counter
-/// decides), else the unicycle.
+/// A user model that misbehaves while `poisoned` says so of the step (a
+/// counter the test's observer advances): NaN in its right-hand side, or a
+/// panic; else the unicycle. `enabled: false` is the clean twin.
 struct FlakyUnicycle {
     inner: Unicycle,
     step: Arc<AtomicUsize>,
     poisoned: fn(usize) -> bool,
     enabled: bool,
+    panics: bool,
+}
+
+impl FlakyUnicycle {
+    fn new(
+        step: &Arc<AtomicUsize>,
+        poisoned: fn(usize) -> bool,
+        enabled: bool,
+        panics: bool,
+    ) -> Self {
+        Self {
+            inner: Unicycle::paper(),
+            step: step.clone(),
+            poisoned,
+            enabled,
+            panics,
+        }
+    }
 }
 
 impl Dynamics for FlakyUnicycle {
@@ -214,30 +233,32 @@ impl Dynamics for FlakyUnicycle {
     fn rhs<S: Scalar>(&self, t: S, x: &[S], u: &[S], dx: &mut [S]) {
         self.inner.rhs(t, x, u, dx);
         if self.enabled && (self.poisoned)(self.step.load(Ordering::Relaxed)) {
+            assert!(!self.panics, "the plant model broke");
             dx[1] = S::cst(f64::NAN);
         }
     }
 }
 
-fn flaky_ocp(
-    step: &Arc<AtomicUsize>,
-    poisoned: fn(usize) -> bool,
-) -> Ocp<QuadraticDesign<FlakyUnicycle>> {
-    let model = FlakyUnicycle {
-        inner: Unicycle::paper(),
-        step: step.clone(),
-        poisoned,
-        enabled: true,
-    };
-    let design = QuadraticDesign::new(
+fn quadratic(model: FlakyUnicycle) -> QuadraticDesign<FlakyUnicycle> {
+    QuadraticDesign::new(
         model,
         vec![1.0, 1.0, 1.0],
         vec![0.1, 0.1],
         vec![10.0, 10.0, 10.0],
         2.0,
     )
-    .unwrap();
-    Ocp::new(design, 10).unwrap()
+    .unwrap()
+}
+
+fn flaky_ocp(
+    step: &Arc<AtomicUsize>,
+    poisoned: fn(usize) -> bool,
+) -> Ocp<QuadraticDesign<FlakyUnicycle>> {
+    Ocp::new(
+        quadratic(FlakyUnicycle::new(step, poisoned, true, false)),
+        10,
+    )
+    .unwrap()
 }
 
 /// NaNs from the user's model inside the OCP (the plant is the clean
@@ -259,12 +280,7 @@ fn nans_from_a_user_model_are_survived_through_every_backend() {
         for (name, transcription) in backends() {
             let step = Arc::new(AtomicUsize::new(0));
             let ocp = flaky_ocp(&step, poisoned);
-            let clean = FlakyUnicycle {
-                inner: Unicycle::paper(),
-                step: step.clone(),
-                poisoned,
-                enabled: false,
-            };
+            let clean = FlakyUnicycle::new(&step, poisoned, false, false);
             let mut mpc = Mpc::new(&ocp, solver_named(name), settings(transcription, 1.2))
                 .unwrap()
                 .with_plant_model(clean)
@@ -295,59 +311,17 @@ fn nans_from_a_user_model_are_survived_through_every_backend() {
     }
 }
 
-/// A unicycle whose plant simulation fails from step 3 on, by NaN or by
-/// panic.
-struct BrokenPlant {
-    inner: Unicycle,
-    step: Arc<AtomicUsize>,
-    panics: bool,
-    armed: Arc<AtomicBool>,
-}
-
-impl Dynamics for BrokenPlant {
-    fn name(&self) -> &'static str {
-        "broken-plant"
-    }
-    fn nx(&self) -> usize {
-        3
-    }
-    fn nu(&self) -> usize {
-        2
-    }
-    fn state_names(&self) -> &'static [&'static str] {
-        self.inner.state_names()
-    }
-    fn input_names(&self) -> &'static [&'static str] {
-        self.inner.input_names()
-    }
-    fn input_bounds(&self) -> &BoxBounds {
-        self.inner.input_bounds()
-    }
-    fn rhs<S: Scalar>(&self, t: S, x: &[S], u: &[S], dx: &mut [S]) {
-        self.inner.rhs(t, x, u, dx);
-        if self.armed.load(Ordering::Relaxed) && self.step.load(Ordering::Relaxed) >= 3 {
-            assert!(!self.panics, "the plant model broke");
-            dx[0] = S::cst(f64::NAN);
-        }
-    }
-}
-
 /// A plant that fails stops the loop with a typed error that keeps every
 /// step recorded before it (nothing lost), by NaN and by panic.
 #[test]
 fn a_failing_plant_stops_the_loop_and_keeps_the_records() {
     for panics in [false, true] {
+        fn from_step_3(step: usize) -> bool {
+            step >= 3
+        }
         let step = Arc::new(AtomicUsize::new(0));
-        let make = |armed: bool| BrokenPlant {
-            inner: Unicycle::paper(),
-            step: step.clone(),
-            panics,
-            armed: Arc::new(AtomicBool::new(armed)),
-        };
-        let design =
-            QuadraticDesign::new(make(false), vec![1.0; 3], vec![0.1; 2], vec![10.0; 3], 2.0)
-                .unwrap();
-        let ocp = Ocp::new(design, 10).unwrap();
+        let make = |armed: bool| FlakyUnicycle::new(&step, from_step_3, armed, panics);
+        let ocp = Ocp::new(quadratic(make(false)), 10).unwrap();
         let mut mpc = Mpc::new(
             &ocp,
             Box::new(IpoptSolver::default()),
