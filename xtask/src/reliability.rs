@@ -118,9 +118,13 @@ pub fn fuzz(o: &FuzzOptions) -> Result<Value> {
             std::fs::create_dir_all(&artifacts)?;
             let before = files(&artifacts);
             eprintln!("xtask: fuzz {t} for {} s (libFuzzer)", o.seconds);
+            // New inputs go to the corpus (the first directory); the seeds,
+            // hand-written valid inputs, are read and never minimised away.
+            let seeds = root().join("fuzz/seeds").join(t);
             let out = nightly_fuzz()
                 .args(["run", "-O", t])
                 .arg(&corpus)
+                .args(seeds.is_dir().then_some(&seeds))
                 .args([
                     "--",
                     &format!("-max_total_time={}", o.seconds),

@@ -29,7 +29,8 @@ fn files(dir: &Path) -> Vec<PathBuf> {
 #[test]
 fn the_kept_corpus_and_every_regression_replay_without_a_panic() {
     for target in TARGETS {
-        let corpus = files(&fuzz_dir().join("corpus").join(target));
+        let mut corpus = files(&fuzz_dir().join("corpus").join(target));
+        corpus.extend(files(&fuzz_dir().join("seeds").join(target)));
         assert!(!corpus.is_empty(), "fuzz/corpus/{target} is empty");
         let regressions = files(&fuzz_dir().join("regressions").join(target));
         let (mut accepted, mut rejected) = (0, 0);
@@ -49,18 +50,21 @@ fn the_kept_corpus_and_every_regression_replay_without_a_panic() {
     }
 }
 
-/// The scenarios every seed of the corpus describes are accepted: the
-/// corpus starts from valid files (the fuzzer mutates from there).
+/// The scenario seeds (`fuzz/seeds/scenario`, which the corpus
+/// minimisation leaves alone) are valid files: the fuzzer mutates from
+/// accepted scenarios.
 #[test]
 fn the_scenario_seeds_are_valid() {
-    for name in [
-        "car.toml",
-        "unicycle_rti.toml",
-        "paper_smoothed.toml",
-        "car_paper.toml",
-    ] {
-        let data = std::fs::read(fuzz_dir().join("corpus/scenario").join(name)).unwrap();
-        assert_eq!(recede_fuzz::scenario(&data), Outcome::Accepted, "{name}");
+    let seeds = files(&fuzz_dir().join("seeds/scenario"));
+    assert!(seeds.len() >= 5, "{seeds:?}");
+    for path in seeds {
+        let data = std::fs::read(&path).unwrap();
+        assert_eq!(
+            recede_fuzz::scenario(&data),
+            Outcome::Accepted,
+            "{}",
+            path.display()
+        );
     }
 }
 
