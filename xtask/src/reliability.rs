@@ -414,6 +414,15 @@ fn s(v: &Value) -> String {
     }
 }
 
+/// A code span around `v`, with double backticks when it holds one.
+fn code(v: &str) -> String {
+    if v.contains('`') {
+        format!("`` {v} ``")
+    } else {
+        format!("`{v}`")
+    }
+}
+
 /// Markdown cell text: pipes escaped, one line.
 fn cell(v: &str) -> String {
     v.replace('|', "\\|").replace('\n', " ")
@@ -455,9 +464,9 @@ fn render(r: &Value) -> String {
     for b in bad {
         let _ = writeln!(
             md,
-            "| {} | `{}` | {} |",
+            "| {} | {} | {} |",
             s(&b["area"]),
-            cell(&s(&b["input"])),
+            code(&cell(&s(&b["input"]))),
             cell(&s(&b["message"]))
         );
     }

@@ -508,7 +508,9 @@ impl<'a, D: Design> Mpc<'a, D> {
             (None, Some(c)) if !candidate_is_guess => {
                 (PlanSource::FallbackShifted, Some(c), first_status)
             }
-            (None, None) if previous.is_some() => {
+            // No evaluable shift (and at most a guess): the previous plan
+            // itself, where it left off.
+            (None, _) if previous.is_some() => {
                 stale = previous;
                 (PlanSource::FallbackShifted, None, first_status)
             }
@@ -711,7 +713,9 @@ impl<'a, D: Design> Mpc<'a, D> {
             let Ok(z) = self.nlps[b].default_guess() else {
                 continue;
             };
-            if self.violation(b, &z) > self.settings.candidate_tolerance {
+            // NaN (a model that failed along the guess) is no feasibility.
+            let violation = self.violation(b, &z);
+            if violation.is_nan() || violation > self.settings.candidate_tolerance {
                 continue;
             }
             if let Ok(v) = self.nlps[b].objective(&z) {
