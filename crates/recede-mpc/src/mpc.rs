@@ -335,10 +335,16 @@ impl<'a, D: Design> Mpc<'a, D> {
         // Solve within the step's budget: every attempt gets what is left.
         let n_branches = self.nlps.len();
         let start = Instant::now();
-        let deadline = self
-            .settings
-            .budget_fraction
-            .map(|f| start + Duration::from_secs_f64(f * self.settings.delta));
+        // The warm-up (the first step, when set) has its own limit, if any.
+        let warm_up = self.settings.warm_up && i == 0;
+        let deadline = if warm_up {
+            self.settings.warm_up_limit
+        } else {
+            self.settings
+                .budget_fraction
+                .map(|f| f * self.settings.delta)
+        }
+        .map(|seconds| start + Duration::from_secs_f64(seconds));
         let mut best: Option<(usize, Vec<f64>, f64, String, Duals)> = None;
         let mut first_status: Option<String> = None;
         let (mut iterations, mut injected) = (0, 0);
@@ -368,7 +374,6 @@ impl<'a, D: Design> Mpc<'a, D> {
                     || design.branch_reachable(b, x, horizon)
             })
             .collect();
-        let unbudgeted = self.settings.warm_up && i == 0;
         // Real-time iteration caps the warm solves only.
         let full_iterations = *self
             .full_iterations
@@ -399,7 +404,7 @@ impl<'a, D: Design> Mpc<'a, D> {
                     Some(Fault::Error | Fault::Corrupt) => injected += 1,
                     None => {}
                 }
-                if let Some(d) = deadline.filter(|_| !unbudgeted) {
+                if let Some(d) = deadline {
                     let left = d.saturating_duration_since(Instant::now());
                     if left.is_zero() {
                         break;

@@ -21,6 +21,9 @@ pub struct MpcSettings {
     /// controller computes before it starts (the cold step tries every
     /// manoeuvre on every branch).
     pub warm_up: bool,
+    /// With `warm_up`, a limit on the first step's solves in seconds
+    /// (`None`, the default: none) — the controller's start-up bounded.
+    pub warm_up_limit: Option<f64>,
     /// Real-time iteration: on a step with a candidate, cap each solve at
     /// this many iterations (1 = one QP per step for the SQP), the plan
     /// usable if feasible and no worse than the candidate; cold steps solve
@@ -57,6 +60,7 @@ impl Default for MpcSettings {
             transcription: Transcription::MultipleShooting,
             budget_fraction: Some(0.5),
             warm_up: false,
+            warm_up_limit: None,
             iterations_per_step: None,
             plant: DormandPrinceSettings::default(),
             value_tolerance: 1e-6,
@@ -89,6 +93,11 @@ impl MpcSettings {
         if let Some(r) = self.stop_radius {
             if !(r.is_finite() && r >= 0.0) {
                 return bad("stop_radius", r, "must be finite and >= 0");
+            }
+        }
+        if let Some(s) = self.warm_up_limit {
+            if !(s.is_finite() && s > 0.0) {
+                return bad("warm_up_limit", s, "must be finite and > 0 (seconds)");
             }
         }
         if let Some(f) = self.budget_fraction {

@@ -317,6 +317,29 @@ fn model_mismatch_and_disturbances_are_survived_and_recorded() {
     assert!(r.final_norm() < 0.1 * start, "{:?}", r.final_state);
 }
 
+/// A warm-up limit bounds the first step: one of a microsecond has run out
+/// before the first solve could start (the cold step evaluates its guesses
+/// first), so no solve runs and the auxiliary strategy applies; the steps
+/// after it have no budget and solve.
+#[test]
+fn a_warm_up_limit_bounds_the_first_step() {
+    let ocp = paper::unicycle(20).unwrap();
+    let settings = MpcSettings {
+        duration: 0.5,
+        warm_up: true,
+        warm_up_limit: Some(1e-6),
+        ..untimed(Transcription::MultipleShooting)
+    };
+    let r = run(&ocp, settings, &[1.0, 1.0, 0.0]);
+    assert_eq!(r.steps[0].iterations, 0, "{:?}", r.steps[0]);
+    assert_eq!(r.steps[0].source, PlanSource::FallbackAuxiliary);
+    assert!(
+        r.steps[1..]
+            .iter()
+            .all(|s| !s.source.is_fallback() && s.iterations > 0)
+    );
+}
+
 #[test]
 fn bad_settings_and_states_are_errors() {
     let ocp = paper::unicycle(20).unwrap();

@@ -72,6 +72,10 @@ pub struct Scenario {
     /// controller computes before it starts).
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub warm_up: Option<bool>,
+    /// With `warm_up`, a limit on the first step's solves in seconds (none
+    /// by default).
+    #[arg(long, allow_hyphen_values = true)]
+    pub warm_up_limit: Option<f64>,
     /// Real-time iteration: cap each solve after the first at this many
     /// iterations (3 with `--solver sqp`: three QPs per step).
     #[arg(long, allow_hyphen_values = true)]
@@ -170,6 +174,7 @@ impl Scenario {
             x0: over.x0.or(self.x0),
             transcription: over.transcription.or(self.transcription),
             warm_up: over.warm_up.or(self.warm_up),
+            warm_up_limit: over.warm_up_limit.or(self.warm_up_limit),
             iterations_per_step: over.iterations_per_step.or(self.iterations_per_step),
             solver: over.solver.or(self.solver),
             intervals: over.intervals.or(self.intervals),
@@ -283,6 +288,7 @@ impl Scenario {
             transcription,
             budget_fraction,
             warm_up: self.warm_up.unwrap_or(false),
+            warm_up_limit: self.warm_up_limit,
             iterations_per_step: self.iterations_per_step,
             ..MpcSettings::default()
         };

@@ -589,6 +589,18 @@ fn the_closed_loop_rejects_bad_settings_and_states_by_name() {
     );
     c.reject(
         "mpc",
+        "warm_up_limit = NaN",
+        &["warm_up_limit", "NaN"],
+        || {
+            mpc(MpcSettings {
+                warm_up: true,
+                warm_up_limit: Some(f64::NAN),
+                ..base()
+            })
+        },
+    );
+    c.reject(
+        "mpc",
         "iterations_per_step = 0",
         &["iterations_per_step", "0"],
         || {
@@ -684,6 +696,10 @@ fn scenarios_reject_bad_fields_by_name() {
         ("budget = inf\n", &["budget", "inf"]),
         ("stop_radius = -1.0\n", &["stop_radius", "-1"]),
         ("iterations_per_step = 0\n", &["iterations_per_step", "0"]),
+        (
+            "warm_up = true\nwarm_up_limit = -2.0\n",
+            &["warm_up_limit", "-2"],
+        ),
         ("smoothing = 0.1\n", &["smoothing", "0.1"]),
         (
             "design = \"paper\"\nsmoothing = -0.1\n",
