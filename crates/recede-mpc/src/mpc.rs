@@ -4,7 +4,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
 use recede_models::design::{
-    Design, Segment, TerminalSet, plan_average, simulate_plan_with_cost_on, truncate_plan,
+    Design, Segment, TerminalSet, plan_average, simulate_plan_with_cost_on, skip_plan,
+    truncate_plan,
 };
 use recede_models::integrate::DormandPrince;
 use recede_models::{Dynamics, ModelError};
@@ -765,22 +766,4 @@ impl<'a, D: Design> Mpc<'a, D> {
             Err(p) => Err(MpcError::PlantPanicked(panic_message(&*p))),
         }
     }
-}
-
-/// `plan` from time `offset` on (its first `offset` seconds dropped).
-fn skip_plan(plan: &[Segment], offset: f64) -> Vec<Segment> {
-    let mut left = offset;
-    let mut out = Vec::with_capacity(plan.len());
-    for s in plan {
-        if left >= s.duration {
-            left -= s.duration;
-            continue;
-        }
-        out.push(Segment {
-            duration: s.duration - left,
-            control: s.control.clone(),
-        });
-        left = 0.0;
-    }
-    out
 }

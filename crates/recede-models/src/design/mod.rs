@@ -20,7 +20,7 @@ mod unicycle;
 pub use car::{CarBranch, CarDesign, CarTerminalForm, CarTerminalSet};
 pub use plan::{
     Segment, plan_average, plan_cost, simulate_plan, simulate_plan_with_cost,
-    simulate_plan_with_cost_on, truncate_plan,
+    simulate_plan_with_cost_on, skip_plan, truncate_plan,
 };
 pub use quadratic::{FreeTerminalSet, QuadraticDesign};
 pub use unicycle::{UnicycleCost, UnicycleDesign, UnicycleTerminalSet, heading_error, phi};

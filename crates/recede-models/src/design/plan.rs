@@ -34,6 +34,35 @@ pub fn truncate_plan(plan: &[Segment], horizon: f64) -> Vec<Segment> {
     out
 }
 
+/// `plan` from time `offset` on: its first `offset` seconds dropped (the
+/// segment across `offset` shortened) — a plan picked up where it left off.
+///
+/// ```
+/// use recede_models::design::{skip_plan, Segment};
+/// let plan = [
+///     Segment { duration: 1.0, control: vec![1.0] },
+///     Segment { duration: 1.0, control: vec![-1.0] },
+/// ];
+/// let rest = skip_plan(&plan, 1.5);
+/// assert_eq!(rest, vec![Segment { duration: 0.5, control: vec![-1.0] }]);
+/// ```
+pub fn skip_plan(plan: &[Segment], offset: f64) -> Vec<Segment> {
+    let mut left = offset;
+    let mut out = Vec::with_capacity(plan.len());
+    for seg in plan {
+        if left >= seg.duration {
+            left -= seg.duration;
+            continue;
+        }
+        out.push(Segment {
+            duration: seg.duration - left,
+            control: seg.control.clone(),
+        });
+        left = 0.0;
+    }
+    out
+}
+
 /// The time average of `plan`'s controls over `[from, to)` (times from
 /// the plan's start), written into `u`; time past the plan's end counts as
 /// zero input. For convex `U` the average is admissible.
