@@ -1,0 +1,240 @@
+//! Small dense kernels on row-major slices, for the stage blocks (sizes
+//! 1–20): plain loops, no allocation, no dispatch. A Riccati stage of the
+//! unicycle (`nx = 3`, `nu = 2`) is a few hundred flops; at that size the
+//! fixed cost of a general kernel would dominate.
+
+/// `c[m×n] (+)= a[m×k] · b[k×n]`; `accumulate` adds to `c` instead of
+/// overwriting it.
+pub fn gemm_nn(
+    m: usize,
+    n: usize,
+    k: usize,
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+    accumulate: bool,
+) {
+    for i in 0..m {
+        let row = &mut c[i * n..(i + 1) * n];
+        if !accumulate {
+            row.fill(0.0);
+        }
+        for l in 0..k {
+            let ail = a[i * k + l];
+            if ail != 0.0 {
+                let brow = &b[l * n..(l + 1) * n];
+                for (cj, &bj) in row.iter_mut().zip(brow) {
+                    *cj += ail * bj;
+                }
+            }
+        }
+    }
+}
+
+/// `c[m×n] += aᵀ · b` with `a` stored `k×m` and `b` stored `k×n`.
+pub fn gemm_tn_acc(m: usize, n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    for l in 0..k {
+        let arow = &a[l * m..(l + 1) * m];
+        let brow = &b[l * n..(l + 1) * n];
+        for (i, &ali) in arow.iter().enumerate() {
+            if ali != 0.0 {
+                let row = &mut c[i * n..(i + 1) * n];
+                for (cj, &bj) in row.iter_mut().zip(brow) {
+                    *cj += ali * bj;
+                }
+            }
+        }
+    }
+}
+
+/// `y[m] (+)= a[m×n] · x`.
+pub fn gemv_n(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64], accumulate: bool) {
+    for (i, yi) in y.iter_mut().enumerate().take(m) {
+        let s: f64 = a[i * n..(i + 1) * n]
+            .iter()
+            .zip(x)
+            .map(|(p, q)| p * q)
+            .sum();
+        *yi = if accumulate { *yi + s } else { s };
+    }
+}
+
+/// `y[n] += a[m×n]ᵀ · x`.
+pub fn gemv_t_acc(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64]) {
+    for (i, &xi) in x.iter().enumerate().take(m) {
+        if xi != 0.0 {
+            for (yj, &aij) in y.iter_mut().zip(&a[i * n..(i + 1) * n]) {
+                *yj += aij * xi;
+            }
+        }
+    }
+}
+
+/// Cholesky factorisation in place: the lower triangle of `a` (n×n) becomes
+/// `L` with `L Lᵀ = a`, the strict upper triangle is zeroed. Fails (returns
+/// `false`, `a` partly overwritten) when a pivot is not above
+/// `relative_floor · max(1, a_jj)`: relative to its own diagonal entry, so
+/// that rows scaled up by an interior point's barrier terms do not make the
+/// others look singular.
+pub fn cholesky(n: usize, a: &mut [f64], relative_floor: f64) -> bool {
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        let floor = relative_floor * d.max(1.0);
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if d.is_nan() || d <= floor {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s / d;
+        }
+        for k in j + 1..n {
+            a[j * n + k] = 0.0;
+        }
+    }
+    true
+}
+
+/// Solves `L y = b` in place (`L` lower, row-major n×n).
+pub fn solve_lower(n: usize, l: &[f64], b: &mut [f64]) {
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * n + k] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+/// Solves `Lᵀ x = b` in place.
+pub fn solve_lower_transposed(n: usize, l: &[f64], b: &mut [f64]) {
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+/// `Y = L⁻¹ S` in place for `S` stored n×m (each column solved).
+pub fn solve_lower_matrix(n: usize, m: usize, l: &[f64], s: &mut [f64]) {
+    for i in 0..n {
+        let d = l[i * n + i];
+        for k in 0..i {
+            let lik = l[i * n + k];
+            if lik != 0.0 {
+                for j in 0..m {
+                    s[i * m + j] -= lik * s[k * m + j];
+                }
+            }
+        }
+        for j in 0..m {
+            s[i * m + j] /= d;
+        }
+    }
+}
+
+/// The smallest eigenvalue of the symmetric `a` (n×n), by cyclic Jacobi
+/// rotations on `work` (n×n). Used only when a factorisation fails, to
+/// size the regularisation.
+pub fn min_eigenvalue(n: usize, a: &[f64], work: &mut [f64]) -> f64 {
+    let w = &mut work[..n * n];
+    w.copy_from_slice(&a[..n * n]);
+    for _sweep in 0..50 {
+        let mut off = 0.0;
+        for p in 0..n {
+            for q in p + 1..n {
+                off += w[p * n + q] * w[p * n + q];
+            }
+        }
+        let scale: f64 = (0..n).map(|i| w[i * n + i] * w[i * n + i]).sum::<f64>() + off;
+        if off <= 1e-30 * scale.max(f64::MIN_POSITIVE) {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = w[p * n + q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let theta = (w[q * n + q] - w[p * n + p]) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..n {
+                    let (akp, akq) = (w[k * n + p], w[k * n + q]);
+                    w[k * n + p] = c * akp - s * akq;
+                    w[k * n + q] = s * akp + c * akq;
+                }
+                for k in 0..n {
+                    let (apk, aqk) = (w[p * n + k], w[q * n + k]);
+                    w[p * n + k] = c * apk - s * aqk;
+                    w[q * n + k] = s * apk + c * aqk;
+                }
+            }
+        }
+    }
+    (0..n).map(|i| w[i * n + i]).fold(f64::INFINITY, f64::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_spd_system() {
+        let a = [4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0];
+        let mut l = a;
+        assert!(cholesky(3, &mut l, 0.0));
+        let x = [1.0, -2.0, 0.5];
+        let mut b = [0.0; 3];
+        gemv_n(3, 3, &a, &x, &mut b, false);
+        solve_lower(3, &l, &mut b);
+        solve_lower_transposed(3, &l, &mut b);
+        for (p, q) in b.iter().zip(&x) {
+            assert!((p - q).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn cholesky_refuses_an_indefinite_matrix() {
+        let mut a = [1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky(2, &mut a, 0.0));
+    }
+
+    #[test]
+    fn jacobi_finds_the_smallest_eigenvalue() {
+        // Eigenvalues of [[2, 1], [1, 2]] are 1 and 3; of the 3×3 below
+        // (tridiagonal 2, −1): 2 − √2, 2, 2 + √2.
+        let mut w = [0.0; 9];
+        assert!((min_eigenvalue(2, &[2.0, 1.0, 1.0, 2.0], &mut w) - 1.0).abs() < 1e-14);
+        let t = [2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0];
+        assert!((min_eigenvalue(3, &t, &mut w) - (2.0 - 2f64.sqrt())).abs() < 1e-13);
+    }
+
+    #[test]
+    fn products_agree_with_their_definitions() {
+        let a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]; // 2×3
+        let b = [1.0, 0.0, -1.0, 2.0, 0.5, 1.0]; // 3×2
+        let mut c = [0.0; 4];
+        gemm_nn(2, 2, 3, &a, &b, &mut c, false);
+        assert_eq!(c, [1.0 - 2.0 + 1.5, 4.0 + 3.0, 4.0 - 5.0 + 3.0, 10.0 + 6.0]);
+        // aᵀ a (3×3) from a stored 2×3.
+        let mut g = [0.0; 9];
+        gemm_tn_acc(3, 3, 2, &a, &a, &mut g);
+        assert_eq!(g[0], 1.0 + 16.0);
+        assert_eq!(g[5], 2.0 * 3.0 + 5.0 * 6.0);
+        let mut y = [1.0, 1.0, 1.0];
+        gemv_t_acc(2, 3, &a, &[1.0, -1.0], &mut y);
+        assert_eq!(y, [1.0 - 3.0, 1.0 - 3.0, 1.0 - 3.0]);
+    }
+}

@@ -1,0 +1,899 @@
+//! The interior-point iteration (Mehrotra predictor–corrector) and its
+//! Newton systems, solved by a Riccati recursion over the stages.
+//!
+//! Every inequality `i` of stage `k` (finite box bounds and general
+//! constraint bounds, each side its own row `σ_i a_iᵀ v − d_i ≥ 0`) gets a
+//! slack `t_i ≥ 0` and a multiplier `λ_i ≥ 0`. Eliminating `Δt` and `Δλ`
+//! from the Newton system leaves an equality-constrained QP with the same
+//! stages: `Ĥ_k = H_k + D_kᵀ (Λ/T) D_k` and a modified gradient. Its
+//! solution is the Riccati recursion backward (`P_k`, the stage's reduced
+//! Hessian `R̃_k = R + BᵀP_{k+1}B` factored by Cholesky) and a forward
+//! sweep. The recursion needs `R̃_k ≻ 0` only, not `H_k ⪰ 0`: an indefinite
+//! Hessian whose reduced Hessian on the dynamics' null space is positive
+//! definite is solved with its own Newton step. Where a `R̃_k` is not
+//! positive definite, that stage alone gets the shift `δ I` that lifts its
+//! negative eigenvalues mirrored (see `factor_regularised`).
+//!
+//! Memory is sized once from the dimensions ([`RiccatiSolver::new`]); a
+//! solve allocates nothing.
+
+use crate::dense::{
+    cholesky, gemm_nn, gemm_tn_acc, gemv_n, gemv_t_acc, min_eigenvalue, solve_lower,
+    solve_lower_matrix, solve_lower_transposed,
+};
+use crate::dims::OcpQpDims;
+use crate::error::QpError;
+use crate::qp::{OcpQp, StageData};
+use crate::settings::RiccatiSettings;
+use crate::solution::{QpInfo, QpStatus, StageSolution};
+
+/// Slacks and multipliers of a warm start are lifted to at least this.
+const WARM_FLOOR: f64 = 1e-2;
+/// Pivots of a Cholesky factorisation at or below this fraction of their
+/// diagonal entry (a few hundred units of round-off) count as not positive.
+const PIVOT_FLOOR: f64 = 1e-13;
+/// Smallest step length before the iteration is declared stuck.
+const MIN_STEP: f64 = 1e-14;
+
+/// Per-stage memory: iterate, residuals, directions, Riccati factors.
+#[derive(Debug, Clone)]
+struct StageWork {
+    nx: usize,
+    nu: usize,
+    nv: usize,
+    ng: usize,
+    nx1: usize,
+    /// Inequality rows: box lower (nv), box upper (nv), general lower (ng),
+    /// general upper (ng).
+    ni: usize,
+    // Iterate.
+    v: Vec<f64>,
+    pi: Vec<f64>,
+    t: Vec<f64>,
+    lam: Vec<f64>,
+    /// 1 where the row's bound is finite, else 0.
+    mask: Vec<f64>,
+    // Residuals.
+    rv: Vec<f64>,
+    rb: Vec<f64>,
+    rd: Vec<f64>,
+    cv: Vec<f64>,
+    // Directions.
+    dv: Vec<f64>,
+    dpi: Vec<f64>,
+    dt: Vec<f64>,
+    dlam: Vec<f64>,
+    dt_aff: Vec<f64>,
+    dlam_aff: Vec<f64>,
+    rm: Vec<f64>,
+    // Riccati.
+    hh: Vec<f64>,
+    gg: Vec<f64>,
+    p: Vec<f64>,
+    pv: Vec<f64>,
+    l: Vec<f64>,
+    y: Vec<f64>,
+    yv: Vec<f64>,
+    pa: Vec<f64>,
+    pb: Vec<f64>,
+    m: Vec<f64>,
+    tmp: Vec<f64>,
+    /// `L₀` of `P₀` when `x_0` is free.
+    l0: Vec<f64>,
+    eig: Vec<f64>,
+    /// Scratch of one value per inequality row.
+    wni: Vec<f64>,
+    shift: f64,
+}
+
+impl StageWork {
+    fn new(dims: &OcpQpDims, k: usize) -> Self {
+        let (nx, nu, nv, ng) = (dims.nx(k), dims.nu(k), dims.nv(k), dims.ng(k));
+        let nx1 = if k < dims.horizon() {
+            dims.nx(k + 1)
+        } else {
+            0
+        };
+        let ni = 2 * nv + 2 * ng;
+        let z = |len: usize| vec![0.0; len];
+        let big = nu.max(nx).max(1);
+        Self {
+            nx,
+            nu,
+            nv,
+            ng,
+            nx1,
+            ni,
+            v: z(nv),
+            pi: z(nx),
+            t: z(ni),
+            lam: z(ni),
+            mask: z(ni),
+            rv: z(nv),
+            rb: z(nx1),
+            rd: z(ni),
+            cv: z(ng),
+            dv: z(nv),
+            dpi: z(nx),
+            dt: z(ni),
+            dlam: z(ni),
+            dt_aff: z(ni),
+            dlam_aff: z(ni),
+            rm: z(ni),
+            hh: z(nv * nv),
+            gg: z(nv),
+            p: z(nx * nx),
+            pv: z(nx),
+            l: z(nu * nu),
+            y: z(nu * nx),
+            yv: z(nu),
+            pa: z(nx1 * nx),
+            pb: z(nx1 * nu),
+            m: z(nx1),
+            tmp: z(nv.max(nx1).max(ng)),
+            l0: if k == 0 { z(nx * nx) } else { Vec::new() },
+            eig: z(2 * big * big),
+            wni: z(ni),
+            shift: 0.0,
+        }
+    }
+
+    /// The bound of inequality row `i`, as the `d_i` of `σ_i a_iᵀ v ≥ d_i`.
+    fn row_bound(&self, s: &StageData, i: usize) -> f64 {
+        let (nv, ng) = (self.nv, self.ng);
+        if i < nv {
+            s.lb[i]
+        } else if i < 2 * nv {
+            -s.ub[i - nv]
+        } else if i < 2 * nv + ng {
+            s.lg[i - 2 * nv]
+        } else {
+            -s.ug[i - 2 * nv - ng]
+        }
+    }
+
+    /// `σ_i a_iᵀ x` for every row, into `out` (`cx` is `C x`).
+    fn rows_times(&self, x: &[f64], cx: &[f64], out: &mut [f64]) {
+        let (nv, ng) = (self.nv, self.ng);
+        for i in 0..nv {
+            out[i] = x[i];
+            out[nv + i] = -x[i];
+        }
+        for j in 0..ng {
+            out[2 * nv + j] = cx[j];
+            out[2 * nv + ng + j] = -cx[j];
+        }
+    }
+
+    /// `out += Σ_i σ_i a_i w_i` (`Dᵀ w`).
+    fn add_rows_transposed(&self, s: &StageData, w: &[f64], out: &mut [f64], tmp: &mut [f64]) {
+        let (nv, ng) = (self.nv, self.ng);
+        for i in 0..nv {
+            out[i] += w[i] - w[nv + i];
+        }
+        if ng > 0 {
+            for j in 0..ng {
+                tmp[j] = w[2 * nv + j] - w[2 * nv + ng + j];
+            }
+            gemv_t_acc(ng, nv, &s.d, &tmp[..ng], out);
+        }
+    }
+}
+
+/// Which point the iteration starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Start {
+    Cold,
+    Warm,
+}
+
+/// An interior-point solver for one size of OCP-structured QP, its memory
+/// allocated once.
+///
+/// ```
+/// use recede_riccati::{OcpQp, OcpQpDims, QpStatus, RiccatiSettings, RiccatiSolver};
+/// // x_{k+1} = x_k + u_k from x_0 = 1 (so b_0 = 1), cost Σ ½(x² + u²), |u| ≤ 0.3.
+/// let dims = OcpQpDims::uniform(10, 1, 1, 0).unwrap();
+/// let mut qp = OcpQp::new(dims.clone());
+/// for k in 0..=10 {
+///     let s = qp.stage_mut(k);
+///     s.h.iter_mut().for_each(|h| *h = 0.0);
+///     if k < 10 {
+///         s.b[0] = 1.0;
+///         s.h[0] = 1.0;
+///         s.lb[0] = -0.3;
+///         s.ub[0] = 0.3;
+///     }
+///     match k {
+///         0 => s.c[0] = 1.0,
+///         10 => s.h[0] = 1.0,
+///         _ => { s.a[0] = 1.0; s.h[3] = 1.0; }
+///     }
+/// }
+/// let mut solver = RiccatiSolver::new(&dims, RiccatiSettings::default()).unwrap();
+/// assert_eq!(solver.solve(&qp).unwrap(), QpStatus::Solved);
+/// assert!((solver.solution(0).v[0] + 0.3).abs() < 1e-8); // the bound is active
+/// ```
+#[derive(Debug, Clone)]
+pub struct RiccatiSolver {
+    dims: OcpQpDims,
+    settings: RiccatiSettings,
+    stages: Vec<StageWork>,
+    info: QpInfo,
+    solution: Vec<StageSolution>,
+    /// A previous solution is loaded (the warm start can use it).
+    has_solution: bool,
+}
+
+/// Residual norms and the scales they are compared with.
+#[derive(Debug, Clone, Copy, Default)]
+struct Norms {
+    stationarity: f64,
+    equality: f64,
+    inequality: f64,
+    /// Mean complementarity (the barrier parameter).
+    mu: f64,
+    /// Largest complementarity product.
+    complementarity: f64,
+}
+
+/// Sizes of the data the tolerances are relative to.
+#[derive(Debug, Clone, Copy, Default)]
+struct Scales {
+    gradient: f64,
+    dynamics: f64,
+    bounds: f64,
+    rows: usize,
+}
+
+impl RiccatiSolver {
+    /// A solver for QPs of `dims`, with `settings` (checked).
+    pub fn new(dims: &OcpQpDims, settings: RiccatiSettings) -> Result<Self, QpError> {
+        settings.validate()?;
+        let n = dims.horizon();
+        let stages = (0..=n).map(|k| StageWork::new(dims, k)).collect();
+        let solution = (0..=n)
+            .map(|k| {
+                let (nv, nx, ng) = (dims.nv(k), dims.nx(k), dims.ng(k));
+                StageSolution {
+                    v: vec![0.0; nv],
+                    pi: vec![0.0; if k == 0 { 0 } else { nx }],
+                    lam_lb: vec![0.0; nv],
+                    lam_ub: vec![0.0; nv],
+                    lam_lg: vec![0.0; ng],
+                    lam_ug: vec![0.0; ng],
+                }
+            })
+            .collect();
+        Ok(Self {
+            dims: dims.clone(),
+            settings,
+            stages,
+            info: QpInfo::default(),
+            solution,
+            has_solution: false,
+        })
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &RiccatiSettings {
+        &self.settings
+    }
+
+    /// Replaces the settings (checked).
+    pub fn set_settings(&mut self, settings: RiccatiSettings) -> Result<(), QpError> {
+        settings.validate()?;
+        self.settings = settings;
+        Ok(())
+    }
+
+    /// The dimensions this solver is sized for.
+    pub fn dims(&self) -> &OcpQpDims {
+        &self.dims
+    }
+
+    /// Statistics of the last solve.
+    pub fn info(&self) -> &QpInfo {
+        &self.info
+    }
+
+    /// The solution of stage `k` from the last solve (the last iterate if it
+    /// did not converge).
+    pub fn solution(&self, k: usize) -> &StageSolution {
+        &self.solution[k]
+    }
+
+    /// Solves `qp` from a cold start: controls at the point of their box
+    /// nearest 0, states rolled out through the dynamics, slacks at
+    /// `max(1, constraint value)`, multipliers 1.
+    pub fn solve(&mut self, qp: &OcpQp) -> Result<QpStatus, QpError> {
+        self.run(qp, Start::Cold)
+    }
+
+    /// Solves `qp` from the last solution (primal, dynamics multipliers),
+    /// slacks and multipliers lifted off the boundary; a cold start when
+    /// there is no previous solution.
+    pub fn solve_warm(&mut self, qp: &OcpQp) -> Result<QpStatus, QpError> {
+        let start = if self.has_solution {
+            Start::Warm
+        } else {
+            Start::Cold
+        };
+        self.run(qp, start)
+    }
+
+    fn run(&mut self, qp: &OcpQp, start: Start) -> Result<QpStatus, QpError> {
+        if qp.dims() != &self.dims {
+            return Err(QpError::WrongDimensions(format!(
+                "QP horizon {}, solver horizon {}",
+                qp.dims().horizon(),
+                self.dims.horizon()
+            )));
+        }
+        qp.validate()?;
+        let scales = self.initialise(qp, start);
+        self.info = QpInfo::default();
+        let s = self.settings.clone();
+        let mut status = QpStatus::MaxIterations;
+        let mut norms;
+        let mut iterations = 0;
+        loop {
+            norms = self.residuals(qp);
+            let finite = norms.stationarity.is_finite()
+                && norms.equality.is_finite()
+                && norms.inequality.is_finite()
+                && norms.mu.is_finite()
+                && norms.complementarity.is_finite();
+            if !finite {
+                status = QpStatus::NumericalError;
+                break;
+            }
+            if self.converged(&norms, &scales, s.tolerance) {
+                status = QpStatus::Solved;
+                break;
+            }
+            if self.farkas_certificate(qp, s.infeasibility_tolerance) {
+                status = QpStatus::Infeasible;
+                break;
+            }
+            if iterations >= s.max_iterations {
+                if self.converged(&norms, &scales, s.acceptable_tolerance) {
+                    status = QpStatus::AlmostSolved;
+                }
+                break;
+            }
+            iterations += 1;
+            self.factorise(qp);
+            // Predictor: the affine-scaling direction.
+            for w in &mut self.stages {
+                for i in 0..w.ni {
+                    w.rm[i] = w.mask[i] * w.lam[i] * w.t[i];
+                }
+            }
+            self.direction(qp);
+            let alpha_aff = self.max_step(1.0);
+            if scales.rows > 0 {
+                let mut mu_aff = 0.0;
+                for w in &self.stages {
+                    for i in 0..w.ni {
+                        mu_aff += w.mask[i]
+                            * (w.lam[i] + alpha_aff * w.dlam[i])
+                            * (w.t[i] + alpha_aff * w.dt[i]);
+                    }
+                }
+                mu_aff /= scales.rows as f64;
+                let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
+                // Never aim below a tenth of the tolerance: a smaller μ only
+                // makes Λ/T larger, and with it the rounding errors of the
+                // recovered multipliers.
+                let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
+                // Corrector: centring and the second-order term.
+                for w in &mut self.stages {
+                    w.dt_aff.copy_from_slice(&w.dt);
+                    w.dlam_aff.copy_from_slice(&w.dlam);
+                    for i in 0..w.ni {
+                        w.rm[i] = w.mask[i]
+                            * (w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu);
+                    }
+                }
+                self.direction(qp);
+            }
+            let alpha = if scales.rows > 0 {
+                self.max_step(s.fraction_to_boundary).min(1.0)
+            } else {
+                1.0
+            };
+            if alpha < MIN_STEP {
+                status = QpStatus::NumericalError;
+                break;
+            }
+            for w in &mut self.stages {
+                axpy(alpha, &w.dv, &mut w.v);
+                axpy(alpha, &w.dpi, &mut w.pi);
+                axpy(alpha, &w.dt, &mut w.t);
+                axpy(alpha, &w.dlam, &mut w.lam);
+                // Inactive rows keep t = 1, λ = 0.
+                for i in 0..w.ni {
+                    if w.mask[i] == 0.0 {
+                        w.t[i] = 1.0;
+                        w.lam[i] = 0.0;
+                    }
+                }
+            }
+        }
+        self.info.iterations = iterations;
+        self.info.stationarity = norms.stationarity;
+        self.info.equality = norms.equality;
+        self.info.inequality = norms.inequality;
+        self.info.complementarity = norms.complementarity;
+        self.info.regularised_stages = self.stages.iter().filter(|w| w.shift > 0.0).count();
+        self.store_solution();
+        Ok(status)
+    }
+
+    /// Sets the starting point and returns the scales of the data.
+    fn initialise(&mut self, qp: &OcpQp, start: Start) -> Scales {
+        let n = self.dims.horizon();
+        let mut scales = Scales::default();
+        for k in 0..=n {
+            let s = qp.stage(k);
+            let w = &mut self.stages[k];
+            scales.gradient = scales.gradient.max(inf_norm(&s.g));
+            scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
+            for i in 0..w.ni {
+                let d = w.row_bound(s, i);
+                w.mask[i] = f64::from(u8::from(d.is_finite()));
+                if d.is_finite() {
+                    scales.bounds = scales.bounds.max(d.abs());
+                    scales.rows += 1;
+                }
+            }
+            if start == Start::Warm {
+                w.v.copy_from_slice(&self.solution[k].v);
+                if k > 0 {
+                    w.pi.copy_from_slice(&self.solution[k].pi);
+                }
+                continue;
+            }
+            let nu = w.nu;
+            // Controls (and a free x_0) at the box point nearest 0.
+            for i in 0..nu {
+                w.v[i] = 0.0f64.clamp(s.lb[i], s.ub[i]);
+            }
+            if k == 0 {
+                for i in nu..w.nv {
+                    w.v[i] = 0.0f64.clamp(s.lb[i], s.ub[i]);
+                }
+            }
+            w.pi.fill(0.0);
+        }
+        if start == Start::Cold {
+            // States rolled out: the dynamics hold from the start.
+            for k in 0..n {
+                let (head, tail) = self.stages.split_at_mut(k + 1);
+                let (w, next) = (&head[k], &mut tail[0]);
+                let s = qp.stage(k);
+                let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
+                let x1 = &mut next.v[next.nu..];
+                x1.copy_from_slice(&s.c);
+                gemv_n(nx1, nx, &s.a, &w.v[nu..], x1, true);
+                gemv_n(nx1, nu, &s.b, &w.v[..nu], x1, true);
+            }
+        }
+        for k in 0..=n {
+            let s = qp.stage(k);
+            let w = &mut self.stages[k];
+            gemv_n(w.ng, w.nv, &s.d, &w.v, &mut w.cv, false);
+            let (mut value, mut tmp) = (std::mem::take(&mut w.rd), std::mem::take(&mut w.tmp));
+            w.rows_times(&w.v, &w.cv, &mut value);
+            for i in 0..w.ni {
+                let c = value[i] - w.row_bound(s, i);
+                match (w.mask[i] == 0.0, start) {
+                    (true, _) => {
+                        w.t[i] = 1.0;
+                        w.lam[i] = 0.0;
+                    }
+                    (false, Start::Cold) => {
+                        w.t[i] = c.max(1.0);
+                        w.lam[i] = 1.0;
+                    }
+                    (false, Start::Warm) => {
+                        w.t[i] = c.max(WARM_FLOOR);
+                        w.lam[i] =
+                            previous_multiplier(&self.solution[k], w.nv, w.ng, i).max(WARM_FLOOR);
+                    }
+                }
+            }
+            tmp.fill(0.0);
+            w.rd = value;
+            w.tmp = tmp;
+        }
+        scales
+    }
+
+    fn converged(&self, n: &Norms, s: &Scales, tol: f64) -> bool {
+        n.stationarity <= tol * s.gradient.max(1.0)
+            && n.equality <= tol * s.dynamics.max(1.0)
+            && n.inequality <= tol * s.bounds.max(1.0)
+            && n.complementarity <= tol
+    }
+
+    /// The residuals of the KKT conditions at the current iterate.
+    fn residuals(&mut self, qp: &OcpQp) -> Norms {
+        let n = self.dims.horizon();
+        let mut norms = Norms::default();
+        let mut comp = 0.0;
+        let mut rows = 0usize;
+        for k in 0..=n {
+            let (head, tail) = self.stages.split_at_mut(k + 1);
+            let w = &mut head[k];
+            let next = tail.first();
+            let s = qp.stage(k);
+            let (nu, nx, nv, ng, nx1) = (w.nu, w.nx, w.nv, w.ng, w.nx1);
+            // r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ.
+            w.rv.copy_from_slice(&s.g);
+            gemv_n(nv, nv, &s.h, &w.v, &mut w.rv, true);
+            if let Some(next) = next {
+                gemv_t_acc(nx1, nu, &s.b, &next.pi, &mut w.rv[..nu]);
+                gemv_t_acc(nx1, nx, &s.a, &next.pi, &mut w.rv[nu..]);
+                // r_b = x_{k+1} − A x − B u − b.
+                for i in 0..nx1 {
+                    w.rb[i] = next.v[next.nu + i] - s.c[i];
+                }
+                w.m.fill(0.0);
+                gemv_n(nx1, nx, &s.a, &w.v[nu..], &mut w.m, false);
+                gemv_n(nx1, nu, &s.b, &w.v[..nu], &mut w.m, true);
+                for i in 0..nx1 {
+                    w.rb[i] -= w.m[i];
+                }
+            }
+            if k > 0 {
+                for i in 0..nx {
+                    w.rv[nu + i] -= w.pi[i];
+                }
+            }
+            let mut neg = std::mem::take(&mut w.wni);
+            for i in 0..w.ni {
+                neg[i] = -w.lam[i];
+            }
+            let mut tmp = std::mem::take(&mut w.tmp);
+            let mut rv = std::mem::take(&mut w.rv);
+            w.add_rows_transposed(s, &neg, &mut rv, &mut tmp);
+            w.rv = rv;
+            w.tmp = tmp;
+            w.wni = neg;
+            // r_d = σ a_iᵀ v − d_i − t_i.
+            gemv_n(ng, nv, &s.d, &w.v, &mut w.cv, false);
+            let mut rd = std::mem::take(&mut w.rd);
+            w.rows_times(&w.v, &w.cv, &mut rd);
+            for (i, r) in rd.iter_mut().enumerate() {
+                *r = if w.mask[i] == 0.0 {
+                    0.0
+                } else {
+                    *r - w.row_bound(s, i) - w.t[i]
+                };
+            }
+            w.rd = rd;
+            norms.stationarity = norms.stationarity.max(inf_norm(&w.rv));
+            norms.equality = norms.equality.max(inf_norm(&w.rb));
+            norms.inequality = norms.inequality.max(inf_norm(&w.rd));
+            for i in 0..w.ni {
+                let product = w.mask[i] * w.lam[i] * w.t[i];
+                comp += product;
+                norms.complementarity = norms.complementarity.max(product.abs());
+            }
+            rows += w.mask.iter().filter(|&&m| m != 0.0).count();
+        }
+        norms.mu = if rows > 0 { comp / rows as f64 } else { 0.0 };
+        norms
+    }
+
+    /// Whether the current multipliers prove the constraints inconsistent:
+    /// `y = (π, λ)`, `λ >= 0`, with `‖Eᵀπ + Dᵀλ‖∞ <= tol · c` and
+    /// `c = eᵀπ + dᵀλ > 0` (Farkas). No point with `‖v‖₁ < 1/tol` is then
+    /// feasible.
+    fn farkas_certificate(&mut self, qp: &OcpQp, tol: f64) -> bool {
+        let n = self.dims.horizon();
+        let mut c = 0.0;
+        let mut residual: f64 = 0.0;
+        for k in 0..=n {
+            let (head, tail) = self.stages.split_at_mut(k + 1);
+            let w = &mut head[k];
+            let next = tail.first();
+            let s = qp.stage(k);
+            let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
+            // Eᵀπ on (u_k, x_k): [−Bᵀπ_{k+1}; π_k − Aᵀπ_{k+1}]; here into gg.
+            w.gg.fill(0.0);
+            if let Some(next) = next {
+                for i in 0..nx1 {
+                    w.m[i] = -next.pi[i];
+                    c += s.c[i] * next.pi[i];
+                }
+                gemv_t_acc(nx1, nu, &s.b, &w.m, &mut w.gg[..nu]);
+                gemv_t_acc(nx1, nx, &s.a, &w.m, &mut w.gg[nu..]);
+            }
+            if k > 0 {
+                for i in 0..nx {
+                    w.gg[nu + i] += w.pi[i];
+                }
+            }
+            let mut tmp = std::mem::take(&mut w.tmp);
+            let mut gg = std::mem::take(&mut w.gg);
+            w.add_rows_transposed(s, &w.lam, &mut gg, &mut tmp);
+            w.tmp = tmp;
+            for i in 0..w.ni {
+                if w.mask[i] != 0.0 {
+                    c += w.row_bound(s, i) * w.lam[i];
+                }
+            }
+            residual = residual.max(inf_norm(&gg));
+            w.gg = gg;
+        }
+        c > 0.0 && residual <= tol * c
+    }
+
+    /// `Ĥ_k = H_k + Dᵀ(Λ/T)D` and the backward Riccati recursion on the
+    /// matrices: `P_k`, the Cholesky factor `L_k` of `R̃_k` and
+    /// `Y_k = L_k⁻¹ S̃_k`.
+    fn factorise(&mut self, qp: &OcpQp) {
+        let n = self.dims.horizon();
+        let reg = self.settings.regularisation;
+        for k in (0..=n).rev() {
+            let (head, tail) = self.stages.split_at_mut(k + 1);
+            let w = &mut head[k];
+            let next = tail.first();
+            let s = qp.stage(k);
+            let (nu, nx, nv, ng, nx1) = (w.nu, w.nx, w.nv, w.ng, w.nx1);
+            w.hh.copy_from_slice(&s.h);
+            for i in 0..nv {
+                w.hh[i * nv + i] +=
+                    w.mask[i] * w.lam[i] / w.t[i] + w.mask[nv + i] * w.lam[nv + i] / w.t[nv + i];
+            }
+            for j in 0..ng {
+                let (lo, up) = (2 * nv + j, 2 * nv + ng + j);
+                let wj = w.mask[lo] * w.lam[lo] / w.t[lo] + w.mask[up] * w.lam[up] / w.t[up];
+                if wj != 0.0 {
+                    let row = &s.d[j * nv..(j + 1) * nv];
+                    for a in 0..nv {
+                        let ra = wj * row[a];
+                        if ra != 0.0 {
+                            for b in 0..nv {
+                                w.hh[a * nv + b] += ra * row[b];
+                            }
+                        }
+                    }
+                }
+            }
+            // R̃ into l, S̃ into y, Q̃ into p.
+            for i in 0..nu {
+                w.l[i * nu..(i + 1) * nu].copy_from_slice(&w.hh[i * nv..i * nv + nu]);
+                w.y[i * nx..(i + 1) * nx].copy_from_slice(&w.hh[i * nv + nu..(i + 1) * nv]);
+            }
+            for i in 0..nx {
+                w.p[i * nx..(i + 1) * nx]
+                    .copy_from_slice(&w.hh[(nu + i) * nv + nu..(nu + i + 1) * nv]);
+            }
+            if let Some(next) = next {
+                gemm_nn(nx1, nx, nx1, &next.p, &s.a, &mut w.pa, false);
+                gemm_nn(nx1, nu, nx1, &next.p, &s.b, &mut w.pb, false);
+                gemm_tn_acc(nu, nu, nx1, &s.b, &w.pb, &mut w.l);
+                gemm_tn_acc(nu, nx, nx1, &s.b, &w.pa, &mut w.y);
+                gemm_tn_acc(nx, nx, nx1, &s.a, &w.pa, &mut w.p);
+            }
+            w.shift = 0.0;
+            if nu > 0 {
+                w.shift = factor_regularised(nu, &mut w.l, &mut w.eig, reg);
+                solve_lower_matrix(nu, nx, &w.l, &mut w.y);
+                // P = Q̃ − YᵀY.
+                for a in 0..nx {
+                    for b in 0..nx {
+                        let mut acc = 0.0;
+                        for i in 0..nu {
+                            acc += w.y[i * nx + a] * w.y[i * nx + b];
+                        }
+                        w.p[a * nx + b] -= acc;
+                    }
+                }
+            }
+            if k == 0 && nx > 0 {
+                w.l0.copy_from_slice(&w.p);
+                let shift0 = factor_regularised(nx, &mut w.l0, &mut w.eig, reg);
+                w.shift = w.shift.max(shift0);
+            }
+            self.info.max_regularisation = self.info.max_regularisation.max(w.shift);
+        }
+    }
+
+    /// The Newton direction for the complementarity target in `rm`: the
+    /// vector pass of the recursion, the forward sweep, then `Δt`, `Δλ`.
+    fn direction(&mut self, qp: &OcpQp) {
+        let n = self.dims.horizon();
+        // ĝ = r_v + Dᵀ((λ r_d + r_m)/t), backward vector recursion.
+        for k in (0..=n).rev() {
+            let (head, tail) = self.stages.split_at_mut(k + 1);
+            let w = &mut head[k];
+            let next = tail.first();
+            let s = qp.stage(k);
+            let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
+            w.gg.copy_from_slice(&w.rv);
+            let mut coef = std::mem::take(&mut w.wni);
+            for i in 0..w.ni {
+                coef[i] = w.mask[i] * (w.lam[i] * w.rd[i] + w.rm[i]) / w.t[i];
+            }
+            let mut tmp = std::mem::take(&mut w.tmp);
+            let mut gg = std::mem::take(&mut w.gg);
+            w.add_rows_transposed(s, &coef, &mut gg, &mut tmp);
+            w.gg = gg;
+            w.tmp = tmp;
+            w.wni = coef;
+            // r̃ into yv, q̃ into pv.
+            w.yv.copy_from_slice(&w.gg[..nu]);
+            w.pv.copy_from_slice(&w.gg[nu..]);
+            if let Some(next) = next {
+                // m = P_{k+1} b̂ + p_{k+1}, b̂ = −r_b.
+                for i in 0..nx1 {
+                    w.tmp[i] = -w.rb[i];
+                }
+                w.m.copy_from_slice(&next.pv);
+                gemv_n(nx1, nx1, &next.p, &w.tmp[..nx1], &mut w.m, true);
+                gemv_t_acc(nx1, nu, &s.b, &w.m, &mut w.yv);
+                gemv_t_acc(nx1, nx, &s.a, &w.m, &mut w.pv);
+            }
+            if nu > 0 {
+                solve_lower(nu, &w.l, &mut w.yv);
+                // p = q̃ − Yᵀ y.
+                for a in 0..nx {
+                    let mut acc = 0.0;
+                    for i in 0..nu {
+                        acc += w.y[i * nx + a] * w.yv[i];
+                    }
+                    w.pv[a] -= acc;
+                }
+            }
+        }
+        // Forward sweep.
+        {
+            let w = &mut self.stages[0];
+            let (nu, nx) = (w.nu, w.nx);
+            if nx > 0 {
+                for i in 0..nx {
+                    w.dv[nu + i] = -w.pv[i];
+                }
+                solve_lower(nx, &w.l0, &mut w.dv[nu..]);
+                solve_lower_transposed(nx, &w.l0, &mut w.dv[nu..]);
+            }
+        }
+        for k in 0..=n {
+            let (head, tail) = self.stages.split_at_mut(k + 1);
+            let w = &mut head[k];
+            let s = qp.stage(k);
+            let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
+            if nu > 0 {
+                // Δu = −L⁻ᵀ(Y Δx + y).
+                let (du, dx) = w.dv.split_at_mut(nu);
+                du.copy_from_slice(&w.yv);
+                gemv_n(nu, nx, &w.y, dx, du, true);
+                for d in du.iter_mut() {
+                    *d = -*d;
+                }
+                solve_lower_transposed(nu, &w.l, du);
+            }
+            if let Some(next) = tail.first_mut() {
+                let nnu = next.nu;
+                let dx1 = &mut next.dv[nnu..];
+                for i in 0..nx1 {
+                    dx1[i] = -w.rb[i];
+                }
+                gemv_n(nx1, nx, &s.a, &w.dv[nu..], dx1, true);
+                gemv_n(nx1, nu, &s.b, &w.dv[..nu], dx1, true);
+                // Δπ_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}.
+                next.dpi.copy_from_slice(&next.pv);
+                gemv_n(nx1, nx1, &next.p, &next.dv[nnu..], &mut next.dpi, true);
+            }
+            // Δt = D Δv + r_d, Δλ = −(r_m + λ Δt)/t.
+            gemv_n(w.ng, w.nv, &s.d, &w.dv, &mut w.cv, false);
+            let mut dt = std::mem::take(&mut w.dt);
+            w.rows_times(&w.dv, &w.cv, &mut dt);
+            for i in 0..w.ni {
+                if w.mask[i] == 0.0 {
+                    dt[i] = 0.0;
+                    w.dlam[i] = 0.0;
+                } else {
+                    dt[i] += w.rd[i];
+                    w.dlam[i] = -(w.rm[i] + w.lam[i] * dt[i]) / w.t[i];
+                }
+            }
+            w.dt = dt;
+        }
+    }
+
+    /// The largest `α <= 1` with `t + α Δt >= (1 − τ) t` and the same for
+    /// `λ`, `τ = fraction`.
+    fn max_step(&self, fraction: f64) -> f64 {
+        let mut alpha: f64 = 1.0;
+        for w in &self.stages {
+            for i in 0..w.ni {
+                if w.mask[i] == 0.0 {
+                    continue;
+                }
+                if w.dt[i] < 0.0 {
+                    alpha = alpha.min(-fraction * w.t[i] / w.dt[i]);
+                }
+                if w.dlam[i] < 0.0 {
+                    alpha = alpha.min(-fraction * w.lam[i] / w.dlam[i]);
+                }
+            }
+        }
+        alpha
+    }
+
+    fn store_solution(&mut self) {
+        for (w, sol) in self.stages.iter().zip(&mut self.solution) {
+            let (nv, ng) = (w.nv, w.ng);
+            sol.v.copy_from_slice(&w.v);
+            let npi = sol.pi.len();
+            sol.pi.copy_from_slice(&w.pi[..npi]);
+            sol.lam_lb.copy_from_slice(&w.lam[..nv]);
+            sol.lam_ub.copy_from_slice(&w.lam[nv..2 * nv]);
+            sol.lam_lg.copy_from_slice(&w.lam[2 * nv..2 * nv + ng]);
+            sol.lam_ug.copy_from_slice(&w.lam[2 * nv + ng..]);
+        }
+        self.has_solution = true;
+    }
+}
+
+/// Cholesky of the symmetric `a` (n×n) in place; when a pivot is not above
+/// round-off (`PIVOT_FLOOR` relative to its diagonal entry: a barrier term
+/// can make a positive definite `R̃` very ill-conditioned, which is no
+/// reason to change it), `a + δ I` instead, with
+/// `δ = 2 max(−λ_min, 0) + reg · max(1, |λ_min|)` (`λ_min` by cyclic Jacobi):
+/// a negative eigenvalue is mirrored, a vanishing one lifted to `reg`.
+/// Returns `δ` (0 when none was needed). `eig` holds `2 n²` scratch values.
+fn factor_regularised(n: usize, a: &mut [f64], eig: &mut [f64], reg: f64) -> f64 {
+    let (copy, work) = eig.split_at_mut(n * n);
+    copy.copy_from_slice(&a[..n * n]);
+    if cholesky(n, a, PIVOT_FLOOR) {
+        return 0.0;
+    }
+    let lambda_min = min_eigenvalue(n, copy, &mut work[..n * n]);
+    let mut delta = if lambda_min.is_finite() {
+        2.0 * (-lambda_min).max(0.0) + reg * lambda_min.abs().max(1.0)
+    } else {
+        reg
+    };
+    for _ in 0..60 {
+        a[..n * n].copy_from_slice(copy);
+        for i in 0..n {
+            a[i * n + i] += delta;
+        }
+        if cholesky(n, a, 0.0) {
+            return delta;
+        }
+        delta *= 4.0;
+    }
+    // Not reached for finite data: 4⁶⁰ times the floor dominates any entry.
+    delta
+}
+
+/// The multiplier of inequality row `i` in a stored solution.
+fn previous_multiplier(sol: &StageSolution, nv: usize, ng: usize, i: usize) -> f64 {
+    if i < nv {
+        sol.lam_lb[i]
+    } else if i < 2 * nv {
+        sol.lam_ub[i - nv]
+    } else if i < 2 * nv + ng {
+        sol.lam_lg[i - 2 * nv]
+    } else {
+        sol.lam_ug[i - 2 * nv - ng]
+    }
+}
+
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+}

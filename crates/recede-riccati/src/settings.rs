@@ -1,0 +1,121 @@
+//! Settings of the interior-point solver, with defaults and a builder.
+
+use crate::error::QpError;
+
+/// Settings of [`crate::RiccatiSolver`].
+///
+/// ```
+/// use recede_riccati::RiccatiSettings;
+/// let s = RiccatiSettings::default().tolerance(1e-9).max_iterations(30);
+/// assert!(s.validate().is_ok());
+/// assert!(RiccatiSettings::default().tolerance(0.0).validate().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiccatiSettings {
+    /// Interior-point iteration limit (default 50).
+    pub max_iterations: usize,
+    /// Tolerance on the stationarity, equality and inequality residuals and
+    /// on the largest complementarity product, each relative to `max(1, size of the
+    /// data it involves)` (default 1e-10).
+    pub tolerance: f64,
+    /// Residuals within this (relatively) when the iteration limit is hit
+    /// give `AlmostSolved` (default 1e-6).
+    pub acceptable_tolerance: f64,
+    /// Fraction of the distance to the boundary a step may go (default 0.995).
+    pub fraction_to_boundary: f64,
+    /// When the recursion finds a stage's reduced Hessian not positive
+    /// definite, its negative eigenvalues are mirrored and its smallest
+    /// kept at least this, relative to `max(1, |λ_min|)` (default 1e-8).
+    pub regularisation: f64,
+    /// Relative accuracy of a Farkas certificate of infeasibility
+    /// (default 1e-8).
+    pub infeasibility_tolerance: f64,
+}
+
+impl Default for RiccatiSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 50,
+            tolerance: 1e-10,
+            acceptable_tolerance: 1e-6,
+            fraction_to_boundary: 0.995,
+            regularisation: 1e-8,
+            infeasibility_tolerance: 1e-8,
+        }
+    }
+}
+
+impl RiccatiSettings {
+    /// Sets the iteration limit.
+    pub fn max_iterations(mut self, n: usize) -> Self {
+        self.max_iterations = n;
+        self
+    }
+    /// Sets the tolerance.
+    pub fn tolerance(mut self, v: f64) -> Self {
+        self.tolerance = v;
+        self
+    }
+    /// Sets the acceptable tolerance.
+    pub fn acceptable_tolerance(mut self, v: f64) -> Self {
+        self.acceptable_tolerance = v;
+        self
+    }
+    /// Sets the fraction to the boundary.
+    pub fn fraction_to_boundary(mut self, v: f64) -> Self {
+        self.fraction_to_boundary = v;
+        self
+    }
+    /// Sets the regularisation floor.
+    pub fn regularisation(mut self, v: f64) -> Self {
+        self.regularisation = v;
+        self
+    }
+    /// Sets the infeasibility tolerance.
+    pub fn infeasibility_tolerance(mut self, v: f64) -> Self {
+        self.infeasibility_tolerance = v;
+        self
+    }
+
+    /// Checks every value, naming the first bad one.
+    pub fn validate(&self) -> Result<(), QpError> {
+        let positive = [
+            ("tolerance", self.tolerance),
+            ("acceptable_tolerance", self.acceptable_tolerance),
+            ("regularisation", self.regularisation),
+            ("infeasibility_tolerance", self.infeasibility_tolerance),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(QpError::InvalidSetting {
+                    name,
+                    value,
+                    reason: "must be finite and > 0",
+                });
+            }
+        }
+        if self.acceptable_tolerance < self.tolerance {
+            return Err(QpError::InvalidSetting {
+                name: "acceptable_tolerance",
+                value: self.acceptable_tolerance,
+                reason: "must be >= tolerance",
+            });
+        }
+        let f = self.fraction_to_boundary;
+        if !(f > 0.0 && f < 1.0) {
+            return Err(QpError::InvalidSetting {
+                name: "fraction_to_boundary",
+                value: f,
+                reason: "must be in (0, 1)",
+            });
+        }
+        if self.max_iterations == 0 {
+            return Err(QpError::InvalidSetting {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,442 @@
+//! The Riccati interior point against references: the textbook discrete
+//! Riccati recursion (LQ), Clarabel (random constrained QPs), a dense KKT
+//! solve (indefinite Hessians), Farkas (infeasible QPs), bad input.
+
+#![allow(clippy::needless_range_loop)]
+
+mod support;
+
+use recede_riccati::{OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver};
+use support::{clarabel_reference, equality_qp_solution, objective, offsets, random_qp};
+
+fn solve(qp: &OcpQp) -> (QpStatus, RiccatiSolver) {
+    let mut s = RiccatiSolver::new(qp.dims(), RiccatiSettings::default()).expect("solver");
+    let status = s.solve(qp).expect("valid QP");
+    (status, s)
+}
+
+fn stacked(s: &RiccatiSolver) -> Vec<f64> {
+    (0..=s.dims().horizon())
+        .flat_map(|k| s.solution(k).v.clone())
+        .collect()
+}
+
+fn per_stage(s: &RiccatiSolver) -> Vec<Vec<f64>> {
+    (0..=s.dims().horizon())
+        .map(|k| s.solution(k).v.clone())
+        .collect()
+}
+
+/// `A`, `B`, `Q`, `R` of a time-invariant LQ problem (2 states, 1 input).
+const A: [f64; 4] = [1.0, 0.1, -0.05, 0.98];
+const B: [f64; 2] = [0.0, 0.1];
+const Q: [f64; 4] = [1.0, 0.2, 0.2, 0.5];
+const R: f64 = 0.3;
+const QN: [f64; 4] = [5.0, 0.0, 0.0, 5.0];
+
+/// The LQ problem from `x0` as an OCP-QP with `x_0` eliminated.
+fn lq_qp(n: usize, x0: [f64; 2]) -> OcpQp {
+    let dims = OcpQpDims::uniform(n, 2, 1, 0).expect("dims");
+    let mut qp = OcpQp::new(dims);
+    for k in 0..=n {
+        let s = qp.stage_mut(k);
+        if k == 0 {
+            s.b.copy_from_slice(&B);
+            s.c[0] = A[0] * x0[0] + A[1] * x0[1];
+            s.c[1] = A[2] * x0[0] + A[3] * x0[1];
+            s.h[0] = R;
+            // The cost ½ x0ᵀQx0 is a constant; the cross terms vanish (S = 0).
+        } else if k < n {
+            s.a.copy_from_slice(&A);
+            s.b.copy_from_slice(&B);
+            // v = (u, x1, x2).
+            s.h.copy_from_slice(&[R, 0.0, 0.0, 0.0, Q[0], Q[1], 0.0, Q[2], Q[3]]);
+        } else {
+            s.h.copy_from_slice(&QN);
+        }
+    }
+    qp
+}
+
+/// The textbook recursion `P_k = Q + AᵀPA − AᵀPB (R + BᵀPB)⁻¹ BᵀPA`,
+/// `u_k = −(R + BᵀPB)⁻¹ BᵀPA x_k`, rolled out from `x0`.
+fn textbook_lq(n: usize, x0: [f64; 2]) -> (Vec<f64>, Vec<[f64; 2]>) {
+    let mm = |a: &[f64; 4], b: &[f64; 4]| {
+        [
+            a[0] * b[0] + a[1] * b[2],
+            a[0] * b[1] + a[1] * b[3],
+            a[2] * b[0] + a[3] * b[2],
+            a[2] * b[1] + a[3] * b[3],
+        ]
+    };
+    let tr = |a: &[f64; 4]| [a[0], a[2], a[1], a[3]];
+    let mut p = QN;
+    let mut gains = vec![[0.0; 2]; n];
+    for k in (0..n).rev() {
+        let pb = [p[0] * B[0] + p[1] * B[1], p[2] * B[0] + p[3] * B[1]];
+        let s = R + B[0] * pb[0] + B[1] * pb[1];
+        // BᵀPA (1×2).
+        let bpa = [pb[0] * A[0] + pb[1] * A[2], pb[0] * A[1] + pb[1] * A[3]];
+        gains[k] = [bpa[0] / s, bpa[1] / s];
+        let apa = mm(&tr(&A), &mm(&p, &A));
+        let cost = if k == 0 { [0.0; 4] } else { Q };
+        p = [
+            cost[0] + apa[0] - bpa[0] * bpa[0] / s,
+            cost[1] + apa[1] - bpa[0] * bpa[1] / s,
+            cost[2] + apa[2] - bpa[1] * bpa[0] / s,
+            cost[3] + apa[3] - bpa[1] * bpa[1] / s,
+        ];
+    }
+    let mut x = x0;
+    let mut us = vec![];
+    let mut xs = vec![];
+    for g in &gains {
+        let u = -(g[0] * x[0] + g[1] * x[1]);
+        us.push(u);
+        x = [
+            A[0] * x[0] + A[1] * x[1] + B[0] * u,
+            A[2] * x[0] + A[3] * x[1] + B[1] * u,
+        ];
+        xs.push(x);
+    }
+    (us, xs)
+}
+
+#[test]
+fn lq_equals_the_discrete_riccati_recursion() {
+    for (n, x0) in [(1, [1.0, 0.0]), (10, [1.0, -2.0]), (50, [-0.3, 0.7])] {
+        let qp = lq_qp(n, x0);
+        let (status, s) = solve(&qp);
+        assert_eq!(status, QpStatus::Solved);
+        // No inequality: one Newton step solves it exactly.
+        assert_eq!(s.info().iterations, 1);
+        let (us, xs) = textbook_lq(n, x0);
+        for k in 0..n {
+            let v = &s.solution(k).v;
+            assert!((v[0] - us[k]).abs() < 1e-10, "u_{k}: {} vs {}", v[0], us[k]);
+            let x1 = &s.solution(k + 1).v[s.dims().nu(k + 1)..];
+            for i in 0..2 {
+                assert!((x1[i] - xs[k][i]).abs() < 1e-10, "x_{}[{i}]", k + 1);
+            }
+        }
+    }
+}
+
+#[test]
+fn random_constrained_qps_match_clarabel() {
+    let mut cases = 0;
+    let mut active = 0;
+    for seed in 0..120u64 {
+        let n = 1 + (seed as usize * 7) % 25;
+        let nx = 1 + (seed as usize) % 5;
+        let nu = 1 + (seed as usize / 5) % 3;
+        let ng = (seed as usize / 3) % 3;
+        let qp = random_qp(seed, n, nx, nu, ng);
+        let reference = clarabel_reference(&qp);
+        assert_eq!(
+            reference.status,
+            clarabel::solver::SolverStatus::Solved,
+            "seed {seed}: Clarabel did not solve the reference"
+        );
+        let (status, s) = solve(&qp);
+        assert_eq!(
+            status,
+            QpStatus::Solved,
+            "seed {seed} (N {n}, nx {nx}, nu {nu}, ng {ng}): {:?}",
+            s.info()
+        );
+        let v = stacked(&s);
+        let err = v
+            .iter()
+            .zip(&reference.x)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err < 1e-7, "seed {seed}: max |v − v_clarabel| = {err:e}");
+        let f = objective(&qp, &per_stage(&s));
+        assert!(
+            (f - reference.objective).abs() < 1e-7 * (1.0 + f.abs()),
+            "seed {seed}"
+        );
+        // Count the bounds active at the optimum: the suite must exercise
+        // active sets, not only interior solutions.
+        active += (0..=n)
+            .map(|k| {
+                let sol = s.solution(k);
+                sol.lam_lb
+                    .iter()
+                    .chain(&sol.lam_ub)
+                    .chain(&sol.lam_lg)
+                    .chain(&sol.lam_ug)
+                    .filter(|&&l| l > 1e-6)
+                    .count()
+            })
+            .sum::<usize>();
+        cases += 1;
+    }
+    assert_eq!(cases, 120);
+    assert!(
+        active > 200,
+        "only {active} active constraints over the suite"
+    );
+}
+
+#[test]
+fn multipliers_satisfy_stationarity_and_sign() {
+    let qp = random_qp(7, 12, 3, 2, 2);
+    let (status, s) = solve(&qp);
+    assert_eq!(status, QpStatus::Solved);
+    let dims = qp.dims();
+    let n = dims.horizon();
+    for k in 0..=n {
+        let (st, sol) = (qp.stage(k), s.solution(k));
+        let (nu, nx, nv, ng) = (dims.nu(k), dims.nx(k), dims.nv(k), dims.ng(k));
+        // H v + g + [Bᵀ; Aᵀ]π_{k+1} − [0; π_k] − (λ_lb − λ_ub) − Cᵀ(λ_lg − λ_ug) = 0.
+        let mut r: Vec<f64> = (0..nv)
+            .map(|i| st.g[i] + (0..nv).map(|j| st.h[i * nv + j] * sol.v[j]).sum::<f64>())
+            .collect();
+        if k < n {
+            let pi = &s.solution(k + 1).pi;
+            for (i, &p) in pi.iter().enumerate() {
+                for j in 0..nu {
+                    r[j] += st.b[i * nu + j] * p;
+                }
+                for j in 0..nx {
+                    r[nu + j] += st.a[i * nx + j] * p;
+                }
+            }
+        }
+        for (j, &p) in sol.pi.iter().enumerate() {
+            r[nu + j] -= p;
+        }
+        for i in 0..nv {
+            r[i] -= sol.lam_lb[i] - sol.lam_ub[i];
+            assert!(sol.lam_lb[i] >= 0.0 && sol.lam_ub[i] >= 0.0);
+        }
+        for j in 0..ng {
+            for l in 0..nv {
+                r[l] -= st.d[j * nv + l] * (sol.lam_lg[j] - sol.lam_ug[j]);
+            }
+        }
+        let worst = r.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        assert!(worst < 1e-8, "stage {k}: stationarity residual {worst:e}");
+    }
+}
+
+/// `x_{k+1} = x_k + u_k`, cost `Σ ½(q x_k² + r u_k²)`, with `q` negative:
+/// `H_k` is indefinite, but the dynamics make the reduced Hessian positive
+/// definite when `r` is large enough.
+fn indefinite_qp(n: usize, q: f64, r: f64, x0: f64) -> OcpQp {
+    let dims = OcpQpDims::uniform(n, 1, 1, 0).expect("dims");
+    let mut qp = OcpQp::new(dims);
+    for k in 0..=n {
+        let s = qp.stage_mut(k);
+        if k < n {
+            s.b[0] = 1.0;
+            // An inactive bound, so the interior point runs its iteration.
+            s.lb[0] = -100.0;
+            s.ub[0] = 100.0;
+        }
+        match k {
+            0 => {
+                s.c[0] = x0;
+                s.h[0] = r;
+            }
+            k if k == n => s.h[0] = q,
+            _ => {
+                s.a[0] = 1.0;
+                s.h.copy_from_slice(&[r, 0.0, 0.0, q]);
+            }
+        }
+    }
+    qp
+}
+
+#[test]
+fn an_indefinite_hessian_with_a_positive_definite_reduced_hessian_keeps_its_newton_step() {
+    let (n, q, r) = (8, -0.02, 1.0);
+    let qp = indefinite_qp(n, q, r, 1.0);
+    // Every stage Hessian diag(r, q) is indefinite...
+    assert!(q < 0.0);
+    // ...yet the reduced Hessian r I + q LᵀL (L the cumulative sum, its
+    // largest eigenvalue 29.3 at N = 8) is positive definite: the recursion
+    // needs no regularisation, and the solution is the
+    // stationary point of the equality-constrained QP, from its full KKT
+    // system solved densely.
+    let (status, s) = solve(&qp);
+    assert_eq!(status, QpStatus::Solved);
+    assert_eq!(s.info().regularised_stages, 0);
+    assert_eq!(s.info().max_regularisation, 0.0);
+    let reference = equality_qp_solution(&qp);
+    let v = stacked(&s);
+    let err = v
+        .iter()
+        .zip(&reference)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(err < 1e-8, "max |v − v_kkt| = {err:e}");
+}
+
+#[test]
+fn a_stage_without_positive_curvature_is_regularised_and_reported() {
+    // r = 0.01 with q = −1: the reduced Hessian is indefinite. The bounds
+    // keep the QP bounded; the recursion shifts what it must and says so.
+    let qp = indefinite_qp(6, -1.0, 0.01, 1.0);
+    let (status, s) = solve(&qp);
+    assert!(
+        s.info().max_regularisation > 0.0,
+        "{status:?} {:?}",
+        s.info()
+    );
+}
+
+#[test]
+fn infeasible_qps_are_detected_with_a_certificate() {
+    // x_{k+1} = x_k + u_k from 0 with |u| ≤ 0.1: x_5 ≥ 1 is out of reach.
+    let dims = OcpQpDims::uniform(5, 1, 1, 0).expect("dims");
+    let mut qp = OcpQp::new(dims);
+    for k in 0..=5 {
+        let s = qp.stage_mut(k);
+        if k < 5 {
+            s.b[0] = 1.0;
+            s.lb[0] = -0.1;
+            s.ub[0] = 0.1;
+            s.h[0] = 1.0;
+        }
+        if k > 0 && k < 5 {
+            s.a[0] = 1.0;
+        }
+        if k == 5 {
+            s.lb[0] = 1.0;
+        }
+    }
+    let (status, s) = solve(&qp);
+    assert_eq!(status, QpStatus::Infeasible, "{:?}", s.info());
+
+    // Random QPs made infeasible by a general constraint contradicting a
+    // box: C v ≥ max over the box of C v + 1.
+    for seed in 0..20u64 {
+        let mut qp = random_qp(1000 + seed, 6, 2, 2, 1);
+        let k = 3;
+        let nv = qp.dims().nv(k);
+        let (lb, ub) = (qp.stage(k).lb.clone(), qp.stage(k).ub.clone());
+        let st = qp.stage_mut(k);
+        for i in 0..nv {
+            st.lb[i] = lb[i].max(-1.0).min(0.0);
+            st.ub[i] = ub[i].min(1.0).max(0.0);
+            st.d[i] = 1.0;
+        }
+        let top: f64 = (0..nv).map(|i| st.ub[i]).sum();
+        st.lg[0] = top + 1.0;
+        st.ug[0] = f64::INFINITY;
+        let (status, s) = solve(&qp);
+        assert_eq!(status, QpStatus::Infeasible, "seed {seed}: {:?}", s.info());
+        assert_ne!(
+            clarabel_reference(&qp).status,
+            clarabel::solver::SolverStatus::Solved
+        );
+    }
+}
+
+#[test]
+fn a_warm_start_from_the_solution_converges_to_it() {
+    let qp = random_qp(3, 20, 3, 2, 1);
+    let (_, mut s) = solve(&qp);
+    let cold = s.info().iterations;
+    let first = stacked(&s);
+    assert_eq!(s.solve_warm(&qp).expect("valid"), QpStatus::Solved);
+    let err = stacked(&s)
+        .iter()
+        .zip(&first)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(err < 1e-8);
+    assert!(
+        s.info().iterations <= cold,
+        "warm {} > cold {cold}",
+        s.info().iterations
+    );
+}
+
+#[test]
+fn the_solver_matches_clarabel_on_a_free_initial_state() {
+    // nx[0] > 0: x_0 is a variable of the QP, bounded.
+    let dims = OcpQpDims::new(vec![2; 6], vec![1, 1, 1, 1, 1, 0], vec![0; 6]).expect("dims");
+    let mut qp = random_qp(11, 5, 2, 1, 0);
+    let mut free = OcpQp::new(dims);
+    for k in 0..=5 {
+        let src = qp.stage_mut(k);
+        let (h, g, a, b, c, lb, ub) = (
+            src.h.to_vec(),
+            src.g.to_vec(),
+            src.a.to_vec(),
+            src.b.to_vec(),
+            src.c.to_vec(),
+            src.lb.to_vec(),
+            src.ub.to_vec(),
+        );
+        let s = free.stage_mut(k);
+        let nv = s.g.len();
+        if k == 0 {
+            // Stage 0 gains x_0 (2 entries) after u_0.
+            s.h[0] = h[0];
+            s.h[nv + 1] = 2.0;
+            s.h[2 * nv + 2] = 2.0;
+            s.g[0] = g[0];
+            s.g[1] = 0.3;
+            s.a.copy_from_slice(&[1.0, 0.1, 0.0, 1.0]);
+            s.lb[1] = -0.2;
+            s.ub[1] = 0.2;
+            s.lb[0] = lb[0];
+            s.ub[0] = ub[0];
+        } else {
+            s.h.copy_from_slice(&h);
+            s.g.copy_from_slice(&g);
+            s.a.copy_from_slice(&a);
+            s.lb.copy_from_slice(&lb);
+            s.ub.copy_from_slice(&ub);
+        }
+        s.b.copy_from_slice(&b);
+        s.c.copy_from_slice(&c);
+    }
+    let reference = clarabel_reference(&free);
+    let (status, s) = solve(&free);
+    assert_eq!(status, QpStatus::Solved, "{:?}", s.info());
+    let err = stacked(&s)
+        .iter()
+        .zip(&reference.x)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(err < 1e-7, "max |v − v_clarabel| = {err:e}");
+    assert_eq!(offsets(free.dims())[6], stacked(&s).len());
+}
+
+#[test]
+fn bad_input_is_an_error_naming_the_value() {
+    let mut qp = random_qp(1, 4, 2, 1, 0);
+    let mut s = RiccatiSolver::new(qp.dims(), RiccatiSettings::default()).expect("solver");
+    qp.stage_mut(2).h[1] = f64::NAN;
+    let e = s.solve(&qp).expect_err("NaN Hessian");
+    assert!(
+        matches!(
+            e,
+            QpError::NonFinite {
+                what: "H",
+                stage: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let mut qp = random_qp(1, 4, 2, 1, 0);
+    qp.stage_mut(1).lb[0] = 2.0;
+    qp.stage_mut(1).ub[0] = 1.0;
+    let e = s.solve(&qp).expect_err("empty box");
+    assert!(e.to_string().contains("[2, 1] is empty"), "{e}");
+    let other = random_qp(1, 5, 2, 1, 0);
+    assert!(matches!(s.solve(&other), Err(QpError::WrongDimensions(_))));
+    assert!(OcpQpDims::new(vec![0], vec![1], vec![0]).is_err());
+    assert!(OcpQpDims::new(vec![0, 1], vec![1], vec![0, 0]).is_err());
+    assert!(OcpQpDims::new(vec![0, 0], vec![1, 0], vec![0, 0]).is_err());
+    let e = RiccatiSolver::new(
+        qp.dims(),
+        RiccatiSettings::default().fraction_to_boundary(1.0),
+    )
+    .expect_err("τ = 1");
+    assert!(e.to_string().contains("fraction_to_boundary = 1"), "{e}");
+}
