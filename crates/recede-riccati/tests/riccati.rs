@@ -319,8 +319,8 @@ fn infeasible_qps_are_detected_with_a_certificate() {
         let (lb, ub) = (qp.stage(k).lb.clone(), qp.stage(k).ub.clone());
         let st = qp.stage_mut(k);
         for i in 0..nv {
-            st.lb[i] = lb[i].max(-1.0).min(0.0);
-            st.ub[i] = ub[i].min(1.0).max(0.0);
+            st.lb[i] = lb[i].clamp(-1.0, 0.0);
+            st.ub[i] = ub[i].clamp(0.0, 1.0);
             st.d[i] = 1.0;
         }
         let top: f64 = (0..nv).map(|i| st.ub[i]).sum();
