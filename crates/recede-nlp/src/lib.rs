@@ -27,6 +27,7 @@ pub mod guard;
 pub mod kkt;
 mod problem;
 mod solver;
+mod stages;
 
 pub use check::{CheckOptions, DerivativeReport, EntryError, check_derivatives};
 pub use error::{EvalError, NlpError, SolveError};
@@ -34,3 +35,4 @@ pub use problem::{Nlp, NlpDims, NlpProblemData, validate};
 pub use solver::{
     CommonSettings, Counted, EvalCounts, Solution, Solver, SolverStats, Status, WarmStart,
 };
+pub use stages::{Stage, StageError, StageStructure};

@@ -3,6 +3,7 @@
 use std::collections::HashSet;
 
 use crate::error::{EvalError, NlpError};
+use crate::stages::StageStructure;
 
 /// Sizes of an NLP, fixed at construction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -55,6 +56,12 @@ pub trait Nlp {
         lambda: &[f64],
         values: &mut [f64],
     ) -> Result<(), EvalError>;
+    /// The problem as stages, if it has that structure (multiple shooting
+    /// does); backends that exploit it check it with
+    /// [`StageStructure::validate`]. `None` by default.
+    fn stages(&self) -> Option<StageStructure> {
+        None
+    }
     /// A name for constraint `i`, for diagnostics (e.g. `"continuity[3].x"`).
     fn constraint_label(&self, i: usize) -> String {
         format!("g[{i}]")

@@ -289,6 +289,9 @@ impl Nlp for Counted<'_> {
         self.counts.hessian += 1;
         self.inner.hessian_values(z, sigma, lambda, values)
     }
+    fn stages(&self) -> Option<crate::StageStructure> {
+        self.inner.stages()
+    }
     fn constraint_label(&self, i: usize) -> String {
         self.inner.constraint_label(i)
     }

@@ -7,7 +7,7 @@ use recede_models::Dynamics;
 use recede_models::ad::{AdFunction, AdWorkspace};
 use recede_models::design::{Design, Segment, TerminalSet, plan_average};
 use recede_models::integrate::{rk4_scratch_len, rk4_steps};
-use recede_nlp::{EvalError, Nlp, NlpDims};
+use recede_nlp::{EvalError, Nlp, NlpDims, Stage, StageStructure};
 
 use crate::elements::{ElemKind, ElementFn, KINDS};
 use crate::error::{OcpError, check_vector};
@@ -918,6 +918,47 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
             }
         }
         EvalError::check("hessian", values)
+    }
+
+    /// Multiple shooting only: stage 0 is `u_0` (`x_0` is fixed), stage
+    /// `k` is `(x_k, u_k)`, the terminal stage `x_N` with the branch's
+    /// terminal parameters as its controls; the continuity rows of interval
+    /// `k` couple stage `k` to `k + 1`, the obstacle rows at node `k` and the
+    /// terminal rows are their stages' own.
+    fn stages(&self) -> Option<StageStructure> {
+        if self.transcription != Transcription::MultipleShooting {
+            return None;
+        }
+        let l = self.layout;
+        let (nx, nu, n_int) = (l.nx, l.nu, l.intervals);
+        let mut stages: Vec<Stage> = (0..=n_int)
+            .map(|k| Stage {
+                states: if k == 0 {
+                    Vec::new()
+                } else {
+                    (l.node(k - 1)..l.node(k - 1) + nx).collect()
+                },
+                controls: if k < n_int {
+                    (l.control(k)..l.control(k) + nu).collect()
+                } else {
+                    (l.n()..self.dims.n).collect()
+                },
+                dynamics: Vec::new(),
+                constraints: Vec::new(),
+            })
+            .collect();
+        for e in &self.elements {
+            let rows = e.outputs.iter().filter_map(|t| match *t {
+                Target::Row(r) => Some(r),
+                Target::Objective => None,
+            });
+            match e.kind {
+                ElemKind::Interval => stages[e.k].dynamics.extend(rows),
+                ElemKind::Path | ElemKind::Terminal => stages[e.k].constraints.extend(rows),
+                ElemKind::Collocation | ElemKind::Rollout => return None,
+            }
+        }
+        Some(StageStructure { stages })
     }
 
     fn constraint_label(&self, row: usize) -> String {

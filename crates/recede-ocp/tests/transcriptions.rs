@@ -5,7 +5,7 @@
 
 use std::f64::consts::PI;
 
-use recede_models::design::{Design, QuadraticDesign};
+use recede_models::design::{Design, QuadraticDesign, TerminalSet};
 use recede_models::{BoxBounds, DoubleIntegrator, ModelError};
 use recede_nlp::{EvalError, Nlp, NlpProblemData};
 use recede_ocp::{Obstacle, Ocp, OcpError, OcpNlp, Transcription, paper};
@@ -311,4 +311,62 @@ fn bad_input_is_a_typed_error() {
     assert!(nlp.shifted_guess(&z, -0.1, None).is_err());
     assert!(nlp.shifted_guess(&z[1..], 0.1, None).is_err());
     assert!(nlp.trajectory(&z[1..]).is_err());
+}
+
+#[test]
+fn multiple_shooting_describes_itself_as_stages() {
+    let with_obstacle = paper::unicycle(8)
+        .unwrap()
+        .with_obstacle(Obstacle {
+            cx: 0.5,
+            cy: 0.5,
+            radius: 0.1,
+        })
+        .unwrap();
+    let ocps = [paper::car(10).unwrap(), paper::car_curvature(10).unwrap()];
+    for ocp in &ocps {
+        for branch in 0..ocp.branch_count() {
+            let nlp = OcpNlp::new(
+                ocp,
+                Transcription::MultipleShooting,
+                branch,
+                0.0,
+                &[0.0, 2.0, PI],
+            )
+            .unwrap();
+            let s = nlp.stages().expect("multiple shooting has stages");
+            assert_eq!(s.horizon(), 10);
+            s.validate(&NlpProblemData::read(&nlp).unwrap()).unwrap();
+            // The terminal stage holds x_N and the branch's parameters.
+            let info = ocp.design().terminal_set().branches()[branch];
+            assert_eq!(s.stages[10].controls.len(), info.n_param);
+            assert_eq!(s.stages[10].constraints.len(), info.n_eq + info.n_ineq);
+        }
+        for t in [Transcription::SingleShooting, Transcription::COLLOCATION] {
+            assert!(
+                OcpNlp::new(ocp, t, 0, 0.0, &[0.0, 2.0, PI])
+                    .unwrap()
+                    .stages()
+                    .is_none()
+            );
+        }
+    }
+    let nlp = OcpNlp::new(
+        &with_obstacle,
+        Transcription::MultipleShooting,
+        0,
+        0.0,
+        &[1.0, 1.0, 0.0],
+    )
+    .unwrap();
+    let s = nlp.stages().unwrap();
+    let data = NlpProblemData::read(&nlp).unwrap();
+    s.validate(&data).unwrap();
+    // One obstacle row at every node 1..=N.
+    assert!((1..=8).all(|k| !s.stages[k].constraints.is_empty()));
+    // A description that moves a dynamics row into a stage's own rows fails.
+    let mut broken = s.clone();
+    let r = broken.stages[3].dynamics.pop().unwrap();
+    broken.stages[3].constraints.push(r);
+    assert!(broken.validate(&data).is_err());
 }
