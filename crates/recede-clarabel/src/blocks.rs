@@ -120,6 +120,24 @@ impl BlockHessian {
         }
     }
 
+    /// `xᵀ B x` over all blocks.
+    pub fn quadratic_form(&self, x: &[f64]) -> f64 {
+        let mut total = 0.0;
+        for (b, m) in self.members.iter().enumerate() {
+            let k = m.len();
+            let block = &self.values[self.offset[b]..self.offset[b] + k * k];
+            for (j, &cj) in m.iter().enumerate() {
+                let col: f64 = m
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &ri)| block[j * k + i] * x[ri])
+                    .sum();
+                total += x[cj] * col;
+            }
+        }
+        total
+    }
+
     /// Sets every block to `scale · I`.
     pub fn set_identity(&mut self, scale: f64) {
         self.values.fill(0.0);

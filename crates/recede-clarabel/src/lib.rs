@@ -30,9 +30,10 @@ mod qp;
 mod qp_hessian;
 mod settings;
 mod solver;
+mod staged;
 
 pub use observer::{IterationStats, SqpObserver};
-pub use settings::{Globalisation, HessianModel, SqpSettings};
+pub use settings::{Globalisation, HessianModel, QpSolverChoice, SqpSettings};
 pub use solver::SqpSolver;
 
 /// The backend's name in the facade.

@@ -38,6 +38,11 @@ pub struct IterationStats {
     pub damped_blocks: usize,
     /// The BFGS matrix was reset to the identity after a stalled step.
     pub bfgs_reset: bool,
+    /// The Riccati QP solver was tried and did not solve the QP (Clarabel
+    /// took it).
+    pub qp_fallback: bool,
+    /// Stages whose reduced Hessian the Riccati recursion regularised.
+    pub regularised_stages: usize,
 }
 
 /// Receives every iteration's statistics as the solve runs (argmin's

@@ -2,6 +2,20 @@
 //! and a builder.
 
 use recede_nlp::{CommonSettings, SolveError};
+use recede_riccati::RiccatiSettings;
+
+/// Which QP solver takes the SQP's subproblems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpSolverChoice {
+    /// The Riccati interior point when the NLP describes itself as stages
+    /// (multiple shooting), Clarabel otherwise.
+    Auto,
+    /// Clarabel for every QP: any NLP; the exact Hessian made convex first.
+    Clarabel,
+    /// The Riccati interior point ([`recede_riccati`]); the NLP must have
+    /// stage structure. The exact Hessian goes in unchanged.
+    Riccati,
+}
 
 /// The curvature model in the QP subproblems.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,6 +83,12 @@ pub struct SqpSettings {
     pub qp_max_iterations: u32,
     /// Clarabel's gap and feasibility tolerances.
     pub qp_tolerance: f64,
+    /// Which QP solver takes the subproblems. Either way, a QP the Riccati
+    /// solver does not solve (inconsistent linearisation, iteration limit)
+    /// and every elastic QP go to Clarabel.
+    pub qp_solver: QpSolverChoice,
+    /// Settings of the Riccati interior point.
+    pub riccati: RiccatiSettings,
 }
 
 impl Default for SqpSettings {
@@ -90,6 +110,8 @@ impl Default for SqpSettings {
             max_penalty: 1e8,
             qp_max_iterations: 200,
             qp_tolerance: 1e-12,
+            qp_solver: QpSolverChoice::Auto,
+            riccati: RiccatiSettings::default(),
         }
     }
 }
@@ -155,6 +177,18 @@ impl SqpSettings {
         self
     }
 
+    /// Sets the QP solver.
+    pub fn qp_solver(mut self, choice: QpSolverChoice) -> Self {
+        self.qp_solver = choice;
+        self
+    }
+
+    /// Sets the Riccati interior point's settings.
+    pub fn riccati(mut self, settings: RiccatiSettings) -> Self {
+        self.riccati = settings;
+        self
+    }
+
     /// Checks every value, naming the first bad one.
     pub fn validate(&self) -> Result<(), SolveError> {
         self.common.validate()?;
@@ -172,6 +206,14 @@ impl SqpSettings {
                 "must be >= tolerance",
             ));
         }
+        self.riccati.validate().map_err(|e| match e {
+            recede_riccati::QpError::InvalidSetting {
+                name,
+                value,
+                reason,
+            } => SolveError::invalid_setting(&format!("riccati.{name}"), value, reason),
+            other => SolveError::invalid_setting("riccati", "", &other.to_string()),
+        })?;
         if self.qp_max_iterations == 0 {
             return Err(SolveError::invalid_setting(
                 "qp_max_iterations",

@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use recede_nlp::{
-    CommonSettings, Nlp, NlpDims, NlpProblemData, Solution, SolveError, Solver, SolverStats,
-    Status, WarmStart,
+    CommonSettings, Nlp, NlpDims, NlpError, NlpProblemData, Solution, SolveError, Solver,
+    SolverStats, StageError, StageStructure, Status, WarmStart,
 };
 
 use recede_nlp::guard::{CallbackPanic, Guard, Guarded};
@@ -16,7 +16,8 @@ use crate::filter::{Filter, Verdict};
 use crate::observer::{IterationStats, SqpObserver};
 use crate::qp::{Qp, QpStatus};
 use crate::qp_hessian::QpHessian;
-use crate::settings::{Globalisation, HessianModel, SqpSettings};
+use crate::settings::{Globalisation, HessianModel, QpSolverChoice, SqpSettings};
+use crate::staged::StagedQp;
 
 /// Armijo constant of the merit line search.
 const ARMIJO: f64 = 1e-4;
@@ -166,20 +167,49 @@ struct Workspace {
     hessian: QpHessian,
     normal: Qp,
     elastic: Option<Qp>,
+    /// The stage-form QP, when the NLP has stages and the settings allow.
+    staged: Option<StagedQp>,
+    /// The last step came from the staged QP (its correction must too).
+    last_staged: bool,
+    /// The QP solver choice the workspace was built for.
+    choice: QpSolverChoice,
     v: Vectors,
 }
 
 impl Workspace {
-    fn new(data: &NlpProblemData, key: StructureKey, s: &SqpSettings) -> Result<Self, SolveError> {
+    fn new(
+        data: &NlpProblemData,
+        key: StructureKey,
+        s: &SqpSettings,
+        stages: Option<&StageStructure>,
+    ) -> Result<Self, SolveError> {
         let blocks = BlockHessian::new(data.dims.n, &data.hess_rows, &data.hess_cols);
         let hessian = QpHessian::new(data, &blocks);
         let normal = Qp::new(data, &hessian, false, s.qp_tolerance, s.qp_max_iterations)?;
+        let staged = match (s.qp_solver, stages) {
+            (QpSolverChoice::Clarabel, _) => None,
+            (QpSolverChoice::Auto, None) => None,
+            (QpSolverChoice::Riccati, None) => {
+                return Err(SolveError::InvalidProblem(NlpError::Stages(StageError(
+                    "the Riccati QP solver needs an NLP that describes itself as stages (multiple shooting)"
+                        .to_string(),
+                ))));
+            }
+            (choice, Some(st)) => match StagedQp::new(data, st, &blocks, s.riccati.clone()) {
+                Ok(q) => Some(q),
+                Err(_) if choice == QpSolverChoice::Auto => None,
+                Err(e) => return Err(SolveError::InvalidProblem(NlpError::Stages(StageError(e)))),
+            },
+        };
         Ok(Self {
             key,
             blocks,
             hessian,
             normal,
             elastic: None,
+            staged,
+            last_staged: false,
+            choice: s.qp_solver,
             v: Vectors::new(data.dims),
         })
     }
@@ -444,6 +474,9 @@ impl Run<'_> {
         stats: &mut IterationStats,
         mirror: bool,
     ) -> Result<Option<Step>, Stop> {
+        if !mirror && let Some(step) = self.staged_subproblem(stats) {
+            return Ok(Some(step));
+        }
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
         let v = &mut w.v;
@@ -540,7 +573,19 @@ impl Run<'_> {
         } else {
             0.0
         };
-        let needed = (1.1 * qp_multiplier_norm + 1e-8).max(model_penalty);
+        self.update_penalty(qp_multiplier_norm, model_penalty);
+        Ok(Some(Step {
+            violation,
+            linear_violation,
+            slope,
+            augmented: augmentation > 0.0,
+        }))
+    }
+
+    /// The l1 merit's penalty after a QP with multipliers of size
+    /// `multiplier_norm` whose model needs at least `model_penalty`.
+    fn update_penalty(&mut self, multiplier_norm: f64, model_penalty: f64) {
+        let needed = (1.1 * multiplier_norm + 1e-8).max(model_penalty);
         // Non-monotone: a penalty far above what the current step needs makes
         // the merit see only feasibility, and the line search then cuts every
         // step that curvature moves off the constraints (measured on the
@@ -553,13 +598,52 @@ impl Run<'_> {
             (0.5 * self.penalty).max(1.1 * needed)
         }
         .max(self.elastic_penalty)
-        .min(s.max_penalty);
-        Ok(Some(Step {
+        .min(self.s.max_penalty);
+    }
+
+    /// The step from the stage-form QP (Riccati), with the exact Hessian
+    /// blocks unchanged; `None` when there is no staged QP or it did not
+    /// solve this one (Clarabel takes it then).
+    fn staged_subproblem(&mut self, stats: &mut IterationStats) -> Option<Step> {
+        let (s, data) = (self.s, self.data);
+        let w = &mut *self.w;
+        w.last_staged = false;
+        let qp = w.staged.as_mut()?;
+        let v = &mut w.v;
+        if s.hessian == HessianModel::Exact {
+            w.blocks.load(&v.hess);
+        }
+        let solved = qp.set_matrices(&w.blocks, &v.grad, &v.jac) && {
+            qp.set_rhs(data, &v.z, &v.g);
+            let status = qp.solve();
+            stats.qp_iterations += qp.iterations;
+            status.is_ok_and(|st| st.is_success())
+        };
+        if !solved {
+            stats.qp_fallback = true;
+            return None;
+        }
+        qp.read(&mut v.d, &mut v.lambda_qp, &mut v.lower_qp, &mut v.upper_qp);
+        stats.regularised_stages = qp.regularised_stages();
+        let violation = l1_violation(data, &v.g);
+        let slope = dot(&v.grad, &v.d);
+        // The model's curvature counts only when positive (Nocedal & Wright,
+        // 18.36): the exact Hessian may be indefinite off the null space.
+        let curvature = (w.blocks.quadratic_form(&v.d) + qp.shift_form(&v.d)).max(0.0);
+        let model_penalty = if violation > 1e-14 {
+            (slope + 0.5 * curvature) / (0.9 * violation)
+        } else {
+            0.0
+        };
+        let multiplier_norm = inf_norm(&v.lambda_qp);
+        w.last_staged = true;
+        self.update_penalty(multiplier_norm, model_penalty);
+        Some(Step {
             violation,
-            linear_violation,
+            linear_violation: 0.0,
             slope,
-            augmented: augmentation > 0.0,
-        }))
+            augmented: false,
+        })
     }
 
     /// Backtracks along the step (filter or merit), with a second-order
@@ -729,6 +813,19 @@ impl Run<'_> {
         for ((&r, &c), &j) in data.jac_rows.iter().zip(&data.jac_cols).zip(&v.jac) {
             v.g_soc[r] -= j * v.d[c];
         }
+        if w.last_staged && !elastic {
+            let Some(qp) = w.staged.as_mut() else {
+                return Ok(None);
+            };
+            qp.set_rhs(data, &v.z, &v.g_soc);
+            return Ok(match qp.solve() {
+                Ok(st) if st.is_success() => {
+                    qp.read_step(&mut v.s);
+                    Some(qp.iterations)
+                }
+                _ => None,
+            });
+        }
         let qp = if elastic {
             match w.elastic.as_mut() {
                 Some(q) => q,
@@ -787,7 +884,11 @@ enum StepKind {
 
 impl Solver for SqpSolver {
     fn name(&self) -> &'static str {
-        crate::NAME
+        match self.settings.qp_solver {
+            QpSolverChoice::Auto => crate::NAME,
+            QpSolverChoice::Clarabel => "sqp-clarabel",
+            QpSolverChoice::Riccati => "sqp-riccati",
+        }
     }
 
     fn settings(&self) -> &CommonSettings {
@@ -810,9 +911,16 @@ impl Solver for SqpSolver {
             ws.validate(data.dims)?;
         }
         let key = StructureKey::of(&data);
-        if self.work.as_ref().is_none_or(|w| w.key != key) {
+        let choice = self.settings.qp_solver;
+        let wants_stages = choice != QpSolverChoice::Clarabel;
+        if self
+            .work
+            .as_ref()
+            .is_none_or(|w| w.key != key || w.choice != choice)
+        {
             self.work = None;
-            self.work = Some(Workspace::new(&data, key, &self.settings)?);
+            let stages = if wants_stages { nlp.stages() } else { None };
+            self.work = Some(Workspace::new(&data, key, &self.settings, stages.as_ref())?);
         }
         let Some(work) = self.work.as_mut() else {
             return Err(SolveError::Backend {

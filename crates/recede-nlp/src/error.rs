@@ -90,6 +90,10 @@ pub enum NlpError {
         /// Column.
         col: usize,
     },
+    /// A stage description that does not fit its NLP, or none where one is
+    /// needed.
+    #[error(transparent)]
+    Stages(#[from] crate::stages::StageError),
     /// A value that must be finite is not.
     #[error("{what}[{index}] = {value} is not finite")]
     NonFinite {

@@ -11,8 +11,10 @@
 //! sweep. The recursion needs `R̃_k ≻ 0` only, not `H_k ⪰ 0`: an indefinite
 //! Hessian whose reduced Hessian on the dynamics' null space is positive
 //! definite is solved with its own Newton step. Where a `R̃_k` is not
-//! positive definite, that stage alone gets the shift `δ I` that lifts its
-//! negative eigenvalues mirrored (see `factor_regularised`).
+//! positive definite, that stage alone gets the shift `δ I` that mirrors
+//! its negative eigenvalues (see `factor_regularised`), added to its
+//! control Hessian for the rest of the solve: the iteration then solves one
+//! QP, convex on the dynamics' null space, and reports the shifts.
 //!
 //! Memory is sized once from the dimensions ([`RiccatiSolver::new`]); a
 //! solve allocates nothing.
@@ -83,7 +85,12 @@ struct StageWork {
     eig: Vec<f64>,
     /// Scratch of one value per inequality row.
     wni: Vec<f64>,
+    /// The shift this solve added to the controls' (at a free `x_0`'s
+    /// stage also the states') Hessian diagonal, kept for the rest of the
+    /// solve so the iteration works on one convexified QP.
     shift: f64,
+    /// The shift of the free `x_0`'s diagonal.
+    shift_x0: f64,
 }
 
 impl StageWork {
@@ -135,6 +142,7 @@ impl StageWork {
             eig: z(2 * big * big),
             wni: z(ni),
             shift: 0.0,
+            shift_x0: 0.0,
         }
     }
 
@@ -297,6 +305,13 @@ impl RiccatiSolver {
         &self.info
     }
 
+    /// The diagonal shift the last solve added to stage `k`'s control
+    /// Hessian (and, at stage 0 with a free `x_0`, the second value to its
+    /// state Hessian): the solution is that of the QP so shifted.
+    pub fn shift(&self, k: usize) -> (f64, f64) {
+        (self.stages[k].shift, self.stages[k].shift_x0)
+    }
+
     /// The solution of stage `k` from the last solve (the last iterate if it
     /// did not converge).
     pub fn solution(&self, k: usize) -> &StageSolution {
@@ -426,7 +441,11 @@ impl RiccatiSolver {
         self.info.equality = norms.equality;
         self.info.inequality = norms.inequality;
         self.info.complementarity = norms.complementarity;
-        self.info.regularised_stages = self.stages.iter().filter(|w| w.shift > 0.0).count();
+        self.info.regularised_stages = self
+            .stages
+            .iter()
+            .filter(|w| w.shift > 0.0 || w.shift_x0 > 0.0)
+            .count();
         self.store_solution();
         Ok(status)
     }
@@ -438,6 +457,8 @@ impl RiccatiSolver {
         for k in 0..=n {
             let s = qp.stage(k);
             let w = &mut self.stages[k];
+            w.shift = 0.0;
+            w.shift_x0 = 0.0;
             scales.gradient = scales.gradient.max(inf_norm(&s.g));
             scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
             for i in 0..w.ni {
@@ -533,6 +554,12 @@ impl RiccatiSolver {
             // r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ.
             w.rv.copy_from_slice(&s.g);
             gemv_n(nv, nv, &s.h, &w.v, &mut w.rv, true);
+            for i in 0..nu {
+                w.rv[i] += w.shift * w.v[i];
+            }
+            for i in nu..nv {
+                w.rv[i] += w.shift_x0 * w.v[i];
+            }
             if let Some(next) = next {
                 gemv_t_acc(nx1, nu, &s.b, &next.pi, &mut w.rv[..nu]);
                 gemv_t_acc(nx1, nx, &s.a, &next.pi, &mut w.rv[nu..]);
@@ -680,9 +707,8 @@ impl RiccatiSolver {
                 gemm_tn_acc(nu, nx, nx1, &s.b, &w.pa, &mut w.y);
                 gemm_tn_acc(nx, nx, nx1, &s.a, &w.pa, &mut w.p);
             }
-            w.shift = 0.0;
             if nu > 0 {
-                w.shift = factor_regularised(nu, &mut w.l, &mut w.eig, reg);
+                w.shift += factor_regularised(nu, &mut w.l, &mut w.eig, reg);
                 solve_lower_matrix(nu, nx, &w.l, &mut w.y);
                 // P = Q̃ − YᵀY.
                 for a in 0..nx {
@@ -697,10 +723,10 @@ impl RiccatiSolver {
             }
             if k == 0 && nx > 0 {
                 w.l0.copy_from_slice(&w.p);
-                let shift0 = factor_regularised(nx, &mut w.l0, &mut w.eig, reg);
-                w.shift = w.shift.max(shift0);
+                w.shift_x0 += factor_regularised(nx, &mut w.l0, &mut w.eig, reg);
             }
-            self.info.max_regularisation = self.info.max_regularisation.max(w.shift);
+            self.info.max_regularisation =
+                self.info.max_regularisation.max(w.shift.max(w.shift_x0));
         }
     }
 

@@ -37,10 +37,10 @@ pub struct QpInfo {
     pub inequality: f64,
     /// Largest complementarity product `λ_i t_i` at the end.
     pub complementarity: f64,
-    /// Stages whose reduced Hessian was regularised in the last Newton
-    /// system (0 for a problem convex on the dynamics' null space).
+    /// Stages whose control Hessian the solve shifted (0 for a problem
+    /// convex on the dynamics' null space).
     pub regularised_stages: usize,
-    /// The largest diagonal shift applied in any Newton system of the solve.
+    /// The largest shift (see [`crate::RiccatiSolver::shift`]).
     pub max_regularisation: f64,
 }
 

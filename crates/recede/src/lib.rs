@@ -61,7 +61,7 @@ pub fn solver_names() -> Vec<&'static str> {
         names.push("ipopt");
     }
     if cfg!(feature = "clarabel") {
-        names.push("sqp");
+        names.extend(["sqp", "sqp-clarabel", "sqp-riccati"]);
     }
     if cfg!(feature = "argmin") {
         names.push("argmin-lbfgs");
@@ -69,14 +69,31 @@ pub fn solver_names() -> Vec<&'static str> {
     names
 }
 
-/// A backend with default settings, by name (`"ipopt"`, `"sqp"`,
-/// `"argmin-lbfgs"`).
+/// A backend with default settings, by name (`"ipopt"`, `"sqp"` — its QPs
+/// by the Riccati interior point when the NLP has stages, else Clarabel —,
+/// `"sqp-clarabel"`, `"sqp-riccati"`, `"argmin-lbfgs"`).
 pub fn solver(name: &str) -> Result<Box<dyn Solver>, UnknownSolver> {
     match name {
         #[cfg(feature = "ipopt")]
         "ipopt" => Ok(Box::new(recede_ipopt::IpoptSolver::default())),
         #[cfg(feature = "clarabel")]
         "sqp" => Ok(Box::new(recede_clarabel::SqpSolver::default())),
+        #[cfg(feature = "clarabel")]
+        "sqp-clarabel" | "sqp-riccati" => {
+            use recede_clarabel::{QpSolverChoice, SqpSettings, SqpSolver};
+            let choice = if name == "sqp-clarabel" {
+                QpSolverChoice::Clarabel
+            } else {
+                QpSolverChoice::Riccati
+            };
+            match SqpSolver::new(SqpSettings::default().qp_solver(choice)) {
+                Ok(s) => Ok(Box::new(s)),
+                Err(_) => Err(UnknownSolver {
+                    name: name.to_string(),
+                    available: solver_names(),
+                }),
+            }
+        }
         #[cfg(feature = "argmin")]
         "argmin-lbfgs" => Ok(Box::new(recede_argmin::AugLagSolver::default())),
         _ => Err(UnknownSolver {
@@ -104,7 +121,9 @@ mod tests {
     #[cfg(feature = "clarabel")]
     #[test]
     fn sqp_by_name() {
-        assert_eq!(super::solver("sqp").map(|s| s.name()).ok(), Some("sqp"));
+        for name in ["sqp", "sqp-clarabel", "sqp-riccati"] {
+            assert_eq!(super::solver(name).map(|s| s.name()).ok(), Some(name));
+        }
     }
 
     #[cfg(feature = "argmin")]

@@ -1,0 +1,272 @@
+//! The SQP's QP in the stage form of [`recede_riccati`]: built once from an
+//! NLP's [`StageStructure`], values rewritten every iteration, solved by
+//! the Riccati interior point.
+//!
+//! For a step `d` from `z`, the dynamics row `g_r = c_i x_{k+1,i} − F_i`
+//! linearised, `c_i d_{x_{k+1,i}} + J_{r,k} d_k = gl_r − g_r`, becomes
+//! `d_{x_{k+1}} = A_k d_x + B_k d_u + b_k` with `A_k, B_k = −J_{r,k}/c_i` and
+//! `b_k = (gl_r − g_r)/c_i`; a stage's own rows become `C_k`,
+//! `gl − g ≤ C_k d_k ≤ gu − g`; variable bounds `zl − z ≤ d ≤ zu − z`. The
+//! Hessian blocks go in unchanged: the recursion needs only each stage's
+//! reduced Hessian positive definite.
+
+use recede_nlp::{NlpProblemData, StageStructure};
+use recede_riccati::{OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver};
+
+use crate::blocks::BlockHessian;
+
+/// Where a Jacobian entry goes.
+#[derive(Debug, Clone, Copy)]
+enum JacTarget {
+    /// `−J/c` into `A_k` or `B_k` (row `row` of stage `stage`, local
+    /// column; `nlp_row` the NLP's row, whose coupling `c` divides).
+    Dynamics {
+        stage: usize,
+        row: usize,
+        col: usize,
+        nlp_row: usize,
+    },
+    /// The coefficient `c_i` of the next state (row `r`'s entry).
+    Coupling,
+    /// `C_k[row][col]`.
+    Constraint {
+        stage: usize,
+        row: usize,
+        col: usize,
+    },
+}
+
+/// What a constraint row is.
+#[derive(Debug, Clone, Copy)]
+enum RowKind {
+    Dynamics { stage: usize, component: usize },
+    Constraint { stage: usize, row: usize },
+}
+
+/// The staged QP and its solver.
+pub struct StagedQp {
+    qp: OcpQp,
+    solver: RiccatiSolver,
+    /// Per variable: (stage, index in `v = (u, x)`).
+    place: Vec<(usize, usize)>,
+    jac: Vec<JacTarget>,
+    rows: Vec<RowKind>,
+    /// Per dynamics row: its coupling coefficient this iteration.
+    coupling: Vec<f64>,
+    /// Per dynamics row: the Jacobian triplet of its coupling entry.
+    coupling_entry: Vec<usize>,
+    /// Per block member pair: (stage, a, b, block slot).
+    hessian: Vec<(usize, usize, usize, usize)>,
+    /// Riccati iterations of the last solve.
+    pub iterations: u32,
+}
+
+impl StagedQp {
+    /// Lays out the QP of `data` with stages `stages` (validated) and the
+    /// Hessian blocks `blocks`.
+    pub fn new(
+        data: &NlpProblemData,
+        stages: &StageStructure,
+        blocks: &BlockHessian,
+        settings: RiccatiSettings,
+    ) -> Result<Self, String> {
+        stages.validate(data).map_err(|e| e.to_string())?;
+        let (n, m) = (data.dims.n, data.dims.m);
+        let s = &stages.stages;
+        let mut place = vec![(0, 0); n];
+        for (k, st) in s.iter().enumerate() {
+            for (i, &j) in st.controls.iter().chain(&st.states).enumerate() {
+                place[j] = (k, i);
+            }
+        }
+        let mut rows = vec![RowKind::Constraint { stage: 0, row: 0 }; m];
+        for (k, st) in s.iter().enumerate() {
+            for (i, &r) in st.dynamics.iter().enumerate() {
+                rows[r] = RowKind::Dynamics {
+                    stage: k,
+                    component: i,
+                };
+            }
+            for (j, &r) in st.constraints.iter().enumerate() {
+                rows[r] = RowKind::Constraint { stage: k, row: j };
+            }
+        }
+        let mut coupling_entry = vec![usize::MAX; m];
+        let jac = data
+            .jac_rows
+            .iter()
+            .zip(&data.jac_cols)
+            .enumerate()
+            .map(|(t, (&r, &c))| {
+                let (kc, col) = place[c];
+                match rows[r] {
+                    RowKind::Dynamics { stage, component } if kc == stage => JacTarget::Dynamics {
+                        stage,
+                        row: component,
+                        col,
+                        nlp_row: r,
+                    },
+                    RowKind::Dynamics { .. } => {
+                        coupling_entry[r] = t;
+                        JacTarget::Coupling
+                    }
+                    RowKind::Constraint { stage, row } => JacTarget::Constraint { stage, row, col },
+                }
+            })
+            .collect();
+        let mut hessian = Vec::new();
+        for members in &blocks.members {
+            for &a in members {
+                for &b in members {
+                    let ((ka, la), (_, lb)) = (place[a], place[b]);
+                    hessian.push((ka, la, lb, blocks.slot(a, b)));
+                }
+            }
+        }
+        let nx = s.iter().map(|st| st.states.len()).collect();
+        let nu = s.iter().map(|st| st.controls.len()).collect();
+        let ng = s.iter().map(|st| st.constraints.len()).collect();
+        let dims = OcpQpDims::new(nx, nu, ng).map_err(|e| e.to_string())?;
+        let solver = RiccatiSolver::new(&dims, settings).map_err(|e| e.to_string())?;
+        Ok(Self {
+            qp: OcpQp::new(dims),
+            solver,
+            place,
+            jac,
+            rows,
+            coupling: vec![1.0; m],
+            coupling_entry,
+            hessian,
+            iterations: 0,
+        })
+    }
+
+    /// Writes the Hessian (from `blocks`), gradient and Jacobian; `false`
+    /// when a coupling coefficient is zero here (no stage form at this
+    /// point).
+    pub fn set_matrices(&mut self, blocks: &BlockHessian, grad: &[f64], jac: &[f64]) -> bool {
+        let n = self.qp.dims().horizon();
+        for k in 0..=n {
+            let s = self.qp.stage_mut(k);
+            s.h.fill(0.0);
+            s.a.fill(0.0);
+            s.b.fill(0.0);
+            s.d.fill(0.0);
+        }
+        for &(k, a, b, slot) in &self.hessian {
+            let nv = self.qp.dims().nv(k);
+            self.qp.stage_mut(k).h[a * nv + b] = blocks.values[slot];
+        }
+        for (j, &(k, i)) in self.place.iter().enumerate() {
+            self.qp.stage_mut(k).g[i] = grad[j];
+        }
+        for (r, &t) in self.coupling_entry.iter().enumerate() {
+            if t != usize::MAX {
+                self.coupling[r] = jac[t];
+                if !(jac[t].is_finite() && jac[t] != 0.0) {
+                    return false;
+                }
+            }
+        }
+        for (t, target) in self.jac.iter().enumerate() {
+            match *target {
+                JacTarget::Dynamics {
+                    stage,
+                    row,
+                    col,
+                    nlp_row,
+                } => {
+                    let c = self.coupling[nlp_row];
+                    let dims = self.qp.dims();
+                    let (nu, nx) = (dims.nu(stage), dims.nx(stage));
+                    let s = self.qp.stage_mut(stage);
+                    if col < nu {
+                        s.b[row * nu + col] = -jac[t] / c;
+                    } else {
+                        s.a[row * nx + (col - nu)] = -jac[t] / c;
+                    }
+                }
+                JacTarget::Coupling => {}
+                JacTarget::Constraint { stage, row, col } => {
+                    let nv = self.qp.dims().nv(stage);
+                    self.qp.stage_mut(stage).d[row * nv + col] = jac[t];
+                }
+            }
+        }
+        true
+    }
+
+    /// Writes the right-hand sides for a step from `z` with constraint
+    /// values `g`.
+    pub fn set_rhs(&mut self, data: &NlpProblemData, z: &[f64], g: &[f64]) {
+        for (j, &(k, i)) in self.place.iter().enumerate() {
+            let s = self.qp.stage_mut(k);
+            s.lb[i] = data.zl[j] - z[j];
+            s.ub[i] = data.zu[j] - z[j];
+        }
+        for (r, kind) in self.rows.iter().enumerate() {
+            match *kind {
+                RowKind::Dynamics { stage, component } => {
+                    self.qp.stage_mut(stage).c[component] = (data.gl[r] - g[r]) / self.coupling[r];
+                }
+                RowKind::Constraint { stage, row } => {
+                    let s = self.qp.stage_mut(stage);
+                    s.lg[row] = data.gl[r] - g[r];
+                    s.ug[row] = data.gu[r] - g[r];
+                }
+            }
+        }
+    }
+
+    /// Solves the QP with the data set.
+    pub fn solve(&mut self) -> Result<QpStatus, QpError> {
+        let status = self.solver.solve(&self.qp)?;
+        self.iterations = self.solver.info().iterations as u32;
+        Ok(status)
+    }
+
+    /// `Σ_k δ_k ‖d_{u_k}‖²` (and a free `x_0`'s term): the curvature the
+    /// solver's per-stage shifts added to the model.
+    pub fn shift_form(&self, d: &[f64]) -> f64 {
+        let mut total = 0.0;
+        for (j, &(k, i)) in self.place.iter().enumerate() {
+            let (du, dx) = self.solver.shift(k);
+            let shift = if i < self.qp.dims().nu(k) { du } else { dx };
+            total += shift * d[j] * d[j];
+        }
+        total
+    }
+
+    /// The stages the recursion regularised in the last Newton system.
+    pub fn regularised_stages(&self) -> usize {
+        self.solver.info().regularised_stages
+    }
+
+    /// The step `d` alone.
+    pub fn read_step(&self, d: &mut [f64]) {
+        for (j, &(k, i)) in self.place.iter().enumerate() {
+            d[j] = self.solver.solution(k).v[i];
+        }
+    }
+
+    /// The step `d` and the multipliers in the NLP's convention.
+    pub fn read(&self, d: &mut [f64], lambda: &mut [f64], lower: &mut [f64], upper: &mut [f64]) {
+        for (j, &(k, i)) in self.place.iter().enumerate() {
+            let sol = self.solver.solution(k);
+            d[j] = sol.v[i];
+            lower[j] = sol.lam_lb[i];
+            upper[j] = sol.lam_ub[i];
+        }
+        for (r, kind) in self.rows.iter().enumerate() {
+            lambda[r] = match *kind {
+                RowKind::Dynamics { stage, component } => {
+                    -self.solver.solution(stage + 1).pi[component] / self.coupling[r]
+                }
+                RowKind::Constraint { stage, row } => {
+                    let sol = self.solver.solution(stage);
+                    sol.lam_ug[row] - sol.lam_lg[row]
+                }
+            };
+        }
+    }
+}

@@ -1,0 +1,108 @@
+//! The SQP on the Riccati QP solver: the paper's OCPs through multiple
+//! shooting reach Ipopt's optima with every QP solved by the recursion.
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use recede_clarabel::{QpSolverChoice, SqpSettings, SqpSolver};
+use recede_ipopt::IpoptSolver;
+use recede_models::design::Design;
+use recede_nlp::{Nlp, SolveError, Solver, Status};
+use recede_ocp::{Ocp, OcpNlp, Transcription, paper, solve_ocp};
+
+fn riccati() -> SqpSolver {
+    SqpSolver::new(SqpSettings::default().qp_solver(QpSolverChoice::Riccati)).unwrap()
+}
+
+/// Solves branch `branch` from `x0` with Ipopt and the Riccati SQP; both
+/// must solve it to the same objective (1e-6 relative). Returns the QPs
+/// Clarabel had to take.
+fn agree<D: Design>(ocp: &Ocp<D>, branch: usize, x0: &[f64], label: &str) -> usize {
+    let t = Transcription::MultipleShooting;
+    let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
+    let reference = IpoptSolver::default().solve(&mut nlp, None).unwrap();
+    let mut sqp = riccati();
+    assert_eq!(sqp.name(), "sqp-riccati");
+    let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
+    let sol = sqp.solve(&mut nlp, None).unwrap();
+    let fallbacks = sqp.history().iter().filter(|s| s.qp_fallback).count();
+    let regularised: usize = sqp.history().iter().map(|s| s.regularised_stages).sum();
+    println!(
+        "{label} from {x0:?}: {:.10} {:?} in {} it ({fallbacks} QPs to Clarabel, {regularised} stage regularisations); Ipopt {:.10} {:?}",
+        sol.objective, sol.status, sol.stats.iterations, reference.objective, reference.status
+    );
+    assert_eq!(reference.status, Status::Solved, "{label}: Ipopt");
+    assert_eq!(sol.status, Status::Solved, "{label} from {x0:?}");
+    assert!(
+        (sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.abs().max(1.0),
+        "{label} from {x0:?}: {} vs Ipopt {}",
+        sol.objective,
+        reference.objective
+    );
+    assert!(sol.max_violation <= 1e-8);
+    fallbacks
+}
+
+#[test]
+fn the_paper_unicycle_reaches_ipopts_optima() {
+    let starts = [
+        [1.0, 1.0, 0.0],
+        [-1.0, 0.5, FRAC_PI_2],
+        [2.0, -1.0, PI],
+        [0.5, 0.0, PI],
+    ];
+    for (label, ocp) in [
+        ("full-state unicycle", paper::unicycle(20).unwrap()),
+        ("quadratic unicycle", paper::unicycle_quadratic(20).unwrap()),
+    ] {
+        for x0 in &starts {
+            agree(&ocp, 0, x0, label);
+        }
+    }
+}
+
+#[test]
+fn the_car_in_the_curvature_form_reaches_ipopts_optima() {
+    let ocp = paper::car_curvature(20).unwrap();
+    for x0 in [[0.0, 0.5, PI], [2.0, 3.0, PI]] {
+        // Every branch from its default and manoeuvre guesses, the best kept.
+        let t = Transcription::MultipleShooting;
+        let reference = solve_ocp(&ocp, t, 0.0, &x0, &mut IpoptSolver::default()).unwrap();
+        let sol = solve_ocp(&ocp, t, 0.0, &x0, &mut riccati()).unwrap();
+        println!(
+            "car from {x0:?}: sqp-riccati {:.10} (branch {}), Ipopt {:.10} (branch {})",
+            sol.solution.objective, sol.branch, reference.solution.objective, reference.branch
+        );
+        assert!(sol.solution.status.is_success());
+        let f = reference.solution.objective;
+        assert!(
+            (sol.solution.objective - f).abs() <= 1e-6 * f.abs().max(1.0),
+            "car from {x0:?}"
+        );
+    }
+}
+
+#[test]
+fn the_riccati_choice_needs_stages_and_auto_falls_back_to_clarabel() {
+    let ocp = paper::unicycle(10).unwrap();
+    let mut nlp = OcpNlp::new(
+        &ocp,
+        Transcription::SingleShooting,
+        0,
+        0.0,
+        &[1.0, 1.0, 0.0],
+    )
+    .unwrap();
+    assert!(nlp.stages().is_none());
+    match riccati().solve(&mut nlp, None) {
+        Err(SolveError::InvalidProblem(e)) => assert!(e.to_string().contains("stages"), "{e}"),
+        other => panic!("expected an error, got {other:?}"),
+    }
+    // `sqp` (automatic) solves it with Clarabel.
+    let sol = SqpSolver::default().solve(&mut nlp, None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+    let clarabel =
+        SqpSolver::new(SqpSettings::default().qp_solver(QpSolverChoice::Clarabel)).unwrap();
+    assert_eq!(clarabel.name(), "sqp-clarabel");
+}
