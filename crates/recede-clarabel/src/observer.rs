@@ -41,8 +41,6 @@ pub struct IterationStats {
     /// The Riccati QP solver was tried and did not solve the QP (Clarabel
     /// took it).
     pub qp_fallback: bool,
-    /// Stages whose reduced Hessian the Riccati recursion regularised.
-    pub regularised_stages: usize,
 }
 
 /// Receives every iteration's statistics as the solve runs (argmin's

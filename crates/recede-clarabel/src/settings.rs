@@ -87,7 +87,11 @@ pub struct SqpSettings {
     /// solver does not solve (inconsistent linearisation, iteration limit)
     /// and every elastic QP go to Clarabel.
     pub qp_solver: QpSolverChoice,
-    /// Settings of the Riccati interior point.
+    /// Settings of the Riccati interior point. A QP it solves with a
+    /// positive definite reduced Hessian at its solution gives the exact
+    /// step; otherwise the SQP mirrors the negative eigenvalues of the
+    /// Hessian blocks and solves again (the step of a convex model, far
+    /// from a solution).
     pub riccati: RiccatiSettings,
 }
 

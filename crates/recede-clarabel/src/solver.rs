@@ -18,6 +18,7 @@ use crate::qp::{Qp, QpStatus};
 use crate::qp_hessian::QpHessian;
 use crate::settings::{Globalisation, HessianModel, QpSolverChoice, SqpSettings};
 use crate::staged::StagedQp;
+use recede_riccati::QpStatus as StagedStatus;
 
 /// Armijo constant of the merit line search.
 const ARMIJO: f64 = 1e-4;
@@ -613,23 +614,42 @@ impl Run<'_> {
         if s.hessian == HessianModel::Exact {
             w.blocks.load(&v.hess);
         }
-        let solved = qp.set_matrices(&w.blocks, &v.grad, &v.jac) && {
+        let mut attempt = |blocks: &BlockHessian, stats: &mut IterationStats| {
+            if !qp.set_matrices(blocks, &v.grad, &v.jac) {
+                return None;
+            }
             qp.set_rhs(data, &v.z, &v.g);
-            let status = qp.solve();
+            let status = qp.solve().ok();
             stats.qp_iterations += qp.iterations;
-            status.is_ok_and(|st| st.is_success())
+            status.map(|st| (st, qp.regularisation()))
         };
-        if !solved {
+        let mut status = attempt(&w.blocks, stats);
+        // Not a strict local minimum of the QP (its last Newton system
+        // needed a shift), or not solved for want of curvature: the blocks'
+        // negative eigenvalues mirrored, as the Clarabel path does last, and
+        // the recursion again.
+        let retry = match status {
+            Some((st, shift)) if st.is_success() => shift > 0.0,
+            Some((StagedStatus::Infeasible, _)) | None => false,
+            Some(_) => true,
+        };
+        if retry && s.hessian == HessianModel::Exact {
+            let c = w.blocks.convexify(s.min_curvature);
+            stats.modified_eigenvalues = c.modified_eigenvalues;
+            status = attempt(&w.blocks, stats);
+        }
+        if !status.is_some_and(|(st, shift)| st.is_success() && shift == 0.0) {
             stats.qp_fallback = true;
             return None;
         }
+        let v = &mut w.v;
+        let qp = w.staged.as_mut()?;
         qp.read(&mut v.d, &mut v.lambda_qp, &mut v.lower_qp, &mut v.upper_qp);
-        stats.regularised_stages = qp.regularised_stages();
         let violation = l1_violation(data, &v.g);
         let slope = dot(&v.grad, &v.d);
         // The model's curvature counts only when positive (Nocedal & Wright,
         // 18.36): the exact Hessian may be indefinite off the null space.
-        let curvature = (w.blocks.quadratic_form(&v.d) + qp.shift_form(&v.d)).max(0.0);
+        let curvature = w.blocks.quadratic_form(&v.d).max(0.0);
         let model_penalty = if violation > 1e-14 {
             (slope + 0.5 * curvature) / (0.9 * violation)
         } else {

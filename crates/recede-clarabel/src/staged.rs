@@ -225,21 +225,10 @@ impl StagedQp {
         Ok(status)
     }
 
-    /// `Σ_k δ_k ‖d_{u_k}‖²` (and a free `x_0`'s term): the curvature the
-    /// solver's per-stage shifts added to the model.
-    pub fn shift_form(&self, d: &[f64]) -> f64 {
-        let mut total = 0.0;
-        for (j, &(k, i)) in self.place.iter().enumerate() {
-            let (du, dx) = self.solver.shift(k);
-            let shift = if i < self.qp.dims().nu(k) { du } else { dx };
-            total += shift * d[j] * d[j];
-        }
-        total
-    }
-
-    /// The stages the recursion regularised in the last Newton system.
-    pub fn regularised_stages(&self) -> usize {
-        self.solver.info().regularised_stages
+    /// The shift of the last Newton system of the last solve (0 when the
+    /// solution is a strict local minimum of the QP).
+    pub fn regularisation(&self) -> f64 {
+        self.solver.info().regularisation
     }
 
     /// The step `d` alone.

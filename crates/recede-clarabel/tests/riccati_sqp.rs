@@ -27,9 +27,13 @@ fn agree<D: Design>(ocp: &Ocp<D>, branch: usize, x0: &[f64], label: &str) -> usi
     let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
     let sol = sqp.solve(&mut nlp, None).unwrap();
     let fallbacks = sqp.history().iter().filter(|s| s.qp_fallback).count();
-    let regularised: usize = sqp.history().iter().map(|s| s.regularised_stages).sum();
+    let mirrored = sqp
+        .history()
+        .iter()
+        .filter(|s| s.modified_eigenvalues > 0)
+        .count();
     println!(
-        "{label} from {x0:?}: {:.10} {:?} in {} it ({fallbacks} QPs to Clarabel, {regularised} stage regularisations); Ipopt {:.10} {:?}",
+        "{label} from {x0:?}: {:.10} {:?} in {} it ({fallbacks} QPs to Clarabel, {mirrored} on mirrored blocks); Ipopt {:.10} {:?}",
         sol.objective, sol.status, sol.stats.iterations, reference.objective, reference.status
     );
     assert_eq!(reference.status, Status::Solved, "{label}: Ipopt");
@@ -56,9 +60,10 @@ fn the_paper_unicycle_reaches_ipopts_optima() {
         ("full-state unicycle", paper::unicycle(20).unwrap()),
         ("quadratic unicycle", paper::unicycle_quadratic(20).unwrap()),
     ] {
-        for x0 in &starts {
-            agree(&ocp, 0, x0, label);
-        }
+        // Every QP by the recursion (a few far from the solution on
+        // mirrored blocks), none left to Clarabel.
+        let fallbacks: usize = starts.iter().map(|x0| agree(&ocp, 0, x0, label)).sum();
+        assert_eq!(fallbacks, 0, "{label}");
     }
 }
 

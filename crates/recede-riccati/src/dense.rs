@@ -142,50 +142,6 @@ pub fn solve_lower_matrix(n: usize, m: usize, l: &[f64], s: &mut [f64]) {
     }
 }
 
-/// The smallest eigenvalue of the symmetric `a` (n×n), by cyclic Jacobi
-/// rotations on `work` (n×n). Used only when a factorisation fails, to
-/// size the regularisation.
-pub fn min_eigenvalue(n: usize, a: &[f64], work: &mut [f64]) -> f64 {
-    let w = &mut work[..n * n];
-    w.copy_from_slice(&a[..n * n]);
-    for _sweep in 0..50 {
-        let mut off = 0.0;
-        for p in 0..n {
-            for q in p + 1..n {
-                off += w[p * n + q] * w[p * n + q];
-            }
-        }
-        let scale: f64 = (0..n).map(|i| w[i * n + i] * w[i * n + i]).sum::<f64>() + off;
-        if off <= 1e-30 * scale.max(f64::MIN_POSITIVE) {
-            break;
-        }
-        for p in 0..n {
-            for q in p + 1..n {
-                let apq = w[p * n + q];
-                if apq == 0.0 {
-                    continue;
-                }
-                let theta = (w[q * n + q] - w[p * n + p]) / (2.0 * apq);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for k in 0..n {
-                    let (akp, akq) = (w[k * n + p], w[k * n + q]);
-                    w[k * n + p] = c * akp - s * akq;
-                    w[k * n + q] = s * akp + c * akq;
-                }
-                for k in 0..n {
-                    let (apk, aqk) = (w[p * n + k], w[q * n + k]);
-                    w[p * n + k] = c * apk - s * aqk;
-                    w[q * n + k] = s * apk + c * aqk;
-                }
-            }
-        }
-    }
-    (0..n).map(|i| w[i * n + i]).fold(f64::INFINITY, f64::min)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,16 +165,6 @@ mod tests {
     fn cholesky_refuses_an_indefinite_matrix() {
         let mut a = [1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky(2, &mut a, 0.0));
-    }
-
-    #[test]
-    fn jacobi_finds_the_smallest_eigenvalue() {
-        // Eigenvalues of [[2, 1], [1, 2]] are 1 and 3; of the 3×3 below
-        // (tridiagonal 2, −1): 2 − √2, 2, 2 + √2.
-        let mut w = [0.0; 9];
-        assert!((min_eigenvalue(2, &[2.0, 1.0, 1.0, 2.0], &mut w) - 1.0).abs() < 1e-14);
-        let t = [2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0];
-        assert!((min_eigenvalue(3, &t, &mut w) - (2.0 - 2f64.sqrt())).abs() < 1e-13);
     }
 
     #[test]

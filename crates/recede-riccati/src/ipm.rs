@@ -10,18 +10,25 @@
 //! Hessian `R̃_k = R + BᵀP_{k+1}B` factored by Cholesky) and a forward
 //! sweep. The recursion needs `R̃_k ≻ 0` only, not `H_k ⪰ 0`: an indefinite
 //! Hessian whose reduced Hessian on the dynamics' null space is positive
-//! definite is solved with its own Newton step. Where a `R̃_k` is not
-//! positive definite, that stage alone gets the shift `δ I` that mirrors
-//! its negative eigenvalues (see `factor_regularised`), added to its
-//! control Hessian for the rest of the solve: the iteration then solves one
-//! QP, convex on the dynamics' null space, and reports the shifts.
+//! definite is solved with its own Newton step. Where the recursion finds
+//! a `R̃_k` not positive definite, that Newton system (only) is shifted by
+//! `δ I` over all variables, `δ` searched as Ipopt's inertia correction
+//! does; the residuals stay those of the QP as given, so a converged solve
+//! is a KKT point of the given QP, and near a solution whose active bounds
+//! make the reduced Hessian positive definite (the barrier terms grow
+//! there) the steps are exact Newton steps again. A shift in the last step
+//! is reported. (Shifting only the failing stage's controls does not work:
+//! an indefinite state Hessian makes `P_k` ever more negative backward
+//! along the horizon, and the per-stage shifts measured on the car's SQP
+//! grew from 8 at the end to 4800 at stage 0 while the step length fell to
+//! 1e-11.)
 //!
 //! Memory is sized once from the dimensions ([`RiccatiSolver::new`]); a
 //! solve allocates nothing.
 
 use crate::dense::{
-    cholesky, gemm_nn, gemm_tn_acc, gemv_n, gemv_t_acc, min_eigenvalue, solve_lower,
-    solve_lower_matrix, solve_lower_transposed,
+    cholesky, gemm_nn, gemm_tn_acc, gemv_n, gemv_t_acc, solve_lower, solve_lower_matrix,
+    solve_lower_transposed,
 };
 use crate::dims::OcpQpDims;
 use crate::error::QpError;
@@ -82,15 +89,8 @@ struct StageWork {
     tmp: Vec<f64>,
     /// `L₀` of `P₀` when `x_0` is free.
     l0: Vec<f64>,
-    eig: Vec<f64>,
     /// Scratch of one value per inequality row.
     wni: Vec<f64>,
-    /// The shift this solve added to the controls' (at a free `x_0`'s
-    /// stage also the states') Hessian diagonal, kept for the rest of the
-    /// solve so the iteration works on one convexified QP.
-    shift: f64,
-    /// The shift of the free `x_0`'s diagonal.
-    shift_x0: f64,
 }
 
 impl StageWork {
@@ -103,7 +103,6 @@ impl StageWork {
         };
         let ni = 2 * nv + 2 * ng;
         let z = |len: usize| vec![0.0; len];
-        let big = nu.max(nx).max(1);
         Self {
             nx,
             nu,
@@ -139,10 +138,7 @@ impl StageWork {
             m: z(nx1),
             tmp: z(nv.max(nx1).max(ng)),
             l0: if k == 0 { z(nx * nx) } else { Vec::new() },
-            eig: z(2 * big * big),
             wni: z(ni),
-            shift: 0.0,
-            shift_x0: 0.0,
         }
     }
 
@@ -231,6 +227,10 @@ pub struct RiccatiSolver {
     solution: Vec<StageSolution>,
     /// A previous solution is loaded (the warm start can use it).
     has_solution: bool,
+    /// The shift `δ` of the last Newton system.
+    delta: f64,
+    /// The last nonzero `δ` of this solve (the next search starts below it).
+    last_delta: f64,
 }
 
 /// Residual norms and the scales they are compared with.
@@ -280,6 +280,8 @@ impl RiccatiSolver {
             info: QpInfo::default(),
             solution,
             has_solution: false,
+            delta: 0.0,
+            last_delta: 0.0,
         })
     }
 
@@ -303,13 +305,6 @@ impl RiccatiSolver {
     /// Statistics of the last solve.
     pub fn info(&self) -> &QpInfo {
         &self.info
-    }
-
-    /// The diagonal shift the last solve added to stage `k`'s control
-    /// Hessian (and, at stage 0 with a free `x_0`, the second value to its
-    /// state Hessian): the solution is that of the QP so shifted.
-    pub fn shift(&self, k: usize) -> (f64, f64) {
-        (self.stages[k].shift, self.stages[k].shift_x0)
     }
 
     /// The solution of stage `k` from the last solve (the last iterate if it
@@ -348,6 +343,8 @@ impl RiccatiSolver {
         qp.validate()?;
         let scales = self.initialise(qp, start);
         self.info = QpInfo::default();
+        self.delta = 0.0;
+        self.last_delta = 0.0;
         let s = self.settings.clone();
         let mut status = QpStatus::MaxIterations;
         let mut norms;
@@ -378,7 +375,10 @@ impl RiccatiSolver {
                 break;
             }
             iterations += 1;
-            self.factorise(qp);
+            if !self.factorise(qp) {
+                status = QpStatus::Indefinite;
+                break;
+            }
             // Predictor: the affine-scaling direction.
             for w in &mut self.stages {
                 for i in 0..w.ni {
@@ -441,11 +441,7 @@ impl RiccatiSolver {
         self.info.equality = norms.equality;
         self.info.inequality = norms.inequality;
         self.info.complementarity = norms.complementarity;
-        self.info.regularised_stages = self
-            .stages
-            .iter()
-            .filter(|w| w.shift > 0.0 || w.shift_x0 > 0.0)
-            .count();
+        self.info.regularisation = self.delta;
         self.store_solution();
         Ok(status)
     }
@@ -457,8 +453,6 @@ impl RiccatiSolver {
         for k in 0..=n {
             let s = qp.stage(k);
             let w = &mut self.stages[k];
-            w.shift = 0.0;
-            w.shift_x0 = 0.0;
             scales.gradient = scales.gradient.max(inf_norm(&s.g));
             scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
             for i in 0..w.ni {
@@ -554,12 +548,6 @@ impl RiccatiSolver {
             // r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ.
             w.rv.copy_from_slice(&s.g);
             gemv_n(nv, nv, &s.h, &w.v, &mut w.rv, true);
-            for i in 0..nu {
-                w.rv[i] += w.shift * w.v[i];
-            }
-            for i in nu..nv {
-                w.rv[i] += w.shift_x0 * w.v[i];
-            }
             if let Some(next) = next {
                 gemv_t_acc(nx1, nu, &s.b, &next.pi, &mut w.rv[..nu]);
                 gemv_t_acc(nx1, nx, &s.a, &next.pi, &mut w.rv[nu..]);
@@ -659,12 +647,44 @@ impl RiccatiSolver {
         c > 0.0 && residual <= tol * c
     }
 
-    /// `Ĥ_k = H_k + Dᵀ(Λ/T)D` and the backward Riccati recursion on the
-    /// matrices: `P_k`, the Cholesky factor `L_k` of `R̃_k` and
-    /// `Y_k = L_k⁻¹ S̃_k`.
-    fn factorise(&mut self, qp: &OcpQp) {
+    /// The Newton system's factorisation. When the recursion finds a stage
+    /// not positive definite, the whole Hessian is shifted by `δ I` and the
+    /// recursion run again, `δ` chosen as Ipopt's inertia correction does
+    /// (first 1e-4 or a third of the last `δ`, then ×100 or ×8 until it
+    /// factors). `false` when a stage is not positive definite and
+    /// regularisation is off, or no `δ` up to 1e40 helps.
+    fn factorise(&mut self, qp: &OcpQp) -> bool {
+        if self.backward(qp, 0.0) {
+            self.delta = 0.0;
+            return true;
+        }
+        if !self.settings.regularise {
+            return false;
+        }
+        let first = self.settings.regularisation;
+        let mut delta = if self.last_delta == 0.0 {
+            first
+        } else {
+            (self.last_delta / 3.0).max(1e-20)
+        };
+        let growth = if self.last_delta == 0.0 { 100.0 } else { 8.0 };
+        while delta <= 1e40 {
+            if self.backward(qp, delta) {
+                self.delta = delta;
+                self.last_delta = delta;
+                self.info.max_regularisation = self.info.max_regularisation.max(delta);
+                return true;
+            }
+            delta *= growth;
+        }
+        false
+    }
+
+    /// `Ĥ_k = H_k + δ I + Dᵀ(Λ/T)D` and the backward Riccati recursion on
+    /// the matrices: `P_k`, the Cholesky factor `L_k` of `R̃_k` and
+    /// `Y_k = L_k⁻¹ S̃_k`. `false` at the first stage not positive definite.
+    fn backward(&mut self, qp: &OcpQp, delta: f64) -> bool {
         let n = self.dims.horizon();
-        let reg = self.settings.regularisation;
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
@@ -673,8 +693,9 @@ impl RiccatiSolver {
             let (nu, nx, nv, ng, nx1) = (w.nu, w.nx, w.nv, w.ng, w.nx1);
             w.hh.copy_from_slice(&s.h);
             for i in 0..nv {
-                w.hh[i * nv + i] +=
-                    w.mask[i] * w.lam[i] / w.t[i] + w.mask[nv + i] * w.lam[nv + i] / w.t[nv + i];
+                w.hh[i * nv + i] += delta
+                    + w.mask[i] * w.lam[i] / w.t[i]
+                    + w.mask[nv + i] * w.lam[nv + i] / w.t[nv + i];
             }
             for j in 0..ng {
                 let (lo, up) = (2 * nv + j, 2 * nv + ng + j);
@@ -708,7 +729,9 @@ impl RiccatiSolver {
                 gemm_tn_acc(nx, nx, nx1, &s.a, &w.pa, &mut w.p);
             }
             if nu > 0 {
-                w.shift += factor_regularised(nu, &mut w.l, &mut w.eig, reg);
+                if !cholesky(nu, &mut w.l, PIVOT_FLOOR) {
+                    return false;
+                }
                 solve_lower_matrix(nu, nx, &w.l, &mut w.y);
                 // P = Q̃ − YᵀY.
                 for a in 0..nx {
@@ -723,11 +746,12 @@ impl RiccatiSolver {
             }
             if k == 0 && nx > 0 {
                 w.l0.copy_from_slice(&w.p);
-                w.shift_x0 += factor_regularised(nx, &mut w.l0, &mut w.eig, reg);
+                if !cholesky(nx, &mut w.l0, PIVOT_FLOOR) {
+                    return false;
+                }
             }
-            self.info.max_regularisation =
-                self.info.max_regularisation.max(w.shift.max(w.shift_x0));
         }
+        true
     }
 
     /// The Newton direction for the complementarity target in `rm`: the
@@ -866,39 +890,6 @@ impl RiccatiSolver {
         }
         self.has_solution = true;
     }
-}
-
-/// Cholesky of the symmetric `a` (n×n) in place; when a pivot is not above
-/// round-off (`PIVOT_FLOOR` relative to its diagonal entry: a barrier term
-/// can make a positive definite `R̃` very ill-conditioned, which is no
-/// reason to change it), `a + δ I` instead, with
-/// `δ = 2 max(−λ_min, 0) + reg · max(1, |λ_min|)` (`λ_min` by cyclic Jacobi):
-/// a negative eigenvalue is mirrored, a vanishing one lifted to `reg`.
-/// Returns `δ` (0 when none was needed). `eig` holds `2 n²` scratch values.
-fn factor_regularised(n: usize, a: &mut [f64], eig: &mut [f64], reg: f64) -> f64 {
-    let (copy, work) = eig.split_at_mut(n * n);
-    copy.copy_from_slice(&a[..n * n]);
-    if cholesky(n, a, PIVOT_FLOOR) {
-        return 0.0;
-    }
-    let lambda_min = min_eigenvalue(n, copy, &mut work[..n * n]);
-    let mut delta = if lambda_min.is_finite() {
-        2.0 * (-lambda_min).max(0.0) + reg * lambda_min.abs().max(1.0)
-    } else {
-        reg
-    };
-    for _ in 0..60 {
-        a[..n * n].copy_from_slice(copy);
-        for i in 0..n {
-            a[i * n + i] += delta;
-        }
-        if cholesky(n, a, 0.0) {
-            return delta;
-        }
-        delta *= 4.0;
-    }
-    // Not reached for finite data: 4⁶⁰ times the floor dominates any entry.
-    delta
 }
 
 /// The multiplier of inequality row `i` in a stored solution.

@@ -19,8 +19,8 @@
 //! The recursion needs each stage's reduced Hessian `R̃_k = R_k + B_kᵀ P_{k+1} B_k`
 //! positive definite, not `H_k`: an indefinite Lagrangian Hessian that is
 //! positive definite on the null space of the dynamics keeps its exact
-//! Newton step. Only a stage whose `R̃_k` is not positive definite is
-//! shifted (see [`QpInfo::regularised_stages`]). Infeasibility is reported
+//! Newton step. Only a Newton system in which the recursion finds a `R̃_k`
+//! not positive definite is shifted (see [`QpInfo::regularisation`]). Infeasibility is reported
 //! only with a Farkas certificate checked on the iterate.
 //!
 //! ```

@@ -23,13 +23,16 @@ pub struct RiccatiSettings {
     pub acceptable_tolerance: f64,
     /// Fraction of the distance to the boundary a step may go (default 0.995).
     pub fraction_to_boundary: f64,
-    /// When the recursion finds a stage's reduced Hessian not positive
-    /// definite, its negative eigenvalues are mirrored and its smallest
-    /// kept at least this, relative to `max(1, |λ_min|)` (default 1e-8).
+    /// The first shift `δ` tried when the recursion finds a stage's reduced
+    /// Hessian not positive definite (default 1e-4, Ipopt's).
     pub regularisation: f64,
     /// Relative accuracy of a Farkas certificate of infeasibility
     /// (default 1e-8).
     pub infeasibility_tolerance: f64,
+    /// Shift a stage whose reduced Hessian is not positive definite (the
+    /// default), or stop at once with [`crate::QpStatus::Indefinite`] — for
+    /// a caller with a convexification of its own, such as an SQP.
+    pub regularise: bool,
 }
 
 impl Default for RiccatiSettings {
@@ -39,8 +42,9 @@ impl Default for RiccatiSettings {
             tolerance: 1e-10,
             acceptable_tolerance: 1e-6,
             fraction_to_boundary: 0.995,
-            regularisation: 1e-8,
+            regularisation: 1e-4,
             infeasibility_tolerance: 1e-8,
+            regularise: true,
         }
     }
 }
@@ -66,7 +70,7 @@ impl RiccatiSettings {
         self.fraction_to_boundary = v;
         self
     }
-    /// Sets the regularisation floor.
+    /// Sets the first regularisation shift.
     pub fn regularisation(mut self, v: f64) -> Self {
         self.regularisation = v;
         self
@@ -74,6 +78,12 @@ impl RiccatiSettings {
     /// Sets the infeasibility tolerance.
     pub fn infeasibility_tolerance(mut self, v: f64) -> Self {
         self.infeasibility_tolerance = v;
+        self
+    }
+
+    /// Regularise indefinite stages (`true`) or stop with `Indefinite`.
+    pub fn regularise(mut self, on: bool) -> Self {
+        self.regularise = on;
         self
     }
 

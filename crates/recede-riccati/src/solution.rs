@@ -13,6 +13,10 @@ pub enum QpStatus {
     MaxIterations,
     /// A Farkas certificate proves the constraints inconsistent.
     Infeasible,
+    /// A stage's reduced Hessian is not positive definite and
+    /// regularisation is off: the QP is not convex on the dynamics' null
+    /// space.
+    Indefinite,
     /// A non-finite iterate or a step that cannot move.
     NumericalError,
 }
@@ -37,10 +41,11 @@ pub struct QpInfo {
     pub inequality: f64,
     /// Largest complementarity product `λ_i t_i` at the end.
     pub complementarity: f64,
-    /// Stages whose control Hessian the solve shifted (0 for a problem
-    /// convex on the dynamics' null space).
-    pub regularised_stages: usize,
-    /// The largest shift (see [`crate::RiccatiSolver::shift`]).
+    /// The shift `δ` of the last Newton system (0 when the solution's
+    /// reduced Hessian, barrier terms included, is positive definite: a
+    /// strict local minimum of the QP).
+    pub regularisation: f64,
+    /// The largest shift of any Newton system of the solve.
     pub max_regularisation: f64,
 }
 

@@ -263,7 +263,7 @@ fn an_indefinite_hessian_with_a_positive_definite_reduced_hessian_keeps_its_newt
     // system solved densely.
     let (status, s) = solve(&qp);
     assert_eq!(status, QpStatus::Solved);
-    assert_eq!(s.info().regularised_stages, 0);
+    assert_eq!(s.info().regularisation, 0.0);
     assert_eq!(s.info().max_regularisation, 0.0);
     let reference = equality_qp_solution(&qp);
     let v = stacked(&s);
@@ -275,7 +275,7 @@ fn an_indefinite_hessian_with_a_positive_definite_reduced_hessian_keeps_its_newt
 }
 
 #[test]
-fn a_stage_without_positive_curvature_is_regularised_and_reported() {
+fn a_qp_not_convex_on_the_null_space_is_solved_through_shifted_newton_systems() {
     // r = 0.01 with q = −1: the reduced Hessian is indefinite. The bounds
     // keep the QP bounded; the recursion shifts what it must and says so.
     let qp = indefinite_qp(6, -1.0, 0.01, 1.0);
