@@ -475,8 +475,15 @@ impl Run<'_> {
         stats: &mut IterationStats,
         mirror: bool,
     ) -> Result<Option<Step>, Stop> {
-        if !mirror && let Some(step) = self.staged_subproblem(stats) {
+        // The staged QP first; the mirrored model after a refused exact
+        // step is Clarabel's (measured on the paper's car from (0, 2, π),
+        // whose S2 branch has no LICQ at the origin: 11 iterations, where
+        // mirrored blocks through the recursion converge only linearly).
+        if !mirror && let Some(step) = self.staged_subproblem(stats, false) {
             return Ok(Some(step));
+        }
+        if self.w.staged.is_some() {
+            stats.qp_fallback = true;
         }
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
@@ -603,16 +610,22 @@ impl Run<'_> {
     }
 
     /// The step from the stage-form QP (Riccati), with the exact Hessian
-    /// blocks unchanged; `None` when there is no staged QP or it did not
-    /// solve this one (Clarabel takes it then).
-    fn staged_subproblem(&mut self, stats: &mut IterationStats) -> Option<Step> {
+    /// blocks unchanged (`mirror`: their negative eigenvalues mirrored);
+    /// `None` when there is no staged QP or it did not solve this one
+    /// (Clarabel takes it then).
+    fn staged_subproblem(&mut self, stats: &mut IterationStats, mirror: bool) -> Option<Step> {
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
         w.last_staged = false;
         let qp = w.staged.as_mut()?;
         let v = &mut w.v;
-        if s.hessian == HessianModel::Exact {
+        let exact = s.hessian == HessianModel::Exact;
+        if exact {
             w.blocks.load(&v.hess);
+            if mirror {
+                stats.modified_eigenvalues =
+                    w.blocks.convexify(s.min_curvature).modified_eigenvalues;
+            }
         }
         let mut attempt = |blocks: &BlockHessian, stats: &mut IterationStats| {
             if !qp.set_matrices(blocks, &v.grad, &v.jac) {
@@ -633,7 +646,8 @@ impl Run<'_> {
             Some((StagedStatus::Infeasible, _)) | None => false,
             Some(_) => true,
         };
-        if retry && s.hessian == HessianModel::Exact {
+        let unmodified = exact && !mirror && !retry;
+        if retry && exact && !mirror {
             let c = w.blocks.convexify(s.min_curvature);
             stats.modified_eigenvalues = c.modified_eigenvalues;
             status = attempt(&w.blocks, stats);
@@ -662,7 +676,11 @@ impl Run<'_> {
             violation,
             linear_violation: 0.0,
             slope,
-            augmented: false,
+            // An exact-Hessian step whose full length the line search refuses
+            // is tried again on mirrored blocks before it is cut (far from
+            // a solution, or where the multipliers are not unique, the
+            // mirrored model's step is often the better one).
+            augmented: unmodified,
         })
     }
 
