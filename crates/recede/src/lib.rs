@@ -11,7 +11,7 @@
 //! | [`ocp`] | `recede-ocp` | optimal-control problems and their transcriptions |
 //! | [`mpc`] | `recede-mpc` | the closed loop |
 //! | [`ipopt`] | `recede-ipopt` | the Ipopt backend (feature `ipopt`, on by default) |
-//! | [`clarabel`] | `recede-clarabel` | the SQP backend on Clarabel (feature `clarabel`, on by default) |
+//! | [`clarabel`] | `recede-clarabel` | the SQP backend on Clarabel and the Riccati QP solver (feature `clarabel`, on by default) |
 //! | [`argmin`] | `recede-argmin` | the augmented-Lagrangian L-BFGS backend on argmin (feature `argmin`, on by default) |
 //!
 //! ```
