@@ -26,7 +26,7 @@ fn unicycle_qp(n: usize) -> OcpQp {
     .expect("dims");
     let mut qp = OcpQp::new(dims);
     for k in 0..=n {
-        let theta = 0.5 + 0.03 * k as f64;
+        let theta = 0.5 + 0.6 * k as f64 / n as f64;
         let v = 0.6;
         let s = qp.stage_mut(k);
         if k < n {

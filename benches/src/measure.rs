@@ -224,7 +224,11 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
         })
         .collect();
     jobs.extend(rti);
-    jobs.retain(|j| filters.keep(j));
+    // The Riccati QP solver needs stages: multiple shooting only.
+    jobs.retain(|j| {
+        filters.keep(j)
+            && (j.solver != "sqp-riccati" || j.transcription == Transcription::MultipleShooting)
+    });
     jobs
 }
 

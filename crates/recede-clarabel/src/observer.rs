@@ -38,9 +38,13 @@ pub struct IterationStats {
     pub damped_blocks: usize,
     /// The BFGS matrix was reset to the identity after a stalled step.
     pub bfgs_reset: bool,
-    /// The Riccati QP solver was tried and did not solve the QP (Clarabel
-    /// took it).
+    /// Clarabel solved a QP although the NLP has a staged one: the staged
+    /// QP was not solved (`staged_failed`) or its exact step's full length
+    /// was refused and Clarabel's models came next.
     pub qp_fallback: bool,
+    /// The Riccati solver did not solve the staged QP (neither with the
+    /// exact nor with the mirrored blocks).
+    pub staged_failed: bool,
 }
 
 /// Receives every iteration's statistics as the solve runs (argmin's

@@ -427,15 +427,20 @@ impl Run<'_> {
             };
             stats = IterationStats::default();
 
-            // The step: the augmented (or plain) model's, then, if its full
-            // step is refused, the mirrored model's.
-            let mut mirror = false;
+            // The step: the staged QP's exact one, else the augmented (or
+            // plain) model's, then, each time a full step is refused, the
+            // next model's.
+            let mut model = if self.w.staged.is_some() {
+                Model::Staged
+            } else {
+                Model::Convexified
+            };
             let (step, found) = loop {
-                let Some(step) = self.subproblem(&mut stats, mirror)? else {
+                let Some(step) = self.subproblem(&mut stats, model)? else {
                     return Ok(failed);
                 };
-                match self.line_search(&step, &mut stats, mirror)? {
-                    Search::TryMirrored => mirror = true,
+                match self.line_search(&step, &mut stats, model)? {
+                    Search::TryMirrored => model = model.next(),
                     found => break (step, found),
                 }
             };
@@ -466,25 +471,30 @@ impl Run<'_> {
         }
     }
 
-    /// Builds the Hessian model (`mirror`: the mirrored one), solves the QP
+    /// Builds the Hessian model `model`, solves the QP
     /// (the elastic one when the linearisation is inconsistent), corrects
     /// the multipliers and updates the penalty. `None` when no QP could be
     /// solved.
     fn subproblem(
         &mut self,
         stats: &mut IterationStats,
-        mirror: bool,
+        model: Model,
     ) -> Result<Option<Step>, Stop> {
-        // The staged QP first; the mirrored model after a refused exact
-        // step is Clarabel's (measured on the paper's car from (0, 2, π),
-        // whose S2 branch has no LICQ at the origin: 11 iterations, where
-        // mirrored blocks through the recursion converge only linearly).
-        if !mirror && let Some(step) = self.staged_subproblem(stats, false) {
+        // The staged QP first; after a refused exact step, Clarabel's
+        // models (measured: the paper's car from (0, 2, π), whose S2 branch
+        // has no LICQ at the origin, in 11 iterations, where mirrored blocks
+        // through the recursion converge only linearly; the quadratic
+        // unicycle from (0.105, 0.079, −0.117) in 22, where Clarabel's
+        // mirrored model straight after the exact one takes 99).
+        if model == Model::Staged
+            && let Some(step) = self.staged_subproblem(stats, false)
+        {
             return Ok(Some(step));
         }
         if self.w.staged.is_some() {
             stats.qp_fallback = true;
         }
+        let mirror = model == Model::Mirrored;
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
         let v = &mut w.v;
@@ -654,6 +664,7 @@ impl Run<'_> {
         }
         if !status.is_some_and(|(st, shift)| st.is_success() && shift == 0.0) {
             stats.qp_fallback = true;
+            stats.staged_failed = true;
             return None;
         }
         let v = &mut w.v;
@@ -690,7 +701,7 @@ impl Run<'_> {
         &mut self,
         step: &Step,
         stats: &mut IterationStats,
-        mirror: bool,
+        model: Model,
     ) -> Result<Search, Stop> {
         let s = self.s;
         let line_search = s.globalisation != Globalisation::FullStep && !s.real_time_iteration;
@@ -761,7 +772,7 @@ impl Run<'_> {
             // the mirrored model's step (far from a solution it is often the
             // better one; near one the augmented step is accepted and keeps
             // the fast local rate).
-            if step.augmented && !mirror {
+            if step.augmented && model != Model::Mirrored {
                 return Ok(Search::TryMirrored);
             }
             // Safeguarded quadratic interpolation of the merit along d.
@@ -908,6 +919,26 @@ impl Stiffening {
         self.total = target;
         self.tries += 1;
         true
+    }
+}
+
+/// The Hessian models a step is tried with, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Model {
+    /// The staged QP with the exact Hessian blocks (Riccati).
+    Staged,
+    /// Clarabel's QP with `W`, augmented or shifted as `QpHessian` finds.
+    Convexified,
+    /// Clarabel's QP with the blocks' negative eigenvalues mirrored.
+    Mirrored,
+}
+
+impl Model {
+    fn next(self) -> Self {
+        match self {
+            Model::Staged => Model::Convexified,
+            Model::Convexified | Model::Mirrored => Model::Mirrored,
+        }
     }
 }
 

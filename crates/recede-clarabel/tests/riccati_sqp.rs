@@ -16,8 +16,8 @@ fn riccati() -> SqpSolver {
 }
 
 /// Solves branch `branch` from `x0` with Ipopt and the Riccati SQP; both
-/// must solve it to the same objective (1e-6 relative). Returns the QPs
-/// Clarabel had to take.
+/// must solve it to the same objective (1e-6 relative). Returns the
+/// iterations whose staged QP the recursion did not solve.
 fn agree<D: Design>(ocp: &Ocp<D>, branch: usize, x0: &[f64], label: &str) -> usize {
     let t = Transcription::MultipleShooting;
     let mut nlp = OcpNlp::new(ocp, t, branch, 0.0, x0).unwrap();
@@ -45,7 +45,7 @@ fn agree<D: Design>(ocp: &Ocp<D>, branch: usize, x0: &[f64], label: &str) -> usi
         reference.objective
     );
     assert!(sol.max_violation <= 1e-8);
-    fallbacks
+    sqp.history().iter().filter(|s| s.staged_failed).count()
 }
 
 #[test]
@@ -60,14 +60,11 @@ fn the_paper_unicycle_reaches_ipopts_optima() {
         ("full-state unicycle", paper::unicycle(20).unwrap()),
         ("quadratic unicycle", paper::unicycle_quadratic(20).unwrap()),
     ] {
-        // Every QP by the recursion but the mirrored model after a refused
-        // exact step (measured: once, from (1, 1, 0), of 9–10 iterations).
+        // The recursion solves every QP it is given; Clarabel only takes
+        // the models tried after a refused exact step.
         for x0 in &starts {
-            let fallbacks = agree(&ocp, 0, x0, label);
-            assert!(
-                fallbacks <= 1,
-                "{label} from {x0:?}: {fallbacks} QPs to Clarabel"
-            );
+            let failed = agree(&ocp, 0, x0, label);
+            assert_eq!(failed, 0, "{label} from {x0:?}: staged QPs not solved");
         }
     }
 }
