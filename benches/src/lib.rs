@@ -5,6 +5,7 @@
 pub mod measure;
 pub mod render;
 pub mod results;
+pub mod riccati_qp;
 
 use recede_nlp::{Nlp, NlpProblemData};
 

@@ -220,6 +220,9 @@ impl StagedQp {
 
     /// Solves the QP with the data set.
     pub fn solve(&mut self) -> Result<QpStatus, QpError> {
+        // Cold: warm starts from the previous QP's solution were measured
+        // worse in the closed loop (median step 7–10 ms against 1.5 ms,
+        // quadratic unicycle from (2, −1, π) without budget).
         let status = self.solver.solve(&self.qp)?;
         self.iterations = self.solver.info().iterations as u32;
         Ok(status)

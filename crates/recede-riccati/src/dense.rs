@@ -5,6 +5,7 @@
 
 /// `c[m×n] (+)= a[m×k] · b[k×n]`; `accumulate` adds to `c` instead of
 /// overwriting it.
+#[inline]
 pub fn gemm_nn(
     m: usize,
     n: usize,
@@ -32,6 +33,7 @@ pub fn gemm_nn(
 }
 
 /// `c[m×n] += aᵀ · b` with `a` stored `k×m` and `b` stored `k×n`.
+#[inline]
 pub fn gemm_tn_acc(m: usize, n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     for l in 0..k {
         let arow = &a[l * m..(l + 1) * m];
@@ -48,6 +50,7 @@ pub fn gemm_tn_acc(m: usize, n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [
 }
 
 /// `y[m] (+)= a[m×n] · x`.
+#[inline]
 pub fn gemv_n(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64], accumulate: bool) {
     for (i, yi) in y.iter_mut().enumerate().take(m) {
         let s: f64 = a[i * n..(i + 1) * n]
@@ -60,6 +63,7 @@ pub fn gemv_n(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64], accumulat
 }
 
 /// `y[n] += a[m×n]ᵀ · x`.
+#[inline]
 pub fn gemv_t_acc(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64]) {
     for (i, &xi) in x.iter().enumerate().take(m) {
         if xi != 0.0 {
@@ -70,12 +74,15 @@ pub fn gemv_t_acc(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// Cholesky factorisation in place: the lower triangle of `a` (n×n) becomes
-/// `L` with `L Lᵀ = a`, the strict upper triangle is zeroed. Fails (returns
+/// Cholesky factorisation in place: the strict lower triangle of `a` (n×n)
+/// becomes that of `L` with `L Lᵀ = a`, its diagonal holds `1 / L_jj` (the
+/// solves below multiply: a division costs a dozen multiplications), the
+/// strict upper triangle is zeroed. Fails (returns
 /// `false`, `a` partly overwritten) when a pivot is not above
 /// `relative_floor · max(1, a_jj)`: relative to its own diagonal entry, so
 /// that rows scaled up by an interior point's barrier terms do not make the
 /// others look singular.
+#[inline]
 pub fn cholesky(n: usize, a: &mut [f64], relative_floor: f64) -> bool {
     for j in 0..n {
         let mut d = a[j * n + j];
@@ -86,14 +93,14 @@ pub fn cholesky(n: usize, a: &mut [f64], relative_floor: f64) -> bool {
         if d.is_nan() || d <= floor {
             return false;
         }
-        let d = d.sqrt();
-        a[j * n + j] = d;
+        let inv = 1.0 / d.sqrt();
+        a[j * n + j] = inv;
         for i in j + 1..n {
             let mut s = a[i * n + j];
             for k in 0..j {
                 s -= a[i * n + k] * a[j * n + k];
             }
-            a[i * n + j] = s / d;
+            a[i * n + j] = s * inv;
         }
         for k in j + 1..n {
             a[j * n + k] = 0.0;
@@ -102,29 +109,33 @@ pub fn cholesky(n: usize, a: &mut [f64], relative_floor: f64) -> bool {
     true
 }
 
-/// Solves `L y = b` in place (`L` lower, row-major n×n).
+/// Solves `L y = b` in place (`L` from [`cholesky`]: inverse diagonal).
+#[inline]
 pub fn solve_lower(n: usize, l: &[f64], b: &mut [f64]) {
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
             s -= l[i * n + k] * b[k];
         }
-        b[i] = s / l[i * n + i];
+        b[i] = s * l[i * n + i];
     }
 }
 
-/// Solves `Lᵀ x = b` in place.
+/// Solves `Lᵀ x = b` in place (`L` from [`cholesky`]).
+#[inline]
 pub fn solve_lower_transposed(n: usize, l: &[f64], b: &mut [f64]) {
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
             s -= l[k * n + i] * b[k];
         }
-        b[i] = s / l[i * n + i];
+        b[i] = s * l[i * n + i];
     }
 }
 
-/// `Y = L⁻¹ S` in place for `S` stored n×m (each column solved).
+/// `Y = L⁻¹ S` in place for `S` stored n×m (each column solved; `L` from
+/// [`cholesky`]).
+#[inline]
 pub fn solve_lower_matrix(n: usize, m: usize, l: &[f64], s: &mut [f64]) {
     for i in 0..n {
         let d = l[i * n + i];
@@ -137,7 +148,7 @@ pub fn solve_lower_matrix(n: usize, m: usize, l: &[f64], s: &mut [f64]) {
             }
         }
         for j in 0..m {
-            s[i * m + j] /= d;
+            s[i * m + j] *= d;
         }
     }
 }

@@ -91,6 +91,8 @@ struct StageWork {
     l0: Vec<f64>,
     /// Scratch of one value per inequality row.
     wni: Vec<f64>,
+    /// `mask / t`, computed once per iteration.
+    tinv: Vec<f64>,
 }
 
 impl StageWork {
@@ -139,6 +141,7 @@ impl StageWork {
             tmp: z(nv.max(nx1).max(ng)),
             l0: if k == 0 { z(nx * nx) } else { Vec::new() },
             wni: z(ni),
+            tinv: z(ni),
         }
     }
 
@@ -243,6 +246,8 @@ struct Norms {
     mu: f64,
     /// Largest complementarity product.
     complementarity: f64,
+    /// Largest multiplier `|π|`, `λ`.
+    dual: f64,
 }
 
 /// Sizes of the data the tolerances are relative to.
@@ -364,7 +369,12 @@ impl RiccatiSolver {
                 status = QpStatus::Solved;
                 break;
             }
-            if self.farkas_certificate(qp, s.infeasibility_tolerance) {
+            // A certificate needs multipliers far above the gradient (its
+            // residual `H v + g` must vanish relative to them): only then is
+            // it worth computing.
+            if norms.dual > 1e3 * scales.gradient.max(1.0)
+                && self.farkas_certificate(qp, s.infeasibility_tolerance)
+            {
                 status = QpStatus::Infeasible;
                 break;
             }
@@ -592,6 +602,7 @@ impl RiccatiSolver {
             norms.stationarity = norms.stationarity.max(inf_norm(&w.rv));
             norms.equality = norms.equality.max(inf_norm(&w.rb));
             norms.inequality = norms.inequality.max(inf_norm(&w.rd));
+            norms.dual = norms.dual.max(inf_norm(&w.pi)).max(inf_norm(&w.lam));
             for i in 0..w.ni {
                 let product = w.mask[i] * w.lam[i] * w.t[i];
                 comp += product;
@@ -654,6 +665,11 @@ impl RiccatiSolver {
     /// factors). `false` when a stage is not positive definite and
     /// regularisation is off, or no `δ` up to 1e40 helps.
     fn factorise(&mut self, qp: &OcpQp) -> bool {
+        for w in &mut self.stages {
+            for i in 0..w.ni {
+                w.tinv[i] = w.mask[i] / w.t[i];
+            }
+        }
         if self.backward(qp, 0.0) {
             self.delta = 0.0;
             return true;
@@ -693,13 +709,11 @@ impl RiccatiSolver {
             let (nu, nx, nv, ng, nx1) = (w.nu, w.nx, w.nv, w.ng, w.nx1);
             w.hh.copy_from_slice(&s.h);
             for i in 0..nv {
-                w.hh[i * nv + i] += delta
-                    + w.mask[i] * w.lam[i] / w.t[i]
-                    + w.mask[nv + i] * w.lam[nv + i] / w.t[nv + i];
+                w.hh[i * nv + i] += delta + w.lam[i] * w.tinv[i] + w.lam[nv + i] * w.tinv[nv + i];
             }
             for j in 0..ng {
                 let (lo, up) = (2 * nv + j, 2 * nv + ng + j);
-                let wj = w.mask[lo] * w.lam[lo] / w.t[lo] + w.mask[up] * w.lam[up] / w.t[up];
+                let wj = w.lam[lo] * w.tinv[lo] + w.lam[up] * w.tinv[up];
                 if wj != 0.0 {
                     let row = &s.d[j * nv..(j + 1) * nv];
                     for a in 0..nv {
@@ -768,7 +782,7 @@ impl RiccatiSolver {
             w.gg.copy_from_slice(&w.rv);
             let mut coef = std::mem::take(&mut w.wni);
             for i in 0..w.ni {
-                coef[i] = w.mask[i] * (w.lam[i] * w.rd[i] + w.rm[i]) / w.t[i];
+                coef[i] = (w.lam[i] * w.rd[i] + w.rm[i]) * w.tinv[i];
             }
             let mut tmp = std::mem::take(&mut w.tmp);
             let mut gg = std::mem::take(&mut w.gg);
@@ -850,7 +864,7 @@ impl RiccatiSolver {
                     w.dlam[i] = 0.0;
                 } else {
                     dt[i] += w.rd[i];
-                    w.dlam[i] = -(w.rm[i] + w.lam[i] * dt[i]) / w.t[i];
+                    w.dlam[i] = -(w.rm[i] + w.lam[i] * dt[i]) * w.tinv[i];
                 }
             }
             w.dt = dt;
