@@ -52,16 +52,20 @@ struct StageWork {
     nv: usize,
     ng: usize,
     nx1: usize,
-    /// Inequality rows: box lower (nv), box upper (nv), general lower (ng),
-    /// general upper (ng).
+    /// Inequality rows in use: one per finite bound, the box rows first
+    /// (`nb` of them), then the general ones; set at the start of a solve.
     ni: usize,
+    /// Box rows among them.
+    nb: usize,
+    /// Per row: the variable (box) or the row of `C` (general).
+    row_index: Vec<usize>,
+    /// Per row: `+1` for a lower bound, `−1` for an upper one.
+    row_sign: Vec<f64>,
     // Iterate.
     v: Vec<f64>,
     pi: Vec<f64>,
     t: Vec<f64>,
     lam: Vec<f64>,
-    /// 1 where the row's bound is finite, else 0.
-    mask: Vec<f64>,
     // Residuals.
     rv: Vec<f64>,
     rb: Vec<f64>,
@@ -91,7 +95,7 @@ struct StageWork {
     l0: Vec<f64>,
     /// Scratch of one value per inequality row.
     wni: Vec<f64>,
-    /// `mask / t`, computed once per iteration.
+    /// `1 / t`, computed once per iteration.
     tinv: Vec<f64>,
 }
 
@@ -111,12 +115,14 @@ impl StageWork {
             nv,
             ng,
             nx1,
-            ni,
+            ni: 0,
+            nb: 0,
+            row_index: vec![0; ni],
+            row_sign: z(ni),
             v: z(nv),
             pi: z(nx),
             t: z(ni),
             lam: z(ni),
-            mask: z(ni),
             rv: z(nv),
             rb: z(nx1),
             rd: z(ni),
@@ -145,44 +151,63 @@ impl StageWork {
         }
     }
 
-    /// The bound of inequality row `i`, as the `d_i` of `σ_i a_iᵀ v ≥ d_i`.
-    fn row_bound(&self, s: &StageData, i: usize) -> f64 {
-        let (nv, ng) = (self.nv, self.ng);
-        if i < nv {
-            s.lb[i]
-        } else if i < 2 * nv {
-            -s.ub[i - nv]
-        } else if i < 2 * nv + ng {
-            s.lg[i - 2 * nv]
-        } else {
-            -s.ug[i - 2 * nv - ng]
-        }
-    }
-
-    /// `σ_i a_iᵀ x` for every row, into `out` (`cx` is `C x`).
-    fn rows_times(&self, x: &[f64], cx: &[f64], out: &mut [f64]) {
-        let (nv, ng) = (self.nv, self.ng);
-        for i in 0..nv {
-            out[i] = x[i];
-            out[nv + i] = -x[i];
-        }
-        for j in 0..ng {
-            out[2 * nv + j] = cx[j];
-            out[2 * nv + ng + j] = -cx[j];
-        }
-    }
-
-    /// `out += Σ_i σ_i a_i w_i` (`Dᵀ w`).
-    fn add_rows_transposed(&self, s: &StageData, w: &[f64], out: &mut [f64], tmp: &mut [f64]) {
-        let (nv, ng) = (self.nv, self.ng);
-        for i in 0..nv {
-            out[i] += w[i] - w[nv + i];
-        }
-        if ng > 0 {
-            for j in 0..ng {
-                tmp[j] = w[2 * nv + j] - w[2 * nv + ng + j];
+    /// Lays out the rows of the finite bounds of `s`.
+    fn build_rows(&mut self, s: &StageData) {
+        let mut r = 0;
+        for i in 0..self.nv {
+            for (bound, sign) in [(s.lb[i], 1.0), (s.ub[i], -1.0)] {
+                if bound.is_finite() {
+                    self.row_index[r] = i;
+                    self.row_sign[r] = sign;
+                    r += 1;
+                }
             }
-            gemv_t_acc(ng, nv, &s.d, &tmp[..ng], out);
+        }
+        self.nb = r;
+        for j in 0..self.ng {
+            for (bound, sign) in [(s.lg[j], 1.0), (s.ug[j], -1.0)] {
+                if bound.is_finite() {
+                    self.row_index[r] = j;
+                    self.row_sign[r] = sign;
+                    r += 1;
+                }
+            }
+        }
+        self.ni = r;
+    }
+
+    /// The bound of row `r`, as the `d_r` of `σ_r a_rᵀ v ≥ d_r`.
+    fn row_bound(&self, s: &StageData, r: usize) -> f64 {
+        let (i, lower) = (self.row_index[r], self.row_sign[r] > 0.0);
+        match (r < self.nb, lower) {
+            (true, true) => s.lb[i],
+            (true, false) => -s.ub[i],
+            (false, true) => s.lg[i],
+            (false, false) => -s.ug[i],
+        }
+    }
+
+    /// `σ_r a_rᵀ x` for every row, into `out` (`cx` is `C x`).
+    fn rows_times(&self, x: &[f64], cx: &[f64], out: &mut [f64]) {
+        for r in 0..self.nb {
+            out[r] = self.row_sign[r] * x[self.row_index[r]];
+        }
+        for r in self.nb..self.ni {
+            out[r] = self.row_sign[r] * cx[self.row_index[r]];
+        }
+    }
+
+    /// `out += Σ_r σ_r a_r w_r` (`Dᵀ w`).
+    fn add_rows_transposed(&self, s: &StageData, w: &[f64], out: &mut [f64], tmp: &mut [f64]) {
+        for r in 0..self.nb {
+            out[self.row_index[r]] += self.row_sign[r] * w[r];
+        }
+        if self.ni > self.nb {
+            tmp[..self.ng].fill(0.0);
+            for r in self.nb..self.ni {
+                tmp[self.row_index[r]] += self.row_sign[r] * w[r];
+            }
+            gemv_t_acc(self.ng, self.nv, &s.d, &tmp[..self.ng], out);
         }
     }
 }
@@ -392,7 +417,7 @@ impl RiccatiSolver {
             // Predictor: the affine-scaling direction.
             for w in &mut self.stages {
                 for i in 0..w.ni {
-                    w.rm[i] = w.mask[i] * w.lam[i] * w.t[i];
+                    w.rm[i] = w.lam[i] * w.t[i];
                 }
             }
             self.direction(qp);
@@ -401,8 +426,7 @@ impl RiccatiSolver {
                 let mut mu_aff = 0.0;
                 for w in &self.stages {
                     for i in 0..w.ni {
-                        mu_aff += w.mask[i]
-                            * (w.lam[i] + alpha_aff * w.dlam[i])
+                        mu_aff += (w.lam[i] + alpha_aff * w.dlam[i])
                             * (w.t[i] + alpha_aff * w.dt[i]);
                     }
                 }
@@ -414,11 +438,12 @@ impl RiccatiSolver {
                 let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
                 // Corrector: centring and the second-order term.
                 for w in &mut self.stages {
-                    w.dt_aff.copy_from_slice(&w.dt);
-                    w.dlam_aff.copy_from_slice(&w.dlam);
+                    let ni = w.ni;
+                    w.dt_aff[..ni].copy_from_slice(&w.dt[..ni]);
+                    w.dlam_aff[..ni].copy_from_slice(&w.dlam[..ni]);
                     for i in 0..w.ni {
-                        w.rm[i] = w.mask[i]
-                            * (w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu);
+                        w.rm[i] =
+                            w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu;
                     }
                 }
                 self.direction(qp);
@@ -435,15 +460,9 @@ impl RiccatiSolver {
             for w in &mut self.stages {
                 axpy(alpha, &w.dv, &mut w.v);
                 axpy(alpha, &w.dpi, &mut w.pi);
-                axpy(alpha, &w.dt, &mut w.t);
-                axpy(alpha, &w.dlam, &mut w.lam);
-                // Inactive rows keep t = 1, λ = 0.
-                for i in 0..w.ni {
-                    if w.mask[i] == 0.0 {
-                        w.t[i] = 1.0;
-                        w.lam[i] = 0.0;
-                    }
-                }
+                let ni = w.ni;
+                axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
+                axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
             }
         }
         self.info.iterations = iterations;
@@ -465,14 +484,11 @@ impl RiccatiSolver {
             let w = &mut self.stages[k];
             scales.gradient = scales.gradient.max(inf_norm(&s.g));
             scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
-            for i in 0..w.ni {
-                let d = w.row_bound(s, i);
-                w.mask[i] = f64::from(u8::from(d.is_finite()));
-                if d.is_finite() {
-                    scales.bounds = scales.bounds.max(d.abs());
-                    scales.rows += 1;
-                }
+            w.build_rows(s);
+            for r in 0..w.ni {
+                scales.bounds = scales.bounds.max(w.row_bound(s, r).abs());
             }
+            scales.rows += w.ni;
             if start == Start::Warm {
                 w.v.copy_from_slice(&self.solution[k].v);
                 if k > 0 {
@@ -511,21 +527,16 @@ impl RiccatiSolver {
             gemv_n(w.ng, w.nv, &s.d, &w.v, &mut w.cv, false);
             let (mut value, mut tmp) = (std::mem::take(&mut w.rd), std::mem::take(&mut w.tmp));
             w.rows_times(&w.v, &w.cv, &mut value);
-            for i in 0..w.ni {
-                let c = value[i] - w.row_bound(s, i);
-                match (w.mask[i] == 0.0, start) {
-                    (true, _) => {
-                        w.t[i] = 1.0;
-                        w.lam[i] = 0.0;
+            for r in 0..w.ni {
+                let c = value[r] - w.row_bound(s, r);
+                match start {
+                    Start::Cold => {
+                        w.t[r] = c.max(1.0);
+                        w.lam[r] = 1.0;
                     }
-                    (false, Start::Cold) => {
-                        w.t[i] = c.max(1.0);
-                        w.lam[i] = 1.0;
-                    }
-                    (false, Start::Warm) => {
-                        w.t[i] = c.max(WARM_FLOOR);
-                        w.lam[i] =
-                            previous_multiplier(&self.solution[k], w.nv, w.ng, i).max(WARM_FLOOR);
+                    Start::Warm => {
+                        w.t[r] = c.max(WARM_FLOOR);
+                        w.lam[r] = previous_multiplier(&self.solution[k], w, r).max(WARM_FLOOR);
                     }
                 }
             }
@@ -591,24 +602,24 @@ impl RiccatiSolver {
             gemv_n(ng, nv, &s.d, &w.v, &mut w.cv, false);
             let mut rd = std::mem::take(&mut w.rd);
             w.rows_times(&w.v, &w.cv, &mut rd);
-            for (i, r) in rd.iter_mut().enumerate() {
-                *r = if w.mask[i] == 0.0 {
-                    0.0
-                } else {
-                    *r - w.row_bound(s, i) - w.t[i]
-                };
+            for r in 0..w.ni {
+                rd[r] -= w.row_bound(s, r) + w.t[r];
             }
             w.rd = rd;
+            let ni = w.ni;
             norms.stationarity = norms.stationarity.max(inf_norm(&w.rv));
             norms.equality = norms.equality.max(inf_norm(&w.rb));
-            norms.inequality = norms.inequality.max(inf_norm(&w.rd));
-            norms.dual = norms.dual.max(inf_norm(&w.pi)).max(inf_norm(&w.lam));
-            for i in 0..w.ni {
-                let product = w.mask[i] * w.lam[i] * w.t[i];
+            norms.inequality = norms.inequality.max(inf_norm(&w.rd[..ni]));
+            norms.dual = norms
+                .dual
+                .max(inf_norm(&w.pi))
+                .max(inf_norm(&w.lam[..ni]));
+            for r in 0..ni {
+                let product = w.lam[r] * w.t[r];
                 comp += product;
                 norms.complementarity = norms.complementarity.max(product.abs());
             }
-            rows += w.mask.iter().filter(|&&m| m != 0.0).count();
+            rows += ni;
         }
         norms.mu = if rows > 0 { comp / rows as f64 } else { 0.0 };
         norms
@@ -647,10 +658,8 @@ impl RiccatiSolver {
             let mut gg = std::mem::take(&mut w.gg);
             w.add_rows_transposed(s, &w.lam, &mut gg, &mut tmp);
             w.tmp = tmp;
-            for i in 0..w.ni {
-                if w.mask[i] != 0.0 {
-                    c += w.row_bound(s, i) * w.lam[i];
-                }
+            for r in 0..w.ni {
+                c += w.row_bound(s, r) * w.lam[r];
             }
             residual = residual.max(inf_norm(&gg));
             w.gg = gg;
@@ -667,7 +676,7 @@ impl RiccatiSolver {
     fn factorise(&mut self, qp: &OcpQp) -> bool {
         for w in &mut self.stages {
             for i in 0..w.ni {
-                w.tinv[i] = w.mask[i] / w.t[i];
+                w.tinv[i] = 1.0 / w.t[i];
             }
         }
         if self.backward(qp, 0.0) {
@@ -709,11 +718,19 @@ impl RiccatiSolver {
             let (nu, nx, nv, ng, nx1) = (w.nu, w.nx, w.nv, w.ng, w.nx1);
             w.hh.copy_from_slice(&s.h);
             for i in 0..nv {
-                w.hh[i * nv + i] += delta + w.lam[i] * w.tinv[i] + w.lam[nv + i] * w.tinv[nv + i];
+                w.hh[i * nv + i] += delta;
+            }
+            for r in 0..w.nb {
+                let i = w.row_index[r];
+                w.hh[i * nv + i] += w.lam[r] * w.tinv[r];
+            }
+            // Λ/T of the general rows, per row of C, into cv (free here).
+            w.cv.fill(0.0);
+            for r in w.nb..w.ni {
+                w.cv[w.row_index[r]] += w.lam[r] * w.tinv[r];
             }
             for j in 0..ng {
-                let (lo, up) = (2 * nv + j, 2 * nv + ng + j);
-                let wj = w.lam[lo] * w.tinv[lo] + w.lam[up] * w.tinv[up];
+                let wj = w.cv[j];
                 if wj != 0.0 {
                     let row = &s.d[j * nv..(j + 1) * nv];
                     for a in 0..nv {
@@ -858,14 +875,9 @@ impl RiccatiSolver {
             gemv_n(w.ng, w.nv, &s.d, &w.dv, &mut w.cv, false);
             let mut dt = std::mem::take(&mut w.dt);
             w.rows_times(&w.dv, &w.cv, &mut dt);
-            for i in 0..w.ni {
-                if w.mask[i] == 0.0 {
-                    dt[i] = 0.0;
-                    w.dlam[i] = 0.0;
-                } else {
-                    dt[i] += w.rd[i];
-                    w.dlam[i] = -(w.rm[i] + w.lam[i] * dt[i]) * w.tinv[i];
-                }
+            for r in 0..w.ni {
+                dt[r] += w.rd[r];
+                w.dlam[r] = -(w.rm[r] + w.lam[r] * dt[r]) * w.tinv[r];
             }
             w.dt = dt;
         }
@@ -877,9 +889,6 @@ impl RiccatiSolver {
         let mut alpha: f64 = 1.0;
         for w in &self.stages {
             for i in 0..w.ni {
-                if w.mask[i] == 0.0 {
-                    continue;
-                }
                 if w.dt[i] < 0.0 {
                     alpha = alpha.min(-fraction * w.t[i] / w.dt[i]);
                 }
@@ -893,29 +902,35 @@ impl RiccatiSolver {
 
     fn store_solution(&mut self) {
         for (w, sol) in self.stages.iter().zip(&mut self.solution) {
-            let (nv, ng) = (w.nv, w.ng);
             sol.v.copy_from_slice(&w.v);
             let npi = sol.pi.len();
             sol.pi.copy_from_slice(&w.pi[..npi]);
-            sol.lam_lb.copy_from_slice(&w.lam[..nv]);
-            sol.lam_ub.copy_from_slice(&w.lam[nv..2 * nv]);
-            sol.lam_lg.copy_from_slice(&w.lam[2 * nv..2 * nv + ng]);
-            sol.lam_ug.copy_from_slice(&w.lam[2 * nv + ng..]);
+            for v in [&mut sol.lam_lb, &mut sol.lam_ub, &mut sol.lam_lg, &mut sol.lam_ug] {
+                v.fill(0.0);
+            }
+            for r in 0..w.ni {
+                let i = w.row_index[r];
+                let target = match (r < w.nb, w.row_sign[r] > 0.0) {
+                    (true, true) => &mut sol.lam_lb,
+                    (true, false) => &mut sol.lam_ub,
+                    (false, true) => &mut sol.lam_lg,
+                    (false, false) => &mut sol.lam_ug,
+                };
+                target[i] = w.lam[r];
+            }
         }
         self.has_solution = true;
     }
 }
 
 /// The multiplier of inequality row `i` in a stored solution.
-fn previous_multiplier(sol: &StageSolution, nv: usize, ng: usize, i: usize) -> f64 {
-    if i < nv {
-        sol.lam_lb[i]
-    } else if i < 2 * nv {
-        sol.lam_ub[i - nv]
-    } else if i < 2 * nv + ng {
-        sol.lam_lg[i - 2 * nv]
-    } else {
-        sol.lam_ug[i - 2 * nv - ng]
+fn previous_multiplier(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
+    let i = w.row_index[r];
+    match (r < w.nb, w.row_sign[r] > 0.0) {
+        (true, true) => sol.lam_lb[i],
+        (true, false) => sol.lam_ub[i],
+        (false, true) => sol.lam_lg[i],
+        (false, false) => sol.lam_ug[i],
     }
 }
 
