@@ -207,7 +207,7 @@ impl StageWork {
             for r in self.nb..self.ni {
                 tmp[self.row_index[r]] += self.row_sign[r] * w[r];
             }
-            gemv_t_acc(self.ng, self.nv, &s.d, &tmp[..self.ng], out);
+            gemv_t_acc(self.ng, self.nv, 1.0, &s.d, &tmp[..self.ng], out);
         }
     }
 }
@@ -426,8 +426,8 @@ impl RiccatiSolver {
                 let mut mu_aff = 0.0;
                 for w in &self.stages {
                     for i in 0..w.ni {
-                        mu_aff += (w.lam[i] + alpha_aff * w.dlam[i])
-                            * (w.t[i] + alpha_aff * w.dt[i]);
+                        mu_aff +=
+                            (w.lam[i] + alpha_aff * w.dlam[i]) * (w.t[i] + alpha_aff * w.dt[i]);
                     }
                 }
                 mu_aff /= scales.rows as f64;
@@ -442,8 +442,7 @@ impl RiccatiSolver {
                     w.dt_aff[..ni].copy_from_slice(&w.dt[..ni]);
                     w.dlam_aff[..ni].copy_from_slice(&w.dlam[..ni]);
                     for i in 0..w.ni {
-                        w.rm[i] =
-                            w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu;
+                        w.rm[i] = w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu;
                     }
                 }
                 self.direction(qp);
@@ -570,8 +569,8 @@ impl RiccatiSolver {
             w.rv.copy_from_slice(&s.g);
             gemv_n(nv, nv, &s.h, &w.v, &mut w.rv, true);
             if let Some(next) = next {
-                gemv_t_acc(nx1, nu, &s.b, &next.pi, &mut w.rv[..nu]);
-                gemv_t_acc(nx1, nx, &s.a, &next.pi, &mut w.rv[nu..]);
+                gemv_t_acc(nx1, nu, 1.0, &s.b, &next.pi, &mut w.rv[..nu]);
+                gemv_t_acc(nx1, nx, 1.0, &s.a, &next.pi, &mut w.rv[nu..]);
                 // r_b = x_{k+1} − A x − B u − b.
                 for i in 0..nx1 {
                     w.rb[i] = next.v[next.nu + i] - s.c[i];
@@ -610,10 +609,7 @@ impl RiccatiSolver {
             norms.stationarity = norms.stationarity.max(inf_norm(&w.rv));
             norms.equality = norms.equality.max(inf_norm(&w.rb));
             norms.inequality = norms.inequality.max(inf_norm(&w.rd[..ni]));
-            norms.dual = norms
-                .dual
-                .max(inf_norm(&w.pi))
-                .max(inf_norm(&w.lam[..ni]));
+            norms.dual = norms.dual.max(inf_norm(&w.pi)).max(inf_norm(&w.lam[..ni]));
             for r in 0..ni {
                 let product = w.lam[r] * w.t[r];
                 comp += product;
@@ -646,8 +642,8 @@ impl RiccatiSolver {
                     w.m[i] = -next.pi[i];
                     c += s.c[i] * next.pi[i];
                 }
-                gemv_t_acc(nx1, nu, &s.b, &w.m, &mut w.gg[..nu]);
-                gemv_t_acc(nx1, nx, &s.a, &w.m, &mut w.gg[nu..]);
+                gemv_t_acc(nx1, nu, 1.0, &s.b, &w.m, &mut w.gg[..nu]);
+                gemv_t_acc(nx1, nx, 1.0, &s.a, &w.m, &mut w.gg[nu..]);
             }
             if k > 0 {
                 for i in 0..nx {
@@ -755,9 +751,9 @@ impl RiccatiSolver {
             if let Some(next) = next {
                 gemm_nn(nx1, nx, nx1, &next.p, &s.a, &mut w.pa, false);
                 gemm_nn(nx1, nu, nx1, &next.p, &s.b, &mut w.pb, false);
-                gemm_tn_acc(nu, nu, nx1, &s.b, &w.pb, &mut w.l);
-                gemm_tn_acc(nu, nx, nx1, &s.b, &w.pa, &mut w.y);
-                gemm_tn_acc(nx, nx, nx1, &s.a, &w.pa, &mut w.p);
+                gemm_tn_acc(nu, nu, nx1, 1.0, &s.b, &w.pb, &mut w.l);
+                gemm_tn_acc(nu, nx, nx1, 1.0, &s.b, &w.pa, &mut w.y);
+                gemm_tn_acc(nx, nx, nx1, 1.0, &s.a, &w.pa, &mut w.p);
             }
             if nu > 0 {
                 if !cholesky(nu, &mut w.l, PIVOT_FLOOR) {
@@ -765,15 +761,7 @@ impl RiccatiSolver {
                 }
                 solve_lower_matrix(nu, nx, &w.l, &mut w.y);
                 // P = Q̃ − YᵀY.
-                for a in 0..nx {
-                    for b in 0..nx {
-                        let mut acc = 0.0;
-                        for i in 0..nu {
-                            acc += w.y[i * nx + a] * w.y[i * nx + b];
-                        }
-                        w.p[a * nx + b] -= acc;
-                    }
-                }
+                gemm_tn_acc(nx, nx, nu, -1.0, &w.y, &w.y, &mut w.p);
             }
             if k == 0 && nx > 0 {
                 w.l0.copy_from_slice(&w.p);
@@ -817,19 +805,13 @@ impl RiccatiSolver {
                 }
                 w.m.copy_from_slice(&next.pv);
                 gemv_n(nx1, nx1, &next.p, &w.tmp[..nx1], &mut w.m, true);
-                gemv_t_acc(nx1, nu, &s.b, &w.m, &mut w.yv);
-                gemv_t_acc(nx1, nx, &s.a, &w.m, &mut w.pv);
+                gemv_t_acc(nx1, nu, 1.0, &s.b, &w.m, &mut w.yv);
+                gemv_t_acc(nx1, nx, 1.0, &s.a, &w.m, &mut w.pv);
             }
             if nu > 0 {
                 solve_lower(nu, &w.l, &mut w.yv);
                 // p = q̃ − Yᵀ y.
-                for a in 0..nx {
-                    let mut acc = 0.0;
-                    for i in 0..nu {
-                        acc += w.y[i * nx + a] * w.yv[i];
-                    }
-                    w.pv[a] -= acc;
-                }
+                gemv_t_acc(nu, nx, -1.0, &w.y, &w.yv, &mut w.pv);
             }
         }
         // Forward sweep.
@@ -905,7 +887,12 @@ impl RiccatiSolver {
             sol.v.copy_from_slice(&w.v);
             let npi = sol.pi.len();
             sol.pi.copy_from_slice(&w.pi[..npi]);
-            for v in [&mut sol.lam_lb, &mut sol.lam_ub, &mut sol.lam_lg, &mut sol.lam_ug] {
+            for v in [
+                &mut sol.lam_lb,
+                &mut sol.lam_ub,
+                &mut sol.lam_lg,
+                &mut sol.lam_ug,
+            ] {
                 v.fill(0.0);
             }
             for r in 0..w.ni {
