@@ -3,7 +3,8 @@
 //! fallback) and collocation (at most one), without a wall-clock budget
 //! (results must not depend on the machine). Measured: at 2.7–4.9 s; about
 //! 90 s for the five multiple-shooting runs in the test profile on this
-//! 2-core machine. Single shooting reaches it too (60 s a run in release,
+//! 2-core machine; the car through the Riccati SQP about 130 s. Single
+//! shooting reaches it too (60 s a run in release,
 //! `examples/closed_loop_matrix.rs`): too slow for the test suite.
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
@@ -92,6 +93,50 @@ fn real_time_iteration_with_three_sqp_iterations_per_step() {
                 "step {}: {} iterations",
                 s.step,
                 s.iterations
+            );
+        }
+    }
+}
+
+/// The car (curvature form of its terminal set, δ = T/N) in closed loop
+/// through the SQP on the Riccati QP solver, from (0, 2 Rmin, π), where it
+/// turns left along the auxiliary arc: it reaches the ball (at 3.1 s) with
+/// no fallback and the value
+/// decreases by the running cost step by step, as Theorem 1's proof says
+/// (no budget: results must not depend on the machine).
+#[test]
+fn the_car_reaches_the_ball_through_the_riccati_sqp() {
+    use recede_clarabel::{QpSolverChoice, SqpSettings};
+    use recede_nlp::Solver;
+    let ocp = paper::car_curvature(20).unwrap();
+    let settings = MpcSettings {
+        delta: ocp.interval_length(),
+        duration: 4.0,
+        stop_radius: Some(0.05),
+        transcription: Transcription::MultipleShooting,
+        budget_fraction: None,
+        ..MpcSettings::default()
+    };
+    let sqp = SqpSolver::new(SqpSettings::default().qp_solver(QpSolverChoice::Riccati)).unwrap();
+    assert_eq!(sqp.name(), "sqp-riccati");
+    let mut mpc = Mpc::new(&ocp, Box::new(sqp), settings).unwrap();
+    let x0 = [0.0, 2.0, PI];
+    let r = mpc.run(&x0).unwrap();
+    let t = r.time_to_ball(0.05);
+    println!(
+        "car from {x0:?}: ball at {t:?}, fallbacks {}",
+        r.fallbacks()
+    );
+    assert!(t.is_some(), "final {:?}", r.final_state);
+    assert_eq!(r.fallbacks(), 0);
+    for w in r.steps.windows(2) {
+        if let (Some(v_prev), Some(v)) = (w[0].value, w[1].value) {
+            let shortfall = v - (v_prev - w[0].running_cost);
+            assert!(
+                shortfall <= 1e-3 * v_prev + 1e-7,
+                "at t = {}: V {v} vs {v_prev} − {}",
+                w[1].t,
+                w[0].running_cost
             );
         }
     }
