@@ -151,11 +151,21 @@ impl StageWork {
         }
     }
 
-    /// Lays out the rows of the finite bounds of `s`.
+    /// Lays out the rows of the finite bounds of `s`: the box's, then the
+    /// general constraints'.
     fn build_rows(&mut self, s: &StageData) {
         let mut r = 0;
-        for i in 0..self.nv {
-            for (bound, sign) in [(s.lb[i], 1.0), (s.ub[i], -1.0)] {
+        r = self.push_rows(r, &s.lb, &s.ub);
+        self.nb = r;
+        r = self.push_rows(r, &s.lg, &s.ug);
+        self.ni = r;
+    }
+
+    /// Appends a row for each finite entry of `lower` and `upper` from row
+    /// `r` on; returns the next free row.
+    fn push_rows(&mut self, mut r: usize, lower: &[f64], upper: &[f64]) -> usize {
+        for (i, (&l, &u)) in lower.iter().zip(upper).enumerate() {
+            for (bound, sign) in [(l, 1.0), (u, -1.0)] {
                 if bound.is_finite() {
                     self.row_index[r] = i;
                     self.row_sign[r] = sign;
@@ -163,17 +173,7 @@ impl StageWork {
                 }
             }
         }
-        self.nb = r;
-        for j in 0..self.ng {
-            for (bound, sign) in [(s.lg[j], 1.0), (s.ug[j], -1.0)] {
-                if bound.is_finite() {
-                    self.row_index[r] = j;
-                    self.row_sign[r] = sign;
-                    r += 1;
-                }
-            }
-        }
-        self.ni = r;
+        r
     }
 
     /// The bound of row `r`, as the `d_r` of `σ_r a_rᵀ v ≥ d_r`.
