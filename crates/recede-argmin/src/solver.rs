@@ -18,8 +18,8 @@ use std::time::Instant;
 use argmin::core::{Executor, State, TerminationReason};
 use recede_nlp::kkt::{KktPoint, Residuals};
 use recede_nlp::{
-    CommonSettings, Nlp, NlpProblemData, Solution, SolveError, Solver, SolverStats, Status,
-    WarmStart,
+    CommonSettings, Nlp, NlpProblemData, Solution, SolveError, SolveLimits, Solver, SolverStats,
+    Status, WarmStart,
 };
 
 use crate::box_lbfgs::{BoxLbfgs, InnerStop};
@@ -136,7 +136,10 @@ struct Run<'s, 'a> {
     al: AugmentedLagrangian<'a>,
     inner: Option<BoxLbfgs>,
     history: &'s mut Vec<OuterIteration>,
-    start: Instant,
+    /// Stop at this instant (settings and the caller's limits).
+    deadline: Option<Instant>,
+    /// Total inner iterations allowed.
+    max_iterations: usize,
     iterations: usize,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -151,7 +154,7 @@ fn initial_penalty(f: f64, violation_sq: f64) -> f64 {
 
 impl Run<'_, '_> {
     fn deadline(&self) -> Option<Instant> {
-        self.s.common.time_limit.map(|t| self.start + t)
+        self.deadline
     }
 
     fn timed_out(&self) -> bool {
@@ -209,7 +212,7 @@ impl Run<'_, '_> {
         tolerance: f64,
         at_max_penalty: bool,
     ) -> Result<(Vec<f64>, usize, usize, InnerOutcome), Stop> {
-        let budget = self.s.common.max_iterations.saturating_sub(self.iterations);
+        let budget = self.max_iterations.saturating_sub(self.iterations);
         let mut inner = match self.inner.take() {
             Some(inner) => inner,
             None => BoxLbfgs::new(
@@ -384,10 +387,19 @@ impl Solver for AugLagSolver {
         &mut self.settings.common
     }
 
-    fn solve(
+    /// Pure Rust with no shared state: a fresh solver with the settings.
+    fn fork(&self) -> Option<Box<dyn Solver>> {
+        Some(Box::new(Self {
+            settings: self.settings.clone(),
+            history: Vec::new(),
+        }))
+    }
+
+    fn solve_within(
         &mut self,
         nlp: &mut dyn Nlp,
         warm_start: Option<&WarmStart>,
+        limits: SolveLimits,
     ) -> Result<Solution, SolveError> {
         let start = Instant::now();
         self.settings.validate()?;
@@ -413,7 +425,8 @@ impl Solver for AugLagSolver {
             al: AugmentedLagrangian::new(nlp, &data),
             inner: None,
             history: &mut self.history,
-            start,
+            deadline: limits.deadline(&self.settings.common, start),
+            max_iterations: limits.max_iterations(&self.settings.common),
             iterations: 0,
             lower: vec![0.0; n],
             upper: vec![0.0; n],

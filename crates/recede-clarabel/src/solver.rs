@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use recede_nlp::{
-    CommonSettings, Nlp, NlpDims, NlpError, NlpProblemData, Solution, SolveError, Solver,
-    SolverStats, StageError, StageStructure, Status, WarmStart,
+    CommonSettings, Nlp, NlpDims, NlpError, NlpProblemData, Solution, SolveError, SolveLimits,
+    Solver, SolverStats, StageError, StageStructure, Status, WarmStart,
 };
 
 use recede_nlp::guard::{CallbackPanic, Guard, Guarded};
@@ -270,7 +270,10 @@ struct Run<'a> {
     nlp: Guarded<'a>,
     history: &'a mut Vec<IterationStats>,
     observer: Option<&'a mut Box<dyn SqpObserver>>,
-    start: Instant,
+    /// Stop at this instant (settings and the caller's limits).
+    deadline: Option<Instant>,
+    /// Iteration limit (settings and the caller's limits).
+    max_iterations: usize,
     objective: f64,
     iterations: usize,
     /// The l1 merit's penalty `ν`.
@@ -407,15 +410,12 @@ impl Run<'_> {
             if res.dual() <= common.tolerance && res.feasibility <= common.constraint_tolerance {
                 return Ok(Status::Solved);
             }
-            if self.iterations >= common.max_iterations
+            if self.iterations >= self.max_iterations
                 || (s.real_time_iteration && self.iterations >= 1)
             {
                 return Ok(Status::MaxIterations);
             }
-            if common
-                .time_limit
-                .is_some_and(|limit| self.start.elapsed() >= limit)
-            {
+            if self.deadline.is_some_and(|d| Instant::now() >= d) {
                 return Ok(Status::TimeLimit);
             }
             let acceptable = res.dual() <= s.acceptable_tolerance
@@ -968,10 +968,22 @@ impl Solver for SqpSolver {
         &mut self.settings.common
     }
 
-    fn solve(
+    /// Pure Rust with no shared state: a fresh solver with the settings
+    /// (the observer stays with this one).
+    fn fork(&self) -> Option<Box<dyn Solver>> {
+        Some(Box::new(Self {
+            settings: self.settings.clone(),
+            observer: None,
+            history: Vec::new(),
+            work: None,
+        }))
+    }
+
+    fn solve_within(
         &mut self,
         nlp: &mut dyn Nlp,
         warm_start: Option<&WarmStart>,
+        limits: SolveLimits,
     ) -> Result<Solution, SolveError> {
         let start = Instant::now();
         self.settings.validate()?;
@@ -1013,7 +1025,8 @@ impl Solver for SqpSolver {
             nlp: Guarded::new(nlp),
             history: &mut self.history,
             observer: self.observer.as_mut(),
-            start,
+            deadline: limits.deadline(&self.settings.common, start),
+            max_iterations: limits.max_iterations(&self.settings.common),
             objective: f64::NAN,
             iterations: 0,
             penalty: 0.0,

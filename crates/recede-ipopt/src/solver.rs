@@ -5,12 +5,12 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use recede_ipopt_sys as sys;
 use recede_nlp::{
-    CommonSettings, EvalCounts, EvalError, Nlp, NlpProblemData, Solution, SolveError, Solver,
-    SolverStats, Status, WarmStart,
+    CommonSettings, EvalCounts, EvalError, Nlp, NlpProblemData, Solution, SolveError, SolveLimits,
+    Solver, SolverStats, Status, WarmStart,
 };
 
 use crate::settings::{HessianMode, IpoptSettings, MuStrategy, OptionValue};
@@ -363,7 +363,14 @@ impl IpoptSolver {
         Arc::clone(&self.cancel)
     }
 
-    fn options(&self, warm: bool) -> Vec<(&'static str, OptionValue)> {
+    /// Ipopt's options for a solve with at most `max_iterations` and
+    /// `time_left`.
+    fn options(
+        &self,
+        warm: bool,
+        max_iterations: usize,
+        time_left: Option<Duration>,
+    ) -> Vec<(&'static str, OptionValue)> {
         let s = &self.settings;
         let c = &s.common;
         let print_level = match c.verbosity {
@@ -386,7 +393,7 @@ impl IpoptSolver {
             ("bound_relax_factor", OptionValue::Num(0.0)),
             (
                 "max_iter",
-                OptionValue::Int(i32::try_from(c.max_iterations).unwrap_or(i32::MAX)),
+                OptionValue::Int(i32::try_from(max_iterations).unwrap_or(i32::MAX)),
             ),
             ("linear_solver", OptionValue::Str(s.linear_solver.clone())),
             (
@@ -404,7 +411,7 @@ impl IpoptSolver {
                 }),
             ),
         ];
-        if let Some(limit) = c.time_limit {
+        if let Some(limit) = time_left {
             o.push((
                 "max_cpu_time",
                 OptionValue::Num(limit.as_secs_f64().max(1e-6)),
@@ -440,12 +447,14 @@ impl Solver for IpoptSolver {
         &mut self.settings.common
     }
 
-    fn solve(
+    fn solve_within(
         &mut self,
         nlp: &mut dyn Nlp,
         warm_start: Option<&WarmStart>,
+        limits: SolveLimits,
     ) -> Result<Solution, SolveError> {
         let start = Instant::now();
+        let deadline = limits.deadline(&self.settings.common, start);
         self.settings.validate()?;
         let data = NlpProblemData::read(nlp)?;
         let (n, m) = (data.dims.n, data.dims.m);
@@ -518,7 +527,10 @@ impl Solver for IpoptSolver {
             });
         }
         let problem = Problem::new(raw);
-        for (name, value) in self.options(use_multipliers) {
+        let max_iterations = limits.max_iterations(&self.settings.common);
+        // Waiting for the lock used some of the time.
+        let time_left = deadline.map(|d| d.saturating_duration_since(Instant::now()));
+        for (name, value) in self.options(use_multipliers, max_iterations, time_left) {
             problem.set(name, &value)?;
         }
         for (name, value) in &self.settings.extra {
@@ -533,7 +545,7 @@ impl Solver for IpoptSolver {
             data: &data,
             counts: EvalCounts::default(),
             iterations: 0,
-            deadline: self.settings.common.time_limit.map(|l| start + l),
+            deadline,
             cancel: &self.cancel,
             failure: None,
             timed_out: false,

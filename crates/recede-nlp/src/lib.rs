@@ -33,6 +33,7 @@ pub use check::{CheckOptions, DerivativeReport, EntryError, check_derivatives};
 pub use error::{EvalError, NlpError, SolveError};
 pub use problem::{Nlp, NlpDims, NlpProblemData, validate};
 pub use solver::{
-    CommonSettings, Counted, EvalCounts, Solution, Solver, SolverStats, Status, WarmStart,
+    CommonSettings, Counted, EvalCounts, Solution, SolveLimits, Solver, SolverStats, Status,
+    WarmStart,
 };
 pub use stages::{Stage, StageError, StageStructure};

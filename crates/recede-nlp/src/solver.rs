@@ -1,12 +1,15 @@
 //! The [`Solver`] trait, its settings, and what a solve returns.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
 
 use crate::error::{EvalError, NlpError, SolveError};
 use crate::problem::{Nlp, NlpDims};
 
 /// How a solve ended. Not converging is a status, not an error.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// Serialised by its name (`"Solved"`, `"TimeLimit"`, ...).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 pub enum Status {
     /// KKT conditions hold to the tolerance.
     Solved,
@@ -219,12 +222,80 @@ pub trait Solver: Send {
     fn settings(&self) -> &CommonSettings;
     /// Mutable access to the common settings.
     fn settings_mut(&mut self) -> &mut CommonSettings;
-    /// Solves `nlp` from `warm_start`, or from its initial point.
+    /// Solves `nlp` from `warm_start`, or from its initial point, within
+    /// the settings' limits.
     fn solve(
         &mut self,
         nlp: &mut dyn Nlp,
         warm_start: Option<&WarmStart>,
+    ) -> Result<Solution, SolveError> {
+        self.solve_within(nlp, warm_start, SolveLimits::default())
+    }
+    /// [`Solver::solve`] under `limits` as well: the tighter of each limit
+    /// and the settings' applies. A caller with a deadline of its own (a
+    /// controller's sampling step) passes it here instead of changing the
+    /// shared settings.
+    fn solve_within(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        warm_start: Option<&WarmStart>,
+        limits: SolveLimits,
     ) -> Result<Solution, SolveError>;
+    /// An independent backend with the same settings, for solving other
+    /// NLPs at the same time on another thread; `None` when the backend
+    /// cannot run beside itself (a system library with global state).
+    fn fork(&self) -> Option<Box<dyn Solver>> {
+        None
+    }
+}
+
+/// Limits of one solve on top of the backend's own settings.
+///
+/// ```
+/// use std::time::{Duration, Instant};
+/// use recede_nlp::{CommonSettings, SolveLimits};
+/// let start = Instant::now();
+/// let limits = SolveLimits::default().with_max_iterations(3);
+/// let settings = CommonSettings::default().with_time_limit(Duration::from_secs(1));
+/// assert_eq!(limits.max_iterations(&settings), 3);
+/// assert_eq!(limits.deadline(&settings, start), Some(start + Duration::from_secs(1)));
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SolveLimits {
+    /// At most this many iterations.
+    pub max_iterations: Option<usize>,
+    /// Stop at this instant.
+    pub deadline: Option<Instant>,
+}
+
+impl SolveLimits {
+    /// At most `n` iterations.
+    pub fn with_max_iterations(mut self, n: usize) -> Self {
+        self.max_iterations = Some(n);
+        self
+    }
+
+    /// Stop at `deadline`.
+    pub fn with_deadline(mut self, deadline: Instant) -> Self {
+        self.deadline = Some(deadline);
+        self
+    }
+
+    /// The iteration limit in force with `settings`.
+    pub fn max_iterations(&self, settings: &CommonSettings) -> usize {
+        self.max_iterations
+            .map_or(settings.max_iterations, |n| n.min(settings.max_iterations))
+    }
+
+    /// The deadline in force with `settings` for a solve that started at
+    /// `start`.
+    pub fn deadline(&self, settings: &CommonSettings, start: Instant) -> Option<Instant> {
+        let own = settings.time_limit.map(|limit| start + limit);
+        match (own, self.deadline) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
 }
 
 /// An [`Nlp`] wrapper that counts evaluations, for backends' statistics.

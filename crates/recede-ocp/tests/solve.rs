@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use recede_nlp::{
-    CommonSettings, Nlp, NlpProblemData, Solution, SolveError, Solver, SolverStats, Status,
-    WarmStart,
+    CommonSettings, Nlp, NlpProblemData, Solution, SolveError, SolveLimits, Solver, SolverStats,
+    Status, WarmStart,
 };
 use recede_ocp::{OcpError, Transcription, paper, solve_ocp};
 
@@ -28,10 +28,11 @@ impl Solver for Scripted {
     fn settings_mut(&mut self) -> &mut CommonSettings {
         &mut self.settings
     }
-    fn solve(
+    fn solve_within(
         &mut self,
         nlp: &mut dyn Nlp,
         _warm: Option<&WarmStart>,
+        _limits: SolveLimits,
     ) -> Result<Solution, SolveError> {
         let d = NlpProblemData::read(nlp)?;
         let z = d.z0.clone();
