@@ -133,6 +133,10 @@ pub const UNICYCLE_STARTS: [[f64; 3]; 5] = [
 ];
 /// The paper's two car cases (`y ≥ Rmin` turns left, `y < Rmin` right).
 pub const CAR_STARTS: [[f64; 3]; 2] = [[0.0, 2.0, PI], [0.0, 0.5, PI]];
+/// Car states no test or tuning used, run for 25 s: what the car costs a
+/// step once it is at rest at the origin.
+pub const CAR_UNSEEN_STARTS: [[f64; 3]; 3] =
+    [[-1.5, 2.5, -FRAC_PI_2], [2.5, -0.5, 0.3], [-0.3, -0.2, 2.0]];
 /// The N of the growth study.
 pub const GROWTH_N: [usize; 5] = [10, 20, 50, 100, 200];
 
@@ -211,7 +215,26 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
                     ..open(Model::CarCurvature, ms, s, 20, x0)
                 });
             }
+            if ["ipopt", "sqp"].contains(&s) {
+                for x0 in CAR_UNSEEN_STARTS {
+                    jobs.push(Job {
+                        kind: Kind::ClosedLoop,
+                        ..open(Model::CarCurvature, ms, s, 20, x0)
+                    });
+                }
+            }
         }
+        // The car's three branches in turn, beside the default (side by
+        // side where the backend forks).
+        let serial: Vec<Job> = jobs
+            .iter()
+            .filter(|j| j.kind == Kind::ClosedLoop && j.solver == "sqp" && j.model.name() == "car")
+            .map(|j| Job {
+                solver: SQP_SERIAL,
+                ..j.clone()
+            })
+            .collect();
+        jobs.extend(serial);
     }
     // Real-time iteration where the backend offers it: the SQP at three
     // iterations per warm step, beside its full solves.
@@ -236,13 +259,17 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
 /// closed-loop-only pseudo-backend of the bench.
 pub const SQP_RTI: &str = "sqp-rti3";
 
-/// The backend behind a bench solver name and its iterations per warm
-/// step.
-fn backend_of(name: &str) -> (&str, Option<usize>) {
-    if name == SQP_RTI {
-        ("sqp", Some(3))
-    } else {
-        (name, None)
+/// The SQP solving the car's branches one after the other (the default
+/// solves them side by side), a closed-loop-only pseudo-backend.
+pub const SQP_SERIAL: &str = "sqp-serial";
+
+/// The backend behind a bench solver name, its iterations per warm step
+/// and whether it solves the branches side by side.
+fn backend_of(name: &str) -> (&str, Option<usize>, bool) {
+    match name {
+        SQP_RTI => ("sqp", Some(3), true),
+        SQP_SERIAL => ("sqp", None, false),
+        _ => (name, None, true),
     }
 }
 
@@ -357,11 +384,16 @@ fn closed_loop<D: Design>(
         } else {
             settings.delta
         },
-        duration: if car { 20.0 } else { settings.duration_s },
+        duration: match car {
+            true if CAR_UNSEEN_STARTS.contains(&job.x0) => 25.0,
+            true => 20.0,
+            false => settings.duration_s,
+        },
         transcription: job.transcription,
         budget_fraction: Some(settings.budget_fraction),
         warm_up: car,
         iterations_per_step: backend_of(job.solver).1,
+        parallel_branches: backend_of(job.solver).2,
         ..MpcSettings::default()
     };
     let delta = mpc_settings.delta;
@@ -370,6 +402,21 @@ fn closed_loop<D: Design>(
     let mut times: Vec<f64> = run.steps.iter().map(|s| s.solve_ms).collect();
     let max = times.iter().copied().fold(0.0, f64::max);
     let (median, p95) = median_p95(&mut times);
+    // Whole steps (candidate, solves, decision) once in the ball.
+    let entered = run
+        .steps
+        .iter()
+        .position(|s| run.norm(&s.state) <= settings.ball_radius);
+    let mut at_rest: Vec<f64> = entered
+        .map(|e| run.steps[e..].iter().map(|s| s.step_ms).collect())
+        .unwrap_or_default();
+    let in_ball_step_ms_median = (!at_rest.is_empty()).then(|| median_p95(&mut at_rest).0);
+    let in_ball_fallbacks = entered.map(|e| {
+        run.steps[e..]
+            .iter()
+            .filter(|s| s.source.is_fallback())
+            .count()
+    });
     let final_state_norm = run.final_norm();
     Ok(vec![Record {
         model: job.model.name().to_string(),
@@ -392,6 +439,8 @@ fn closed_loop<D: Design>(
             step_ms_max: max,
             failed_solves: run.fallbacks(),
             delta_s: Some(delta),
+            in_ball_step_ms_median,
+            in_ball_fallbacks,
         }),
     }])
 }

@@ -180,14 +180,14 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
     writeln!(out, "## Closed loop\n")?;
     writeln!(
         out,
-        "δ = {} s for the unicycle, T/N for the car (each row's δ is in its own column), {} s simulated (the car 20 s), solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`); step times are the wall time of a step's solves. `real-time factor` = step time / the row's δ.\n",
+        "δ = {} s for the unicycle, T/N for the car (each row's δ is in its own column), {} s simulated (the car 20 s, 25 s from its unseen states), solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`); step times are the wall time of a step's solves. `real-time factor` = step time / the row's δ. `in the ball` is the median wall time of a whole step (candidate, solves, decision) from the first step in the 0.05 ball on, and the fallbacks there. `sqp-serial` is `sqp` with the car's branches solved one after the other (the default solves them side by side, one backend each).\n",
         s.delta, s.duration_s, s.budget_fraction
     )?;
     writeln!(
         out,
-        "| model | start | transcription | solver | δ (s) | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | total cost |"
+        "| model | start | transcription | solver | δ (s) | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | in the ball: step ms / fallbacks | total cost |"
     )?;
-    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for r in &results.records {
         let Some(c) = &r.closed_loop else { continue };
         // Files from before delta_s was kept: the settings' δ (wrong for
@@ -198,7 +198,7 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
         };
         writeln!(
             out,
-            "| {}/{} | {} | {} | {} | {:.3}{mark} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {:.4} |",
+            "| {}/{} | {} | {} | {} | {:.3}{mark} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {} | {:.4} |",
             r.model,
             r.variant,
             x0(r),
@@ -216,6 +216,10 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
             c.step_ms_max / (1e3 * delta),
             c.failed_solves,
             c.steps,
+            match (c.in_ball_step_ms_median, c.in_ball_fallbacks) {
+                (Some(m), Some(f)) => format!("{} / {f}", ms(m)),
+                _ => "–".to_string(),
+            },
             c.total_cost,
         )?;
     }

@@ -127,6 +127,13 @@ pub struct ClosedLoopRecord {
     /// not at the settings' δ); absent in files written before it was kept.
     #[serde(default)]
     pub delta_s: Option<f64>,
+    /// Median wall time of a whole step (candidate, solves, decision) from
+    /// the first step in the ball on (ms); absent in older files.
+    #[serde(default)]
+    pub in_ball_step_ms_median: Option<f64>,
+    /// Fallback steps from the first step in the ball on.
+    #[serde(default)]
+    pub in_ball_fallbacks: Option<usize>,
 }
 
 /// Median and nearest-rank 95th percentile of `v` (sorted in place).

@@ -25,12 +25,16 @@
 //! assert!(run.final_norm() < 1.0);
 //! ```
 
+mod controller;
+mod error;
 pub mod faults;
 mod mpc;
 mod record;
 mod settings;
 
+pub use controller::{ControlStep, Controller};
+pub use error::MpcError;
 pub use faults::{Fault, FaultInjector};
-pub use mpc::{Disturbance, Mpc, MpcError};
+pub use mpc::{Disturbance, Mpc};
 pub use record::{MpcRun, PlanSource, StepRecord};
 pub use settings::MpcSettings;

@@ -1,3 +1,4 @@
+use recede_nlp::Status;
 use serde::Serialize;
 
 /// Where the control applied at a step came from.
@@ -10,11 +11,20 @@ pub enum PlanSource {
     /// a feasible default guess (the auxiliary plan where x is in S) — was
     /// kept: a solved plan was worse (the proof's bound forbids it).
     CandidateKept,
-    /// Fallback: every solve failed, the shifted previous plan was applied.
+    /// The candidate was applied without a solve: it is feasible and its
+    /// value is within the value tolerance of 0, the least any plan can
+    /// have (`L, W >= 0`) — at rest at the target.
+    CandidateOptimal,
+    /// Fallback: every solve failed, the shifted previous plan was applied
+    /// (only while the part of it that was solved lasts).
     FallbackShifted,
-    /// Fallback: every solve failed and there was no previous plan; the
-    /// auxiliary strategy was applied.
+    /// Fallback: every solve failed and no solved plan covered the step;
+    /// the auxiliary strategy from the measured state was applied (x in S).
     FallbackAuxiliary,
+    /// Fallback: every solve failed, no solved plan covered the step and
+    /// the state is within the rest radius; the rest control was applied,
+    /// so the state stays where it is.
+    FallbackRest,
     /// Fallback: nothing else was available; the input was held at the
     /// zero-clamped value.
     FallbackHold,
@@ -26,8 +36,10 @@ impl PlanSource {
         match self {
             Self::Solved => "solved",
             Self::CandidateKept => "candidate-kept",
+            Self::CandidateOptimal => "candidate-optimal",
             Self::FallbackShifted => "fallback-shifted",
             Self::FallbackAuxiliary => "fallback-auxiliary",
+            Self::FallbackRest => "fallback-rest",
             Self::FallbackHold => "fallback-hold",
         }
     }
@@ -36,7 +48,10 @@ impl PlanSource {
     pub fn is_fallback(self) -> bool {
         matches!(
             self,
-            Self::FallbackShifted | Self::FallbackAuxiliary | Self::FallbackHold
+            Self::FallbackShifted
+                | Self::FallbackAuxiliary
+                | Self::FallbackRest
+                | Self::FallbackHold
         )
     }
 }
@@ -57,12 +72,18 @@ pub struct StepRecord {
     /// The kept plan's terminal branch (`None` for the auxiliary or hold
     /// fallbacks).
     pub branch: Option<usize>,
-    /// Status of the best branch solve (`None` when none ran).
-    pub status: Option<String>,
+    /// Status of the best branch solve, or of the first when none gave a
+    /// usable plan (`None` when no solve returned).
+    pub status: Option<Status>,
+    /// The first solve error of the step, if any (the backend's message).
+    pub solver_error: Option<String>,
     /// Iterations of all solves of the step.
     pub iterations: usize,
     /// Wall time of all solves of the step, in milliseconds.
     pub solve_ms: f64,
+    /// Wall time of the whole step (candidate, solves, decision), in
+    /// milliseconds: what a real plant waits for.
+    pub step_ms: f64,
     /// The value `V(t_i)` of the applied plan (`None` for the auxiliary or
     /// hold fallbacks).
     pub value: Option<f64>,
@@ -70,10 +91,13 @@ pub struct StepRecord {
     pub candidate_value: Option<f64>,
     /// The shifted candidate's constraint violation.
     pub candidate_violation: Option<f64>,
-    /// `∫ L dt` over `[t_i, t_i + δ)` along the plant trajectory.
+    /// `∫ L dt` over `[t_i, t_i + δ)`: along the plant trajectory in a
+    /// simulation, along the controller's prediction otherwise.
     pub running_cost: f64,
-    /// Whether `V(t_i) <= V(t_{i−1}) − ∫ L` over the previous step, within
-    /// the value tolerance (`None` on the first step or after a fallback).
+    /// Whether `V(t_i) <= V(t_{i−1}) − ∫ L` over the previous step (`∫ L`
+    /// along the controller's prediction from the measured state, the
+    /// plant's trajectory when the model is exact), within the value
+    /// tolerance (`None` on the first step or after a fallback).
     pub lyapunov_decrease: Option<bool>,
     /// `V(t_{i−1}) − ∫ L − V(t_i)`: the decrease beyond the required one
     /// (negative where it falls short).
@@ -101,21 +125,26 @@ pub struct MpcRun {
     pub angle_states: Vec<usize>,
 }
 
+/// `‖x‖` with the states in `angles` wrapped to `(−π, π]`.
+pub(crate) fn wrapped_norm(x: &[f64], angles: &[usize]) -> f64 {
+    x.iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            if angles.contains(&i) {
+                v.sin().atan2(v.cos())
+            } else {
+                v
+            }
+        })
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt()
+}
+
 impl MpcRun {
     /// `‖x‖` with angles wrapped to `(−π, π]`.
     pub fn norm(&self, x: &[f64]) -> f64 {
-        x.iter()
-            .enumerate()
-            .map(|(i, &v)| {
-                if self.angle_states.contains(&i) {
-                    v.sin().atan2(v.cos())
-                } else {
-                    v
-                }
-            })
-            .map(|v| v * v)
-            .sum::<f64>()
-            .sqrt()
+        wrapped_norm(x, &self.angle_states)
     }
 
     /// Norm of the final state.

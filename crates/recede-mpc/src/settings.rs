@@ -1,7 +1,7 @@
 use recede_models::integrate::DormandPrinceSettings;
 use recede_ocp::Transcription;
 
-use crate::mpc::MpcError;
+use crate::error::MpcError;
 
 /// Settings of the closed loop.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,13 +45,24 @@ pub struct MpcSettings {
     /// Pass the previous solve's multipliers (unshifted) with the shifted
     /// candidate: a primal-dual warm start.
     pub dual_warm_start: bool,
+    /// Within this radius of the origin (`‖x‖`, angles wrapped) a step
+    /// whose solves all fail, once the solved part of the shifted plan has
+    /// run out, applies the rest control instead of the auxiliary strategy
+    /// (whose manoeuvres, such as the unicycle's turn to face the origin,
+    /// can leave the ball): the state stays where it is. `None` for the
+    /// auxiliary strategy everywhere.
+    pub rest_radius: Option<f64>,
+    /// Solve the terminal branches side by side, one backend per branch,
+    /// when the backend can fork (the pure-Rust ones; Ipopt cannot).
+    pub parallel_branches: bool,
 }
 
 impl Default for MpcSettings {
     /// δ = 0.1, 10 s, no stop radius, multiple shooting, budget 0.5 δ
     /// (the first step too),
     /// plant tolerances 1e-10, value tolerance 1e-6, feasibility 1e-6,
-    /// candidate feasibility 1e-2, primal-dual warm starts.
+    /// candidate feasibility 1e-2, primal-dual warm starts, rest radius
+    /// 0.05, branches in parallel where the backend allows it.
     fn default() -> Self {
         Self {
             delta: 0.1,
@@ -67,6 +78,8 @@ impl Default for MpcSettings {
             feasibility_tolerance: 1e-6,
             candidate_tolerance: 1e-2,
             dual_warm_start: true,
+            rest_radius: Some(0.05),
+            parallel_branches: true,
         }
     }
 }
@@ -93,6 +106,11 @@ impl MpcSettings {
         if let Some(r) = self.stop_radius {
             if !(r.is_finite() && r >= 0.0) {
                 return bad("stop_radius", r, "must be finite and >= 0");
+            }
+        }
+        if let Some(r) = self.rest_radius {
+            if !(r.is_finite() && r >= 0.0) {
+                return bad("rest_radius", r, "must be finite and >= 0");
             }
         }
         if let Some(s) = self.warm_up_limit {

@@ -163,12 +163,12 @@ fn injected_failures_are_survived_and_recorded() {
 #[test]
 fn with_every_solve_failing_the_auxiliary_fallback_still_stabilises() {
     let ocp = paper::unicycle(20).unwrap();
-    let mpc = Mpc::new(
-        &ocp,
-        Box::new(IpoptSolver::default()),
-        untimed(Transcription::MultipleShooting),
-    )
-    .unwrap();
+    // No rest radius: the auxiliary strategy all the way.
+    let settings = MpcSettings {
+        rest_radius: None,
+        ..untimed(Transcription::MultipleShooting)
+    };
+    let mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings).unwrap();
     let mut mpc = mpc.with_fault_injector(Box::new(|_, _| Some(Fault::Skip)));
     let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
     assert_eq!(r.fallbacks(), r.steps.len());
@@ -177,9 +177,36 @@ fn with_every_solve_failing_the_auxiliary_fallback_still_stabilises() {
             .iter()
             .all(|s| s.source == PlanSource::FallbackAuxiliary)
     );
-    // Regression: at a round-off-sized offset from the origin the strategy
-    // used to turn to face it and back, forever (final ‖x‖ was 2.4).
+    // At a round-off-sized offset from the origin the strategy must not
+    // turn to face it and back, forever.
     assert!(r.final_norm() < 1e-6, "{:?}", r.final_state);
+
+    // With the rest radius, the auxiliary strategy until the ball, then the
+    // rest control: the state stays where it entered.
+    let mpc = Mpc::new(
+        &ocp,
+        Box::new(IpoptSolver::default()),
+        untimed(Transcription::MultipleShooting),
+    )
+    .unwrap();
+    let mut mpc = mpc.with_fault_injector(Box::new(|_, _| Some(Fault::Skip)));
+    let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
+    let entered = r
+        .steps
+        .iter()
+        .position(|s| r.norm(&s.state) <= 0.05)
+        .unwrap();
+    assert!(
+        r.steps[..entered]
+            .iter()
+            .all(|s| s.source == PlanSource::FallbackAuxiliary)
+    );
+    assert!(
+        r.steps[entered..]
+            .iter()
+            .all(|s| s.source == PlanSource::FallbackRest && s.state == r.steps[entered].state)
+    );
+    assert_eq!(r.final_state, r.steps[entered].state);
 }
 
 /// The car's settings: the curvature form of the terminal set, δ = T/N (the

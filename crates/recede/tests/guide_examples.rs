@@ -12,6 +12,48 @@ mod quickstart;
 #[path = "../examples/custom_model.rs"]
 mod custom_model;
 
+#[allow(dead_code)]
+#[path = "../examples/own_loop.rs"]
+mod own_loop;
+
+/// `‖x‖` with the heading wrapped.
+fn wrapped_norm(x: &[f64]) -> f64 {
+    x[0].hypot(x[1]).hypot(x[2].sin().atan2(x[2].cos()))
+}
+
+/// The controller in a loop it does not own (RK4 plant, noisy measurements,
+/// controls one step late) brings the unicycle and the car into the 0.05
+/// ball and keeps them there, with no fallback.
+#[cfg(feature = "ipopt")]
+#[test]
+fn the_controller_in_a_loop_of_its_own_reaches_the_ball() {
+    for (what, trace) in [
+        ("unicycle", own_loop::unicycle("ipopt", 8.0).unwrap()),
+        ("car", own_loop::car("ipopt", 8.0).unwrap()),
+    ] {
+        let entered = trace
+            .states
+            .iter()
+            .position(|x| wrapped_norm(x) <= 0.05)
+            .unwrap_or_else(|| panic!("{what}: final {:?}", trace.states.last()));
+        println!(
+            "{what}: ball at step {entered}, final {:?}",
+            trace.states.last()
+        );
+        assert!(
+            trace.states[entered..]
+                .iter()
+                .all(|x| wrapped_norm(x) <= 0.05),
+            "{what}"
+        );
+        assert!(
+            trace.sources.iter().all(|s| !s.is_fallback()),
+            "{what}: {:?}",
+            trace.sources
+        );
+    }
+}
+
 #[test]
 fn quickstart_reaches_the_ball_with_every_backend_but_argmin() {
     // argmin's L-BFGS through multiple shooting takes about a minute a run

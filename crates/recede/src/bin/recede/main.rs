@@ -268,7 +268,11 @@ fn csv(run: &MpcRun, nx: usize, nu: usize) -> String {
             ",{:?},{},{},{},{:.3},{},{:e},{}\n",
             s.source,
             s.branch.map_or(String::new(), |b| b.to_string()),
-            s.status.clone().unwrap_or_default().replace(',', ";"),
+            match (&s.status, &s.solver_error) {
+                (Some(status), _) => format!("{status:?}"),
+                (None, Some(e)) => format!("error: {e}").replace(',', ";"),
+                (None, None) => String::new(),
+            },
             s.iterations,
             s.solve_ms,
             opt(s.value),

@@ -1,0 +1,1061 @@
+//! The controller: one call per sampling instant, from the measured state
+//! to the control for the next δ. It owns the OCP's NLPs, the backend and
+//! the warm-start state, and nothing of the plant.
+//!
+//! A step has four stages, each its own function: the *candidate* (the
+//! previous plan shifted by δ and completed by the auxiliary strategy —
+//! the feasible plan of the stability proof), the *attempts* (the branch
+//! solves within the step's budget), the *decision* (the acceptance rule
+//! and the fallback chain) and the *application* (the controls on
+//! `[t, t + δ)` and the step's record).
+
+use std::time::{Duration, Instant};
+
+use recede_models::Dynamics;
+use recede_models::design::{Design, Segment, TerminalSet, plan_average, skip_plan, truncate_plan};
+use recede_models::integrate::DormandPrince;
+use recede_nlp::guard::panic_message;
+use recede_nlp::{
+    Nlp, NlpProblemData, Solution, SolveError, SolveLimits, Solver, Status, WarmStart,
+};
+use recede_ocp::{Ocp, OcpError, OcpNlp};
+
+use crate::error::MpcError;
+use crate::faults::{Fault, FaultInjector};
+use crate::record::{PlanSource, StepRecord, wrapped_norm};
+use crate::settings::MpcSettings;
+
+/// The plan kept at a step, for the next step's shifted candidate.
+#[derive(Debug, Clone)]
+struct Plan {
+    branch: usize,
+    z: Vec<f64>,
+    /// The sampling time it starts at.
+    t: f64,
+    /// Where the part of it that a solve produced ends: a fallback applies
+    /// a shifted plan only up to here, then the auxiliary strategy.
+    solved_until: f64,
+    /// Multipliers of the solve that produced it (none for a kept candidate).
+    duals: Option<Duals>,
+}
+
+/// Constraint and bound multipliers of a solution.
+#[derive(Debug, Clone)]
+struct Duals {
+    lambda: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+/// The feasible plan of the proof (or, on a cold step, a feasible guess).
+#[derive(Debug, Clone)]
+struct Candidate {
+    branch: usize,
+    z: Vec<f64>,
+    value: f64,
+    /// Multipliers to start its own branch's solve with.
+    duals: Option<Duals>,
+    /// Built from a default guess on a cold step: it bounds what is
+    /// accepted but is no fallback.
+    is_guess: bool,
+    /// Where the solved part of the plan it shifts ends.
+    solved_until: f64,
+    /// Its constraint violation is within the candidate tolerance (set
+    /// once the step has measured it).
+    feasible: bool,
+}
+
+impl Candidate {
+    /// Feasible and of value ~0: optimal, since `V >= 0`.
+    fn at_rest(&self, value_tolerance: f64) -> bool {
+        self.feasible && self.value <= value_tolerance
+    }
+}
+
+/// A usable plan from a solve.
+#[derive(Debug, Clone)]
+struct Solved {
+    branch: usize,
+    z: Vec<f64>,
+    value: f64,
+    status: Status,
+    duals: Duals,
+}
+
+/// What the solves of a step gave.
+#[derive(Debug, Default)]
+struct Attempts {
+    best: Option<Solved>,
+    /// Status of the first solve that returned.
+    first_status: Option<Status>,
+    /// The first solve error.
+    first_error: Option<String>,
+    iterations: usize,
+    injected: usize,
+    pruned: usize,
+    solve_ms: f64,
+}
+
+/// The plan a step applies.
+#[derive(Debug)]
+enum Choice {
+    /// A plan of a branch NLP, kept for the next step's candidate.
+    Plan(Plan, f64),
+    /// The previous plan itself, where it left off (its shift could not be
+    /// evaluated).
+    Stale(Plan),
+    /// The auxiliary strategy from the measured state.
+    Auxiliary,
+    /// The rest control (the state stays).
+    Rest,
+    /// The input held at the zero-clamped value.
+    Hold,
+}
+
+/// What the acceptance rule and the fallback chain chose.
+#[derive(Debug)]
+struct Decision {
+    source: PlanSource,
+    choice: Choice,
+    status: Option<Status>,
+}
+
+/// The controls a decision applies, the plan kept for the next step and
+/// its value.
+#[derive(Debug)]
+struct Application {
+    segments: Vec<Segment>,
+    plan: Option<Plan>,
+    value: Option<f64>,
+}
+
+impl Application {
+    /// Controls that come from no plan (a fallback strategy).
+    fn unplanned(segments: Vec<Segment>) -> Self {
+        Self {
+            segments,
+            plan: None,
+            value: None,
+        }
+    }
+}
+
+/// What a step returns: the controls for `[t, t + δ)` and the record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlStep {
+    /// Piecewise-constant controls covering `[t, t + δ)` (durations sum
+    /// to δ).
+    pub segments: Vec<Segment>,
+    /// The state the controller predicts at `t + δ` (its model from the
+    /// measured state under `segments`).
+    pub predicted_state: Vec<f64>,
+    /// The step's record.
+    pub record: StepRecord,
+}
+
+impl ControlStep {
+    /// The control to apply first.
+    pub fn control(&self) -> &[f64] {
+        self.segments.first().map_or(&[], |s| &s.control)
+    }
+
+    /// Where the control came from.
+    pub fn source(&self) -> PlanSource {
+        self.record.source
+    }
+
+    /// The control at `tau` seconds into the step (the last segment's past
+    /// its end).
+    pub fn control_at(&self, tau: f64) -> &[f64] {
+        let mut end = 0.0;
+        for s in &self.segments {
+            end += s.duration;
+            if tau < end {
+                return &s.control;
+            }
+        }
+        self.segments.last().map_or(&[], |s| &s.control)
+    }
+}
+
+/// Fontes' sampled-data MPC as a controller: call [`Controller::step`] at
+/// each sampling instant with the measured state and apply the returned
+/// controls until the next one.
+///
+/// ```
+/// use recede_ipopt::IpoptSolver;
+/// use recede_models::Dynamics;
+/// use recede_models::design::Design;
+/// use recede_mpc::{Controller, MpcSettings};
+/// use recede_ocp::paper;
+/// let ocp = paper::unicycle(20).unwrap();
+/// let settings = MpcSettings { budget_fraction: None, ..MpcSettings::default() };
+/// let mut controller = Controller::new(&ocp, Box::new(IpoptSolver::default()), settings).unwrap();
+/// // The plant: here an Euler step of the model, in the user's own loop.
+/// let (mut x, delta) = (vec![1.0, 1.0, 0.0], 0.1);
+/// for i in 0..5 {
+///     let step = controller.step(i as f64 * delta, &x).unwrap();
+///     let mut dx = [0.0; 3];
+///     ocp.design().model().rhs(0.0, &x, step.control(), &mut dx).unwrap();
+///     x.iter_mut().zip(dx).for_each(|(x, d)| *x += delta * d);
+/// }
+/// assert!(x[0].hypot(x[1]) < 1.4);
+/// ```
+pub struct Controller<'a, D: Design> {
+    ocp: &'a Ocp<D>,
+    solver: Box<dyn Solver>,
+    /// One independent backend per further branch, when the backend forks
+    /// and the settings ask for parallel branches.
+    forks: Vec<Box<dyn Solver>>,
+    settings: MpcSettings,
+    nlps: Vec<OcpNlp<'a, D>>,
+    data: Vec<NlpProblemData>,
+    g: Vec<Vec<f64>>,
+    previous: Option<Plan>,
+    /// `(V, ∫L)` of the last step that applied a plan (not a fallback).
+    last_value: Option<(f64, f64)>,
+    /// The last control applied (the rest control keeps what it must).
+    last_control: Option<Vec<f64>>,
+    fault: Option<FaultInjector>,
+    predictor: DormandPrince,
+    /// The manoeuvre guesses, built once ([`Controller::manoeuvres`]).
+    manoeuvres: Vec<Vec<Segment>>,
+    steps: usize,
+}
+
+impl<'a, D: Design> Controller<'a, D> {
+    /// A controller for `ocp` solved by `solver`; the NLPs (one per
+    /// terminal branch) are built here, once.
+    pub fn new(
+        ocp: &'a Ocp<D>,
+        solver: Box<dyn Solver>,
+        settings: MpcSettings,
+    ) -> Result<Self, MpcError> {
+        settings.validate(ocp.horizon())?;
+        let nx = ocp.model().nx();
+        let zero = vec![0.0; nx];
+        let nlps = (0..ocp.branch_count())
+            .map(|b| OcpNlp::new(ocp, settings.transcription, b, 0.0, &zero))
+            .collect::<Result<Vec<_>, _>>()?;
+        let data = nlps
+            .iter()
+            .map(|n| NlpProblemData::read(n))
+            .collect::<Result<Vec<_>, _>>()?;
+        let g = data.iter().map(|d| vec![0.0; d.dims.m]).collect();
+        let forks = if settings.parallel_branches {
+            (1..nlps.len()).map_while(|_| solver.fork()).collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            ocp,
+            solver,
+            forks,
+            predictor: DormandPrince::new(nx + 1, settings.plant.clone())?,
+            settings,
+            nlps,
+            data,
+            g,
+            previous: None,
+            last_value: None,
+            last_control: None,
+            fault: None,
+            manoeuvres: Self::manoeuvres(ocp),
+            steps: 0,
+        })
+    }
+
+    /// Installs a fault injector (see [`FaultInjector`]): chosen solves fail,
+    /// stall or return garbage, to test what the controller does then.
+    pub fn with_fault_injector(mut self, fault: FaultInjector) -> Self {
+        self.fault = Some(fault);
+        self
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &MpcSettings {
+        &self.settings
+    }
+
+    /// The OCP it solves.
+    pub fn ocp(&self) -> &'a Ocp<D> {
+        self.ocp
+    }
+
+    /// Whether the branches are solved side by side (the backend forks).
+    pub fn solves_branches_in_parallel(&self) -> bool {
+        !self.forks.is_empty()
+    }
+
+    /// Forgets the plan and the value: the next step starts cold.
+    pub fn reset(&mut self) {
+        self.previous = None;
+        self.last_value = None;
+        self.last_control = None;
+        self.steps = 0;
+    }
+
+    /// One sampling step from the measured state `x` at time `t`: the
+    /// controls for `[t, t + δ)`, where they came from, and the record. The
+    /// step's time budget (`budget_fraction · δ`) counts from this call;
+    /// the step returns within it with the best usable plan found so far.
+    pub fn step(&mut self, t: f64, x: &[f64]) -> Result<ControlStep, MpcError> {
+        let start = Instant::now();
+        self.check_state(t, x)?;
+        let i = self.steps;
+        for nlp in &mut self.nlps {
+            nlp.set_initial_state(t, x)?;
+        }
+        let warm_up = self.settings.warm_up && i == 0;
+        let deadline = if warm_up {
+            self.settings.warm_up_limit
+        } else {
+            self.settings
+                .budget_fraction
+                .map(|f| f * self.settings.delta)
+        }
+        .map(|seconds| start + Duration::from_secs_f64(seconds));
+
+        let previous = self.previous.take();
+        let mut candidate = match previous.as_ref() {
+            Some(prev) => self.shifted_candidate(prev, t),
+            None => self.feasible_default_guess(t),
+        };
+        let candidate_violation = candidate.as_ref().map(|c| self.violation(c.branch, &c.z));
+        if let (Some(c), Some(v)) = (candidate.as_mut(), candidate_violation) {
+            c.feasible = v <= self.settings.candidate_tolerance;
+        }
+        let at_rest = candidate
+            .as_ref()
+            .is_some_and(|c| c.at_rest(self.settings.value_tolerance));
+        let attempts = if at_rest {
+            Attempts::default()
+        } else {
+            self.attempts(i, x, candidate.as_ref(), previous.is_none(), deadline)?
+        };
+        let candidate_value = candidate.as_ref().map(|c| c.value);
+        let decision = self.decide(t, x, attempts.best.clone(), candidate, previous);
+        let status = decision.status.or(attempts.first_status);
+        let Application {
+            segments,
+            plan,
+            value,
+        } = self.application(t, x, decision.choice)?;
+        let (predicted_state, running_cost) = self.predict(t, x, &segments)?;
+
+        let vtol = |v: f64| self.settings.value_tolerance * (1.0 + v.abs());
+        let source = decision.source;
+        let lyapunov_margin = match (self.last_value, value, source.is_fallback()) {
+            (Some((v_prev, l_prev)), Some(v), false) => Some(v_prev - l_prev - v),
+            _ => None,
+        };
+        let lyapunov_decrease = lyapunov_margin
+            .zip(self.last_value)
+            .map(|(m, (v_prev, _))| m >= -vtol(v_prev));
+        self.last_value = value
+            .filter(|_| !source.is_fallback())
+            .map(|v| (v, running_cost));
+        let branch = plan.as_ref().map(|p| p.branch);
+        self.previous = plan;
+        self.last_control = segments.first().map(|s| s.control.clone());
+        self.steps += 1;
+        let record = StepRecord {
+            step: i,
+            t,
+            state: x.to_vec(),
+            control: segments
+                .first()
+                .map(|s| s.control.clone())
+                .unwrap_or_default(),
+            source,
+            branch,
+            status,
+            solver_error: attempts.first_error,
+            iterations: attempts.iterations,
+            solve_ms: attempts.solve_ms,
+            step_ms: start.elapsed().as_secs_f64() * 1e3,
+            value,
+            candidate_value,
+            candidate_violation,
+            running_cost,
+            lyapunov_decrease,
+            lyapunov_margin,
+            injected_faults: attempts.injected,
+            pruned_branches: attempts.pruned,
+            disturbance: Vec::new(),
+        };
+        Ok(ControlStep {
+            segments,
+            predicted_state,
+            record,
+        })
+    }
+
+    /// A measured state of the model's dimension, finite; a finite time.
+    fn check_state(&self, t: f64, x: &[f64]) -> Result<(), MpcError> {
+        let nx = self.ocp.model().nx();
+        if x.len() != nx {
+            return Err(OcpError::DimensionMismatch {
+                what: "measured state",
+                expected: nx,
+                got: x.len(),
+            }
+            .into());
+        }
+        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+            return Err(OcpError::NonFinite {
+                what: "measured state",
+                index,
+                value: x[index],
+            }
+            .into());
+        }
+        if !t.is_finite() {
+            return Err(MpcError::InvalidSetting {
+                name: "t",
+                value: t,
+                reason: "the sampling time must be finite",
+            });
+        }
+        Ok(())
+    }
+
+    fn violation(&mut self, branch: usize, z: &[f64]) -> f64 {
+        match self.nlps[branch].constraints(z, &mut self.g[branch]) {
+            Ok(()) => self.data[branch].max_violation(z, &self.g[branch]),
+            Err(_) => f64::INFINITY,
+        }
+    }
+
+    /// The feasible candidate of the proof: the previous plan shifted to
+    /// `t`, completed by the auxiliary plan from its end state (averaged
+    /// over each new interval), on the branch its end state lies on. `None`
+    /// when the shift cannot be evaluated (a model that returned NaN).
+    fn shifted_candidate(&mut self, prev: &Plan, t: f64) -> Option<Candidate> {
+        let design: &'a D = self.ocp.design();
+        let duals = prev.duals.clone().filter(|_| self.settings.dual_warm_start);
+        // Averaging the auxiliary plan over each new interval, instead of
+        // sampling the feedback k_aux, keeps a heading error at the
+        // terminal tolerance from turning for a whole interval out of S.
+        let h = self.ocp.interval_length();
+        let horizon = self.ocp.horizon();
+        let mut aux_plan: Option<(f64, Vec<Segment>)> = None;
+        let mut tail = |t: f64, x: &[f64], u: &mut [f64]| {
+            if aux_plan.is_none() {
+                aux_plan = design.auxiliary_plan(x).ok().map(|mut p| {
+                    // Then rest: an interval across the plan's end averages
+                    // the two.
+                    if let Some(last) = p.last().map(|s| s.control.clone()) {
+                        let mut rest = vec![0.0; last.len()];
+                        design.rest_control(&last, &mut rest);
+                        p.push(Segment {
+                            duration: horizon,
+                            control: rest,
+                        });
+                    }
+                    (t, p)
+                });
+            }
+            if let Some((t_start, plan)) = &aux_plan {
+                plan_average(plan, t - t_start, t - t_start + h, u);
+            }
+        };
+        let z = self.nlps[prev.branch]
+            .shifted_guess(&prev.z, t - prev.t, Some(&mut tail))
+            .ok()?;
+        // The auxiliary strategy keeps the state in S, not on one branch
+        // (the car's S3 runs into S2): the candidate belongs to the branch
+        // its end state lies on.
+        let branch = self.branch_of_end(prev.branch, &z);
+        let (z, duals) = if branch == prev.branch {
+            (z, duals)
+        } else {
+            (self.nlps[branch].from_sibling(&z).ok()?, None)
+        };
+        if !z.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let value = self.nlps[branch].objective(&z).ok()?;
+        value.is_finite().then_some(Candidate {
+            branch,
+            z,
+            value,
+            duals,
+            is_guess: false,
+            solved_until: prev.solved_until,
+            feasible: false,
+        })
+    }
+
+    /// On a cold step, the best default guess that is feasible (within the
+    /// candidate tolerance): where the auxiliary strategy is defined (x in
+    /// S) its plan is the proof's candidate, and the solver, pushed off it
+    /// into the interior, can end in a worse local minimum.
+    fn feasible_default_guess(&mut self, t: f64) -> Option<Candidate> {
+        let mut best: Option<Candidate> = None;
+        for b in 0..self.nlps.len() {
+            let Ok(z) = self.nlps[b].default_guess() else {
+                continue;
+            };
+            // NaN (a model that failed along the guess) is no feasibility.
+            let violation = self.violation(b, &z);
+            if violation.is_nan() || violation > self.settings.candidate_tolerance {
+                continue;
+            }
+            if let Ok(value) = self.nlps[b].objective(&z) {
+                if best.as_ref().is_none_or(|c| value < c.value) {
+                    best = Some(Candidate {
+                        branch: b,
+                        z,
+                        value,
+                        duals: None,
+                        is_guess: true,
+                        solved_until: t,
+                        feasible: false,
+                    });
+                }
+            }
+        }
+        best
+    }
+
+    /// The branch solves of a step, within `deadline`. First pass: each
+    /// branch from the candidate (its own branch) or the default guess at
+    /// the measured state. Further passes try constant manoeuvres (the
+    /// corners of U and its midpoint): on every branch when the step is
+    /// cold (local minima bite), otherwise only while nothing is feasible.
+    fn attempts(
+        &mut self,
+        i: usize,
+        x: &[f64],
+        candidate: Option<&Candidate>,
+        cold: bool,
+        deadline: Option<Instant>,
+    ) -> Result<Attempts, MpcError> {
+        let start = Instant::now();
+        let design: &'a D = self.ocp.design();
+        let mut out = Attempts::default();
+        // The candidate's branch first: with a budget the others are
+        // challengers that get what is left. Branches out of reach within T
+        // are hopeless: not solved, counted.
+        let own_branch = candidate.map_or(0, |c| c.branch);
+        let horizon = self.ocp.horizon();
+        let n_branches = self.nlps.len();
+        let order: Vec<usize> = std::iter::once(own_branch)
+            .chain((0..n_branches).filter(|&b| b != own_branch))
+            .filter(|&b| {
+                candidate.is_some_and(|c| c.branch == b) || design.branch_reachable(b, x, horizon)
+            })
+            .collect();
+        out.pruned = n_branches - order.len();
+        // Real-time iteration caps the warm solves only.
+        let rti = self.settings.iterations_per_step.is_some() && !cold;
+        let limits = SolveLimits {
+            max_iterations: self.settings.iterations_per_step.filter(|_| rti),
+            deadline,
+        };
+        let (candidate_tolerance, feasibility_tolerance) = (
+            self.settings.candidate_tolerance,
+            self.settings.feasibility_tolerance,
+        );
+        let solved_branch = move |sol: &Solution| {
+            // Suboptimal MPC: a feasible plan is usable even if the solver
+            // stopped at a limit (the acceptance rule still bounds its
+            // value by the candidate's); a capped real-time iterate is not
+            // converged and gets the candidate's feasibility slack.
+            let usable = sol.status.is_success()
+                || matches!(sol.status, Status::MaxIterations | Status::TimeLimit);
+            let tol = if rti && sol.status == Status::MaxIterations {
+                candidate_tolerance
+            } else {
+                feasibility_tolerance
+            };
+            // A plan with a non-finite entry is never applied, whatever the
+            // backend says of it.
+            usable
+                && sol.objective.is_finite()
+                && sol.max_violation <= tol
+                && sol.z.iter().all(|v| v.is_finite())
+        };
+        for pass in 0..=self.manoeuvres.len() {
+            if (out.best.is_some() || (rti && pass > 0)) && !cold {
+                break;
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                break;
+            }
+            let mut jobs = self.pass_jobs(i, pass, &order, candidate, cold, &out);
+            out.injected += jobs.iter().filter(|j| j.fault.is_some()).count();
+            jobs.retain(|j| j.fault != Some(Fault::Skip));
+            // In a fallback pass of a warm step the first usable plan ends
+            // the search.
+            let first_usable = pass > 0 && !cold;
+            let results = self.run_jobs(&jobs, limits, first_usable.then_some(&solved_branch));
+            for (job, result) in jobs.iter().zip(results) {
+                let result = match (result, job.fault) {
+                    (Ok(_), Some(Fault::Error)) => Err(SolveError::Backend {
+                        backend: "fault-injection",
+                        message: "injected solver error".into(),
+                    }),
+                    (Ok(mut sol), Some(Fault::Corrupt)) => {
+                        if let Some(v) = sol.z.first_mut() {
+                            *v = f64::NAN;
+                        }
+                        sol.status = Status::Solved;
+                        Ok(sol)
+                    }
+                    (r, _) => r,
+                };
+                match result {
+                    Ok(sol) => {
+                        out.iterations += sol.stats.iterations;
+                        out.first_status.get_or_insert(sol.status);
+                        if solved_branch(&sol)
+                            && out.best.as_ref().is_none_or(|b| sol.objective < b.value)
+                        {
+                            out.best = Some(Solved {
+                                branch: job.branch,
+                                value: sol.objective,
+                                status: sol.status,
+                                duals: Duals {
+                                    lambda: sol.lambda,
+                                    lower: sol.z_lower_multipliers,
+                                    upper: sol.z_upper_multipliers,
+                                },
+                                z: sol.z,
+                            });
+                        }
+                    }
+                    Err(SolveError::InvalidProblem(p)) => return Err(MpcError::Nlp(p)),
+                    Err(e) => {
+                        out.first_error.get_or_insert_with(|| e.to_string());
+                    }
+                }
+            }
+        }
+        out.solve_ms = start.elapsed().as_secs_f64() * 1e3;
+        Ok(out)
+    }
+
+    /// The solves of one pass: per branch in `order`, its start point and
+    /// warm start, and the fault injected into it.
+    fn pass_jobs(
+        &mut self,
+        i: usize,
+        pass: usize,
+        order: &[usize],
+        candidate: Option<&Candidate>,
+        cold: bool,
+        out: &Attempts,
+    ) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for &b in order {
+            if out.best.is_some() && pass > 0 && !cold {
+                break;
+            }
+            let fault = self.fault.as_mut().and_then(|f| f(i, b));
+            let own = pass == 0 && candidate.is_some_and(|c| c.branch == b);
+            let z = match (pass, candidate) {
+                (0, Some(c)) if c.branch == b => Ok(c.z.clone()),
+                (0, _) => self.nlps[b].default_guess(),
+                (p, _) => self.nlps[b].guess_from_plan(&self.manoeuvres[p - 1]),
+            };
+            // A guess built through a model that returned NaN is no start.
+            let Some(z) = z.ok().filter(|z| z.iter().all(|v| v.is_finite())) else {
+                continue;
+            };
+            let duals = candidate.and_then(|c| c.duals.as_ref()).filter(|_| own);
+            jobs.push(Job {
+                branch: b,
+                fault,
+                warm: WarmStart {
+                    z,
+                    lambda: duals.map(|d| d.lambda.clone()),
+                    bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
+                },
+            });
+        }
+        jobs
+    }
+
+    /// Runs `jobs` (one per branch), side by side when the backend forks;
+    /// in turn otherwise, until the deadline or, with `stop_when`, the
+    /// first result it accepts. One result per job run, in order.
+    fn run_jobs(
+        &mut self,
+        jobs: &[Job],
+        limits: SolveLimits,
+        stop_when: Option<&dyn Fn(&Solution) -> bool>,
+    ) -> Vec<Result<Solution, SolveError>> {
+        if jobs.len() > 1 && self.forks.len() + 1 >= jobs.len() && stop_when.is_none() {
+            // Each branch NLP and each backend is used by one thread only.
+            let mut nlps: Vec<Option<&mut OcpNlp<'a, D>>> =
+                self.nlps.iter_mut().map(Some).collect();
+            let solvers = std::iter::once(&mut self.solver).chain(self.forks.iter_mut());
+            let work: Vec<_> = jobs
+                .iter()
+                .zip(solvers)
+                .filter_map(|(job, solver)| nlps[job.branch].take().map(|nlp| (job, solver, nlp)))
+                .collect();
+            if work.len() == jobs.len() {
+                return std::thread::scope(|scope| {
+                    let handles: Vec<_> = work
+                        .into_iter()
+                        .map(|(job, solver, nlp)| {
+                            scope.spawn(move || run_job(job, &mut **solver, nlp, limits))
+                        })
+                        .collect();
+                    handles
+                        .into_iter()
+                        .filter_map(|h| {
+                            h.join().unwrap_or_else(|p| {
+                                Some(Err(SolveError::CallbackPanicked {
+                                    backend: "controller",
+                                    message: panic_message(&*p),
+                                }))
+                            })
+                        })
+                        .collect()
+                });
+            }
+        }
+        let mut results = Vec::with_capacity(jobs.len());
+        for job in jobs {
+            let Some(result) = run_job(job, &mut *self.solver, &mut self.nlps[job.branch], limits)
+            else {
+                break;
+            };
+            let done = stop_when.is_some_and(|f| result.as_ref().is_ok_and(f));
+            results.push(result);
+            if done {
+                break;
+            }
+        }
+        results
+    }
+
+    /// The acceptance rule (a solved plan only if no worse than the
+    /// candidate) and the fallback chain when no solve gave a usable plan:
+    /// the shifted plan while its solved part lasts (within the rest radius
+    /// only while it keeps the state there); then, within the rest radius,
+    /// the rest control; else the auxiliary strategy from `x` (in S); else
+    /// the input held.
+    fn decide(
+        &self,
+        t: f64,
+        x: &[f64],
+        best: Option<Solved>,
+        candidate: Option<Candidate>,
+        previous: Option<Plan>,
+    ) -> Decision {
+        let candidate_feasible = candidate.as_ref().is_some_and(|c| c.feasible);
+        let at_rest = candidate
+            .as_ref()
+            .is_some_and(|c| c.at_rest(self.settings.value_tolerance));
+        let vtol = |v: f64| self.settings.value_tolerance * (1.0 + v.abs());
+        let horizon = self.ocp.horizon();
+        let delta = self.settings.delta;
+        let lasts = |until: f64| t + delta <= until + 1e-9 * delta;
+        let keep = |c: Candidate, solved_until: f64| {
+            let value = c.value;
+            Choice::Plan(
+                Plan {
+                    branch: c.branch,
+                    z: c.z,
+                    t,
+                    solved_until,
+                    duals: None,
+                },
+                value,
+            )
+        };
+        if at_rest {
+            if let Some(c) = candidate {
+                return Decision {
+                    source: PlanSource::CandidateOptimal,
+                    choice: keep(c, t + horizon),
+                    status: None,
+                };
+            }
+        }
+        match (best, candidate) {
+            (Some(b), Some(c)) if candidate_feasible && b.value > c.value + vtol(c.value) => {
+                Decision {
+                    source: PlanSource::CandidateKept,
+                    choice: keep(c, t + horizon),
+                    status: Some(b.status),
+                }
+            }
+            (Some(b), _) => Decision {
+                source: PlanSource::Solved,
+                choice: Choice::Plan(
+                    Plan {
+                        branch: b.branch,
+                        z: b.z,
+                        t,
+                        solved_until: t + horizon,
+                        duals: Some(b.duals),
+                    },
+                    b.value,
+                ),
+                status: Some(b.status),
+            },
+            (None, candidate) => {
+                let fallback = |source, choice| Decision {
+                    source,
+                    choice,
+                    status: None,
+                };
+                let design = self.ocp.design();
+                let norm = wrapped_norm(x, self.ocp.model().angle_states());
+                let resting = self.settings.rest_radius.is_some_and(|r| norm <= r);
+                // Within the rest radius the shifted plan only while it
+                // keeps the state there over this step.
+                let stays = |branch: usize, z: &[f64]| {
+                    !resting || self.stays_within(branch, z, self.rest_radius())
+                };
+                match (candidate, previous) {
+                    (Some(c), _)
+                        if !c.is_guess && lasts(c.solved_until) && stays(c.branch, &c.z) =>
+                    {
+                        let until = c.solved_until;
+                        fallback(PlanSource::FallbackShifted, keep(c, until))
+                    }
+                    // No evaluable shift: the previous plan itself, where it
+                    // left off.
+                    (None, Some(prev)) if lasts(prev.solved_until) => {
+                        fallback(PlanSource::FallbackShifted, Choice::Stale(prev))
+                    }
+                    _ if resting => fallback(PlanSource::FallbackRest, Choice::Rest),
+                    _ if design.auxiliary_plan(x).is_ok() => {
+                        fallback(PlanSource::FallbackAuxiliary, Choice::Auxiliary)
+                    }
+                    _ => fallback(PlanSource::FallbackHold, Choice::Hold),
+                }
+            }
+        }
+    }
+
+    fn rest_radius(&self) -> f64 {
+        self.settings.rest_radius.unwrap_or(f64::INFINITY)
+    }
+
+    /// Whether the plan `z` of `branch` keeps `‖x‖ <= radius` at the grid
+    /// nodes of the next δ.
+    fn stays_within(&self, branch: usize, z: &[f64], radius: f64) -> bool {
+        let Ok(traj) = self.nlps[branch].trajectory(z) else {
+            return false;
+        };
+        let h = self.ocp.interval_length();
+        let delta = self.settings.delta;
+        let angles = self.ocp.model().angle_states();
+        traj.states
+            .iter()
+            .enumerate()
+            .take_while(|(k, _)| (*k as f64) * h <= delta * (1.0 + 1e-9))
+            .all(|(_, x)| wrapped_norm(x, angles) <= radius)
+    }
+
+    /// The controls on `[t, t + δ)` for `choice`, the plan to keep and its
+    /// value.
+    fn application(&self, t: f64, x: &[f64], choice: Choice) -> Result<Application, MpcError> {
+        let design: &'a D = self.ocp.design();
+        let delta = self.settings.delta;
+        let h = self.ocp.interval_length();
+        let nu = self.ocp.model().nu();
+        Ok(match choice {
+            Choice::Plan(plan, value) => {
+                let traj = self.nlps[plan.branch].trajectory(&plan.z)?;
+                let segments = traj
+                    .controls
+                    .iter()
+                    .enumerate()
+                    .take_while(|(k, _)| (*k as f64) * h < delta - 1e-12 * delta)
+                    .map(|(k, u)| Segment {
+                        duration: h.min(delta - k as f64 * h),
+                        control: u.clone(),
+                    })
+                    .collect();
+                Application {
+                    segments,
+                    plan: Some(plan),
+                    value: Some(value),
+                }
+            }
+            Choice::Stale(prev) => {
+                let traj = self.nlps[prev.branch].trajectory(&prev.z)?;
+                let plan: Vec<Segment> = traj
+                    .controls
+                    .iter()
+                    .map(|u| Segment {
+                        duration: h,
+                        control: u.clone(),
+                    })
+                    .collect();
+                let segments = truncate_plan(&skip_plan(&plan, t - prev.t), delta);
+                // A stale plan stays the previous one: the next shift
+                // starts from it.
+                Application {
+                    segments,
+                    plan: Some(prev),
+                    value: None,
+                }
+            }
+            Choice::Auxiliary => {
+                let mut plan = design
+                    .auxiliary_plan(x)
+                    .map(|p| truncate_plan(&p, delta))
+                    .unwrap_or_default();
+                let used: f64 = plan.iter().map(|s| s.duration).sum();
+                if used < delta - 1e-12 * delta {
+                    let mut rest = vec![0.0; nu];
+                    let last = plan
+                        .last()
+                        .map(|s| s.control.clone())
+                        .unwrap_or_else(|| vec![0.0; nu]);
+                    design.rest_control(&last, &mut rest);
+                    plan.push(Segment {
+                        duration: delta - used,
+                        control: rest,
+                    });
+                }
+                Application::unplanned(plan)
+            }
+            Choice::Rest => {
+                let last = self.last_control.clone().unwrap_or_else(|| vec![0.0; nu]);
+                let mut rest = vec![0.0; nu];
+                design.rest_control(&last, &mut rest);
+                Application::unplanned(vec![Segment {
+                    duration: delta,
+                    control: rest,
+                }])
+            }
+            Choice::Hold => {
+                let mut hold = vec![0.0; nu];
+                self.ocp.model().input_bounds().clamp(&mut hold);
+                Application::unplanned(vec![Segment {
+                    duration: delta,
+                    control: hold,
+                }])
+            }
+        })
+    }
+
+    /// The model from `x` under `segments`: the state at the end and
+    /// `∫ L dt`.
+    fn predict(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        segments: &[Segment],
+    ) -> Result<(Vec<f64>, f64), MpcError> {
+        let design: &'a D = self.ocp.design();
+        crate::mpc::simulate_guarded(design.model(), design, &mut self.predictor, t, x, segments)
+    }
+
+    /// Manoeuvres for the later passes, as plans over the horizon: each
+    /// corner of the input box held (full speed turning left or right,
+    /// ...), the box's midpoint, then each corner held for the first
+    /// eighth and quarter of the horizon and mirrored in one input after
+    /// (turn right, then left): the car's best plan from `(0, y < Rmin, π)`
+    /// has that shape, and no constant control is in its basin.
+    fn manoeuvres(ocp: &Ocp<D>) -> Vec<Vec<Segment>> {
+        let b = ocp.model().input_bounds();
+        let nu = b.len();
+        let horizon = ocp.horizon();
+        let finite = |v: f64| if v.is_finite() { v } else { v.signum() };
+        let hold = |u: Vec<f64>| {
+            vec![Segment {
+                duration: horizon,
+                control: u,
+            }]
+        };
+        let mut corners = Vec::new();
+        if nu <= 4 {
+            for mask in 0..(1usize << nu) {
+                corners.push(
+                    (0..nu)
+                        .map(|j| {
+                            finite(if (mask >> j) & 1 == 1 {
+                                b.upper()[j]
+                            } else {
+                                b.lower()[j]
+                            })
+                        })
+                        .collect::<Vec<f64>>(),
+                );
+            }
+        }
+        let mid: Vec<f64> = (0..nu)
+            .map(|j| 0.5 * (finite(b.lower()[j]) + finite(b.upper()[j])))
+            .collect();
+        let mut out: Vec<Vec<Segment>> = corners.iter().cloned().map(hold).collect();
+        out.push(hold(mid));
+        for fraction in [0.125, 0.25] {
+            for corner in &corners {
+                for j in 0..nu {
+                    let mut mirrored = corner.clone();
+                    mirrored[j] = finite(b.lower()[j]) + finite(b.upper()[j]) - corner[j];
+                    if mirrored[j] == corner[j] {
+                        continue;
+                    }
+                    out.push(vec![
+                        Segment {
+                            duration: fraction * horizon,
+                            control: corner.clone(),
+                        },
+                        Segment {
+                            duration: (1.0 - fraction) * horizon,
+                            control: mirrored,
+                        },
+                    ]);
+                }
+            }
+        }
+        out
+    }
+
+    /// The branch nearest the end state of `z` (a point of branch
+    /// `branch`'s NLP); `branch` itself when it is as near as any.
+    fn branch_of_end(&self, branch: usize, z: &[f64]) -> usize {
+        let Ok(traj) = self.nlps[branch].trajectory(z) else {
+            return branch;
+        };
+        let Some(end) = traj.states.last() else {
+            return branch;
+        };
+        let set = self.ocp.design().terminal_set();
+        let own = set.branch_distance(branch, end);
+        let (nearest, d) = set.nearest_branch(end);
+        if d < own { nearest } else { branch }
+    }
+}
+
+/// One branch solve of a pass.
+#[derive(Debug)]
+struct Job {
+    branch: usize,
+    fault: Option<Fault>,
+    warm: WarmStart,
+}
+
+/// Runs one branch solve: an injected stall first (a stalled solver that
+/// still honours the step's deadline), then the backend; `None` when the
+/// deadline has passed before the solve could start.
+fn run_job(
+    job: &Job,
+    solver: &mut dyn Solver,
+    nlp: &mut dyn Nlp,
+    limits: SolveLimits,
+) -> Option<Result<Solution, SolveError>> {
+    if let Some(Fault::Stall(d)) = job.fault {
+        let d = limits.deadline.map_or(d, |end| {
+            d.min(end.saturating_duration_since(Instant::now()))
+        });
+        std::thread::sleep(d);
+    }
+    if limits.deadline.is_some_and(|d| Instant::now() >= d) {
+        return None;
+    }
+    Some(solver.solve_within(nlp, Some(&job.warm), limits))
+}

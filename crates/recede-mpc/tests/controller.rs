@@ -1,0 +1,319 @@
+//! The controller on its own: failing solves once the state is in the
+//! ball, a stalling backend under the step's deadline, the step at rest,
+//! bad measurements. (Driven from a plant loop it does not own:
+//! `crates/recede/tests/guide_examples.rs`.)
+
+#![allow(clippy::unwrap_used)] // tests fail by panicking
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use recede_ipopt::IpoptSolver;
+use recede_models::design::Design;
+use recede_mpc::{Controller, Fault, Mpc, MpcRun, MpcSettings, PlanSource};
+use recede_nlp::{
+    CommonSettings, Nlp, Solution, SolveError, SolveLimits, Solver, SolverStats, Status, WarmStart,
+};
+use recede_ocp::{Ocp, paper};
+
+const BALL: f64 = 0.05;
+
+fn untimed() -> MpcSettings {
+    MpcSettings {
+        budget_fraction: None,
+        ..MpcSettings::default()
+    }
+}
+
+fn norm(x: &[f64]) -> f64 {
+    x[0].hypot(x[1]).hypot(x[2].sin().atan2(x[2].cos()))
+}
+
+/// Runs `ocp` from `x0` with every solve failing from the step after the
+/// state first enters the ball; returns the run and the step it entered.
+fn failing_after_the_ball<D: Design>(
+    ocp: &Ocp<D>,
+    solver: Box<dyn Solver>,
+    settings: MpcSettings,
+    x0: &[f64],
+) -> (MpcRun, usize) {
+    let inside = Arc::new(AtomicBool::new(false));
+    let flag = inside.clone();
+    let mut mpc = Mpc::new(ocp, solver, settings)
+        .unwrap()
+        .with_fault_injector(Box::new(move |_, _| {
+            flag.load(Ordering::Relaxed).then_some(Fault::Error)
+        }));
+    let run = mpc
+        .run_observed(x0, |r| {
+            if norm(&r.state) <= BALL {
+                inside.store(true, Ordering::Relaxed);
+            }
+        })
+        .unwrap();
+    let entered = run
+        .steps
+        .iter()
+        .position(|s| norm(&s.state) <= BALL)
+        .expect("the ball is reached before the faults");
+    (run, entered)
+}
+
+fn assert_stays(run: &MpcRun, entered: usize, what: &str) {
+    let failing = &run.steps[entered + 1..];
+    assert!(
+        failing.len() >= 20,
+        "{what}: {} failing steps",
+        failing.len()
+    );
+    for s in failing {
+        // At rest the candidate needs no solve; otherwise every step falls
+        // back.
+        assert!(
+            s.source.is_fallback() || s.source == PlanSource::CandidateOptimal,
+            "{what}: step {} {:?}",
+            s.step,
+            s.source
+        );
+        assert!(
+            norm(&s.state) <= BALL,
+            "{what}: left the ball at step {}: {:?}",
+            s.step,
+            s.state
+        );
+    }
+    assert!(
+        run.final_norm() <= BALL,
+        "{what}: final {:?}",
+        run.final_state
+    );
+}
+
+#[test]
+fn failing_solves_never_take_the_unicycle_out_of_the_ball() {
+    let ocp = paper::unicycle(20).unwrap();
+    let settings = MpcSettings {
+        duration: 7.0,
+        ..untimed()
+    };
+    let (run, entered) = failing_after_the_ball(
+        &ocp,
+        Box::new(IpoptSolver::default()),
+        settings,
+        &[0.3, -0.4, 0.5],
+    );
+    println!(
+        "unicycle: ball at step {entered}, final {:?}",
+        run.final_state
+    );
+    assert_stays(&run, entered, "unicycle");
+}
+
+#[test]
+fn failing_solves_never_take_the_car_out_of_the_ball() {
+    let ocp = paper::car_curvature(20).unwrap();
+    let settings = MpcSettings {
+        delta: ocp.interval_length(),
+        duration: 8.0,
+        ..untimed()
+    };
+    let (run, entered) = failing_after_the_ball(
+        &ocp,
+        Box::new(IpoptSolver::default()),
+        settings,
+        &[-0.5, 0.0, 0.0],
+    );
+    println!("car: ball at step {entered}, final {:?}", run.final_state);
+    assert_stays(&run, entered, "car");
+}
+
+/// Without a rest radius the fallback chain still ends in the auxiliary
+/// strategy, which the proof says keeps the state in S and brings it to
+/// the origin: the shifted plan is applied only while its solved part
+/// lasts.
+#[test]
+fn without_a_rest_radius_the_shifted_plan_ends_and_the_auxiliary_strategy_follows() {
+    let ocp = paper::unicycle(20).unwrap();
+    let settings = MpcSettings {
+        duration: 8.0,
+        rest_radius: None,
+        ..untimed()
+    };
+    let (run, entered) = failing_after_the_ball(
+        &ocp,
+        Box::new(IpoptSolver::default()),
+        settings,
+        &[0.3, -0.4, 0.5],
+    );
+    let failing = &run.steps[entered + 1..];
+    let horizon_steps = (ocp.horizon() / 0.1).round() as usize;
+    let shifted = failing
+        .iter()
+        .filter(|s| s.source == PlanSource::FallbackShifted)
+        .count();
+    assert!(shifted < horizon_steps, "{shifted} shifted steps");
+    // The shifted plan, then the auxiliary strategy to the origin, then at
+    // rest there no solve at all.
+    let sources: Vec<PlanSource> = failing.iter().map(|s| s.source).collect();
+    let aux = sources
+        .iter()
+        .skip(shifted)
+        .take_while(|&&s| s == PlanSource::FallbackAuxiliary)
+        .count();
+    assert!(
+        sources[..shifted]
+            .iter()
+            .all(|&s| s == PlanSource::FallbackShifted)
+            && aux > 0
+            && sources[shifted + aux..]
+                .iter()
+                .all(|&s| s == PlanSource::CandidateOptimal),
+        "{sources:?}"
+    );
+    println!("no rest radius: final {:?}", run.final_state);
+    assert!(run.final_norm() <= BALL, "final {:?}", run.final_state);
+}
+
+/// A backend whose first solve is Ipopt's and whose later solves stall
+/// until the caller's deadline (or for ten seconds without one).
+struct StallingAfterFirst {
+    inner: IpoptSolver,
+    calls: usize,
+}
+
+impl Solver for StallingAfterFirst {
+    fn name(&self) -> &'static str {
+        "stalling"
+    }
+    fn settings(&self) -> &CommonSettings {
+        self.inner.settings()
+    }
+    fn settings_mut(&mut self) -> &mut CommonSettings {
+        self.inner.settings_mut()
+    }
+    fn solve_within(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        warm: Option<&WarmStart>,
+        limits: SolveLimits,
+    ) -> Result<Solution, SolveError> {
+        self.calls += 1;
+        if self.calls == 1 {
+            return self.inner.solve_within(nlp, warm, limits);
+        }
+        let end = limits
+            .deadline
+            .unwrap_or_else(|| Instant::now() + Duration::from_secs(10));
+        std::thread::sleep(end.saturating_duration_since(Instant::now()));
+        let z = warm.map(|w| w.z.clone()).unwrap_or_default();
+        Ok(Solution {
+            status: Status::TimeLimit,
+            objective: f64::NAN,
+            max_violation: f64::INFINITY,
+            lambda: Vec::new(),
+            z_lower_multipliers: Vec::new(),
+            z_upper_multipliers: Vec::new(),
+            z,
+            stats: SolverStats::default(),
+        })
+    }
+}
+
+#[test]
+fn a_step_returns_within_its_budget_with_the_best_plan_so_far() {
+    let ocp = paper::unicycle(20).unwrap();
+    let settings = MpcSettings {
+        delta: 0.1,
+        // 0.2 s from the call: the first (Ipopt) solve, then stalls on the
+        // manoeuvres a cold step tries.
+        budget_fraction: Some(2.0),
+        ..MpcSettings::default()
+    };
+    let solver = StallingAfterFirst {
+        inner: IpoptSolver::default(),
+        calls: 0,
+    };
+    let mut controller = Controller::new(&ocp, Box::new(solver), settings).unwrap();
+    let start = Instant::now();
+    let step = controller.step(0.0, &[1.0, 1.0, 0.0]).unwrap();
+    let elapsed = start.elapsed().as_secs_f64();
+    println!(
+        "step in {elapsed:.3} s: {:?} {:?}, solve {:.1} ms, step {:.1} ms",
+        step.source(),
+        step.record.status,
+        step.record.solve_ms,
+        step.record.step_ms
+    );
+    assert_eq!(step.source(), PlanSource::Solved);
+    assert!(step.record.value.is_some_and(f64::is_finite));
+    // The budget the step enforces, with what the decision after it takes.
+    assert!(elapsed < 0.2 + 0.1, "{elapsed} s");
+}
+
+#[test]
+fn at_rest_at_the_origin_a_step_needs_no_solve() {
+    let ocp = paper::car_curvature(20).unwrap();
+    let mut controller =
+        Controller::new(&ocp, Box::new(IpoptSolver::default()), untimed()).unwrap();
+    for i in 0..5 {
+        let step = controller.step(0.1 * i as f64, &[0.0, 0.0, 0.0]).unwrap();
+        assert_eq!(step.source(), PlanSource::CandidateOptimal, "step {i}");
+        assert_eq!(step.record.iterations, 0);
+        assert_eq!(step.record.status, None);
+        assert!(step.record.value.is_some_and(|v| v.abs() < 1e-9));
+        assert!(step.control()[0].abs() < 1e-12, "{:?}", step.control());
+        assert!(norm(&step.predicted_state) < 1e-12);
+    }
+}
+
+#[test]
+fn bad_measurements_are_errors() {
+    let ocp = paper::unicycle(20).unwrap();
+    let mut controller =
+        Controller::new(&ocp, Box::new(IpoptSolver::default()), untimed()).unwrap();
+    assert!(controller.step(0.0, &[1.0, f64::NAN, 0.0]).is_err());
+    assert!(controller.step(0.0, &[1.0, 1.0]).is_err());
+    assert!(controller.step(f64::INFINITY, &[1.0, 1.0, 0.0]).is_err());
+    // And the controller goes on.
+    assert!(controller.step(0.0, &[1.0, 1.0, 0.0]).is_ok());
+}
+
+/// From the origin the OCP is not infeasible: its optimum is to stay
+/// (value 0, speed 0), on the branches that contain the origin.
+#[test]
+fn from_the_origin_the_optimum_is_to_stay() {
+    let origin = [0.0, 0.0, 0.0];
+    let ms = recede_ocp::Transcription::MultipleShooting;
+    let check = |what: &str, solution: Result<recede_ocp::OcpSolution, recede_ocp::OcpError>| {
+        let s = solution.unwrap_or_else(|e| panic!("{what}: {e}"));
+        println!("{what}: {:?} {:e}", s.solution.status, s.solution.objective);
+        assert_eq!(s.solution.status, Status::Solved, "{what}");
+        assert!(
+            s.solution.objective.abs() < 1e-8,
+            "{what}: {}",
+            s.solution.objective
+        );
+        // A value within Ipopt's 1e-8 of 0 bounds the states to about its
+        // square root (the unicycle's plan drifts to 2e-4 at the end).
+        assert!(
+            s.trajectory.states.iter().all(|x| norm(x) < 1e-3),
+            "{what}: {:?}",
+            s.trajectory.states
+        );
+    };
+    for (what, ocp) in [
+        ("car (curvature)", paper::car_curvature(20).unwrap()),
+        ("car (paper)", paper::car(20).unwrap()),
+    ] {
+        check(
+            what,
+            recede_ocp::solve_ocp(&ocp, ms, 0.0, &origin, &mut IpoptSolver::default()),
+        );
+    }
+    let ocp = paper::unicycle(20).unwrap();
+    check(
+        "unicycle",
+        recede_ocp::solve_ocp(&ocp, ms, 0.0, &origin, &mut IpoptSolver::default()),
+    );
+}
