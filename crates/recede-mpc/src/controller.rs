@@ -196,7 +196,7 @@ impl ControlStep {
 /// for i in 0..5 {
 ///     let step = controller.step(i as f64 * delta, &x).unwrap();
 ///     let mut dx = [0.0; 3];
-///     ocp.design().model().rhs(0.0, &x, step.control(), &mut dx).unwrap();
+///     ocp.design().model().rhs(0.0, &x, step.control(), &mut dx);
 ///     x.iter_mut().zip(dx).for_each(|(x, d)| *x += delta * d);
 /// }
 /// assert!(x[0].hypot(x[1]) < 1.4);

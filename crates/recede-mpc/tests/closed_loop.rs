@@ -171,42 +171,67 @@ fn with_every_solve_failing_the_auxiliary_fallback_still_stabilises() {
     let mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings).unwrap();
     let mut mpc = mpc.with_fault_injector(Box::new(|_, _| Some(Fault::Skip)));
     let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
-    assert_eq!(r.fallbacks(), r.steps.len());
+    // The auxiliary strategy to the origin; there the default guess (rest)
+    // has value 0 and is applied without a solve.
+    let moving = r
+        .steps
+        .iter()
+        .take_while(|s| s.source == PlanSource::FallbackAuxiliary)
+        .count();
+    assert!(moving > 10, "{moving}");
+    assert_eq!(r.fallbacks(), moving);
     assert!(
-        r.steps
+        r.steps[moving..]
             .iter()
-            .all(|s| s.source == PlanSource::FallbackAuxiliary)
+            .all(|s| s.source == PlanSource::CandidateOptimal && s.iterations == 0),
+        "{:?}",
+        r.steps.iter().map(|s| s.source).collect::<Vec<_>>()
     );
     // At a round-off-sized offset from the origin the strategy must not
     // turn to face it and back, forever.
     assert!(r.final_norm() < 1e-6, "{:?}", r.final_state);
 
-    // With the rest radius, the auxiliary strategy until the ball, then the
-    // rest control: the state stays where it entered.
-    let mpc = Mpc::new(
-        &ocp,
-        Box::new(IpoptSolver::default()),
-        untimed(Transcription::MultipleShooting),
-    )
-    .unwrap();
-    let mut mpc = mpc.with_fault_injector(Box::new(|_, _| Some(Fault::Skip)));
-    let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
-    let entered = r
+    // From inside the ball, (0.03, 0, 0): the auxiliary strategy turns to
+    // face the origin (θ to π) and back, out of the ball and in again; with
+    // the rest radius the state stays where it is.
+    let x0 = [0.03, 0.0, 0.0];
+    let run_from = |rest_radius: Option<f64>| {
+        let settings = MpcSettings {
+            rest_radius,
+            // Half a turn and back at 2 rad/s, with room to spare.
+            duration: 7.0,
+            ..untimed(Transcription::MultipleShooting)
+        };
+        let mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings).unwrap();
+        let mut mpc = mpc.with_fault_injector(Box::new(|_, _| Some(Fault::Skip)));
+        mpc.run(&x0).unwrap()
+    };
+    let wandering = run_from(None);
+    let widest = wandering
         .steps
         .iter()
-        .position(|s| r.norm(&s.state) <= 0.05)
-        .unwrap();
+        .map(|s| wandering.norm(&s.state))
+        .fold(0.0, f64::max);
+    assert!(widest > 1.0, "{widest}");
     assert!(
-        r.steps[..entered]
+        wandering.final_norm() < 1e-6,
+        "{:?}",
+        wandering
+            .steps
             .iter()
-            .all(|s| s.source == PlanSource::FallbackAuxiliary)
+            .map(|s| (s.source, s.state.clone()))
+            .collect::<Vec<_>>()
     );
+    let resting = run_from(Some(0.05));
     assert!(
-        r.steps[entered..]
+        resting
+            .steps
             .iter()
-            .all(|s| s.source == PlanSource::FallbackRest && s.state == r.steps[entered].state)
+            .all(|s| s.source == PlanSource::FallbackRest && s.state == x0),
+        "{:?}",
+        resting.steps.iter().map(|s| s.source).collect::<Vec<_>>()
     );
-    assert_eq!(r.final_state, r.steps[entered].state);
+    assert_eq!(resting.final_state, x0);
 }
 
 /// The car's settings: the curvature form of the terminal set, δ = T/N (the

@@ -62,8 +62,10 @@ fn closed_loop(ocp: &Ocp<UnicycleDesign>, k: usize) -> MpcRun {
         ..MpcSettings::default()
     };
     let mut run = Mpc::new(ocp, solver, settings).unwrap().run(&x0).unwrap();
+    // Wall times are the only fields that may differ.
     for s in &mut run.steps {
         s.solve_ms = 0.0;
+        s.step_ms = 0.0;
     }
     run
 }

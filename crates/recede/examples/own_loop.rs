@@ -47,6 +47,7 @@ fn measure(x: &[f64], step: usize, noise: f64) -> Vec<f64> {
         .collect()
 }
 
+// ANCHOR: drive
 /// Drives the plant from `x0` for `duration` seconds with `controller`,
 /// the controls one step late and the measurements noisy.
 pub fn drive<D: Design>(
@@ -79,6 +80,7 @@ pub fn drive<D: Design>(
     }
     Ok(trace)
 }
+// ANCHOR_END: drive
 
 /// The unicycle from `(1, 1, 0)` through the loop above, solved by the
 /// backend `solver` (no wall-clock budget: the controls are a step late

@@ -68,6 +68,10 @@ pub struct Scenario {
     /// Time budget per step as a fraction of δ; 0 for none (default 0.5).
     #[arg(long, allow_hyphen_values = true)]
     pub budget: Option<f64>,
+    /// Within this ‖x‖ (angles wrapped) a step whose solves all fail rests
+    /// once the shifted plan has run out (default 0.05; 0 for never).
+    #[arg(long, allow_hyphen_values = true)]
+    pub rest_radius: Option<f64>,
     /// Solve the first step without the budget (the initialisation a
     /// controller computes before it starts).
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
@@ -182,6 +186,7 @@ impl Scenario {
             duration: over.duration.or(self.duration),
             stop_radius: over.stop_radius.or(self.stop_radius),
             budget: over.budget.or(self.budget),
+            rest_radius: over.rest_radius.or(self.rest_radius),
         }
     }
 
@@ -290,6 +295,11 @@ impl Scenario {
             warm_up: self.warm_up.unwrap_or(false),
             warm_up_limit: self.warm_up_limit,
             iterations_per_step: self.iterations_per_step,
+            rest_radius: match self.rest_radius {
+                Some(0.0) => None,
+                Some(r) => Some(r),
+                None => MpcSettings::default().rest_radius,
+            },
             ..MpcSettings::default()
         };
         settings.validate(horizon).map_err(|e| match e {
