@@ -152,7 +152,9 @@ pub const GROWTH_N: [usize; 5] = [10, 20, 50, 100, 200];
 /// the quadratic unicycle from (1, 1, 0) and (2, −1, π); every backend.
 /// Every closed-loop SQP job has a real-time-iteration twin, [`SQP_RTI`];
 /// the car's open loop runs in both terminal-set forms, its closed loop in
-/// the curvature form at δ = T/N over 20 s.
+/// the curvature form at δ = T/N over 20 s; the full run adds the car from
+/// [`CAR_UNSEEN_STARTS`] over 25 s (Ipopt and the SQP) and the SQP with
+/// the car's branches in turn ([`SQP_SERIAL`]) from its two cases.
 pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job> {
     let mut jobs = Vec::new();
     let open = |model, transcription, solver, n, x0| Job {
@@ -224,11 +226,13 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
                 }
             }
         }
-        // The car's three branches in turn, beside the default (side by
-        // side where the backend forks).
+        // The car's three branches in turn from the paper's states, beside
+        // the default (side by side where the backend forks).
         let serial: Vec<Job> = jobs
             .iter()
-            .filter(|j| j.kind == Kind::ClosedLoop && j.solver == "sqp" && j.model.name() == "car")
+            .filter(|j| {
+                j.kind == Kind::ClosedLoop && j.solver == "sqp" && CAR_STARTS.contains(&j.x0)
+            })
             .map(|j| Job {
                 solver: SQP_SERIAL,
                 ..j.clone()

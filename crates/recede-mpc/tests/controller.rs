@@ -317,3 +317,34 @@ fn from_the_origin_the_optimum_is_to_stay() {
         recede_ocp::solve_ocp(&ocp, ms, 0.0, &origin, &mut IpoptSolver::default()),
     );
 }
+
+/// The argmin backend, its solves cut short (at 30 inner iterations, so
+/// the run does not depend on the machine's speed as a time budget would):
+/// from (−0.8, −1.2, −2.5) the loop reaches the ball and stays in it.
+#[test]
+fn a_backend_that_keeps_failing_still_ends_in_the_ball_and_stays() {
+    let ocp = paper::unicycle(20).unwrap();
+    let settings = MpcSettings {
+        duration: 8.0,
+        ..untimed()
+    };
+    let mut solver = recede_argmin::AugLagSolver::default();
+    solver.settings_mut().max_iterations = 30;
+    let run = Mpc::new(&ocp, Box::new(solver), settings)
+        .unwrap()
+        .run(&[-0.8, -1.2, -2.5])
+        .unwrap();
+    let entered = run
+        .steps
+        .iter()
+        .position(|s| norm(&s.state) <= BALL)
+        .unwrap_or_else(|| panic!("final {:?}", run.final_state));
+    println!(
+        "argmin, 30 iterations: ball at step {entered}, {} fallbacks, final {:?}",
+        run.fallbacks(),
+        run.final_state
+    );
+    assert!(run.fallbacks() > 0);
+    assert!(run.steps[entered..].iter().all(|s| norm(&s.state) <= BALL));
+    assert!(run.final_norm() <= BALL);
+}
