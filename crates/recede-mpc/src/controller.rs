@@ -147,8 +147,9 @@ pub struct ControlStep {
     /// to δ).
     pub segments: Vec<Segment>,
     /// The state the controller predicts at `t + δ` (its model from the
-    /// measured state under `segments`).
-    pub predicted_state: Vec<f64>,
+    /// measured state under `segments`); `None` when the model failed
+    /// along them.
+    pub predicted_state: Option<Vec<f64>>,
     /// The step's record.
     pub record: StepRecord,
 }
@@ -317,8 +318,15 @@ impl<'a, D: Design> Controller<'a, D> {
         .map(|seconds| start + Duration::from_secs_f64(seconds));
 
         let previous = self.previous.take();
-        let mut candidate = match previous.as_ref() {
-            Some(prev) => self.shifted_candidate(prev, t),
+        // Without an evaluable shift (no previous plan, or a model that
+        // returned NaN along it) the step is cold: a feasible default guess
+        // bounds what is accepted, and every manoeuvre is tried.
+        let shifted = previous
+            .as_ref()
+            .and_then(|prev| self.shifted_candidate(prev, t));
+        let cold = shifted.is_none();
+        let mut candidate = match shifted {
+            Some(c) => Some(c),
             None => self.feasible_default_guess(t),
         };
         let candidate_violation = candidate.as_ref().map(|c| self.violation(c.branch, &c.z));
@@ -331,7 +339,7 @@ impl<'a, D: Design> Controller<'a, D> {
         let attempts = if at_rest {
             Attempts::default()
         } else {
-            self.attempts(i, x, candidate.as_ref(), previous.is_none(), deadline)?
+            self.attempts(i, x, candidate.as_ref(), cold, deadline)?
         };
         let candidate_value = candidate.as_ref().map(|c| c.value);
         let decision = self.decide(t, x, attempts.best.clone(), candidate, previous);
@@ -341,7 +349,13 @@ impl<'a, D: Design> Controller<'a, D> {
             plan,
             value,
         } = self.application(t, x, decision.choice)?;
-        let (predicted_state, running_cost) = self.predict(t, x, &segments)?;
+        // A model that fails along the applied controls leaves the step
+        // without a prediction (and the next without a decrease check), not
+        // without its controls.
+        let (predicted_state, running_cost) = match self.predict(t, x, &segments) {
+            Ok((state, cost)) => (Some(state), cost),
+            Err(_) => (None, f64::NAN),
+        };
 
         let vtol = |v: f64| self.settings.value_tolerance * (1.0 + v.abs());
         let source = decision.source;
@@ -353,7 +367,7 @@ impl<'a, D: Design> Controller<'a, D> {
             .zip(self.last_value)
             .map(|(m, (v_prev, _))| m >= -vtol(v_prev));
         self.last_value = value
-            .filter(|_| !source.is_fallback())
+            .filter(|_| !source.is_fallback() && running_cost.is_finite())
             .map(|v| (v, running_cost));
         let branch = plan.as_ref().map(|p| p.branch);
         self.previous = plan;
@@ -814,16 +828,17 @@ impl<'a, D: Design> Controller<'a, D> {
                 let stays = |branch: usize, z: &[f64]| {
                     !resting || self.stays_within(branch, z, self.rest_radius())
                 };
-                match (candidate, previous) {
-                    (Some(c), _)
-                        if !c.is_guess && lasts(c.solved_until) && stays(c.branch, &c.z) =>
-                    {
+                // A guess bounds what is accepted but is no fallback.
+                let shifted = candidate.filter(|c| !c.is_guess);
+                match (shifted, previous) {
+                    (Some(c), _) if lasts(c.solved_until) && stays(c.branch, &c.z) => {
                         let until = c.solved_until;
                         fallback(PlanSource::FallbackShifted, keep(c, until))
                     }
                     // No evaluable shift: the previous plan itself, where it
-                    // left off.
-                    (None, Some(prev)) if lasts(prev.solved_until) => {
+                    // left off (not within the rest radius: its states are
+                    // not checked).
+                    (None, Some(prev)) if !resting && lasts(prev.solved_until) => {
                         fallback(PlanSource::FallbackShifted, Choice::Stale(prev))
                     }
                     _ if resting => fallback(PlanSource::FallbackRest, Choice::Rest),

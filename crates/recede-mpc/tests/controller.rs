@@ -263,7 +263,7 @@ fn at_rest_at_the_origin_a_step_needs_no_solve() {
         assert_eq!(step.record.status, None);
         assert!(step.record.value.is_some_and(|v| v.abs() < 1e-9));
         assert!(step.control()[0].abs() < 1e-12, "{:?}", step.control());
-        assert!(norm(&step.predicted_state) < 1e-12);
+        assert!(step.predicted_state.is_some_and(|x| norm(&x) < 1e-12));
     }
 }
 

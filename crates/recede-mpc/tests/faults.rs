@@ -155,7 +155,7 @@ fn faults_at_a_random_rate_fall_back_exactly_where_they_hit() {
 
 /// A stalled solver under a budget: steps 2 and 5 start 60 ms late with a
 /// 50 ms budget, so no solve runs and the shifted plan is applied; the
-/// stall shows in the recorded solve time.
+/// stall shows in the recorded step time.
 #[test]
 fn a_stalled_solver_runs_out_of_its_budget_and_falls_back() {
     let ocp = paper::unicycle(10).unwrap();
@@ -175,7 +175,8 @@ fn a_stalled_solver_runs_out_of_its_budget_and_falls_back() {
         let s = &r.steps[k];
         assert_eq!(s.source, PlanSource::FallbackShifted, "{s:?}");
         assert_eq!(s.iterations, 0, "{s:?}");
-        assert!(s.solve_ms >= 60.0, "{s:?}");
+        // The stall runs to the step's deadline (50 ms from the call).
+        assert!(s.step_ms >= 50.0, "{s:?}");
     }
     report("ipopt: 60 ms stall at steps 2 and 5, 50 ms budget", &r, 10);
 }
