@@ -18,9 +18,9 @@ use recede_nlp::guard::panic_message;
 use recede_nlp::{
     Nlp, NlpProblemData, Solution, SolveError, SolveLimits, Solver, Status, WarmStart,
 };
-use recede_ocp::{Ocp, OcpError, OcpNlp};
+use recede_ocp::{Ocp, OcpNlp};
 
-use crate::error::MpcError;
+use crate::error::{MpcError, check_state};
 use crate::faults::{Fault, FaultInjector};
 use crate::record::{PlanSource, StepRecord, wrapped_norm};
 use crate::settings::MpcSettings;
@@ -407,23 +407,7 @@ impl<'a, D: Design> Controller<'a, D> {
 
     /// A measured state of the model's dimension, finite; a finite time.
     fn check_state(&self, t: f64, x: &[f64]) -> Result<(), MpcError> {
-        let nx = self.ocp.model().nx();
-        if x.len() != nx {
-            return Err(OcpError::DimensionMismatch {
-                what: "measured state",
-                expected: nx,
-                got: x.len(),
-            }
-            .into());
-        }
-        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
-            return Err(OcpError::NonFinite {
-                what: "measured state",
-                index,
-                value: x[index],
-            }
-            .into());
-        }
+        check_state("measured state", x, self.ocp.model().nx())?;
         if !t.is_finite() {
             return Err(MpcError::InvalidSetting {
                 name: "t",

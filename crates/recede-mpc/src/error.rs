@@ -54,3 +54,24 @@ impl MpcError {
         }
     }
 }
+
+/// `x` has `nx` entries, all finite; `what` names it in the error.
+pub(crate) fn check_state(what: &'static str, x: &[f64], nx: usize) -> Result<(), MpcError> {
+    if x.len() != nx {
+        return Err(OcpError::DimensionMismatch {
+            what,
+            expected: nx,
+            got: x.len(),
+        }
+        .into());
+    }
+    if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+        return Err(OcpError::NonFinite {
+            what,
+            index,
+            value: x[index],
+        }
+        .into());
+    }
+    Ok(())
+}

@@ -10,7 +10,7 @@ use recede_nlp::guard::panic_message;
 use recede_ocp::{Ocp, OcpError};
 
 use crate::controller::Controller;
-use crate::error::MpcError;
+use crate::error::{MpcError, check_state};
 use crate::faults::FaultInjector;
 use crate::record::{MpcRun, StepRecord, wrapped_norm};
 use crate::settings::MpcSettings;
@@ -115,22 +115,7 @@ impl<'a, D: Design> Mpc<'a, D> {
     ) -> Result<MpcRun, MpcError> {
         let ocp = self.controller.ocp();
         let model = ocp.model();
-        if x0.len() != model.nx() {
-            return Err(OcpError::DimensionMismatch {
-                what: "initial state",
-                expected: model.nx(),
-                got: x0.len(),
-            }
-            .into());
-        }
-        if let Some(index) = x0.iter().position(|v| !v.is_finite()) {
-            return Err(OcpError::NonFinite {
-                what: "initial state",
-                index,
-                value: x0[index],
-            }
-            .into());
-        }
+        check_state("initial state", x0, model.nx())?;
         self.controller.reset();
         let mut run = MpcRun {
             steps: Vec::new(),
