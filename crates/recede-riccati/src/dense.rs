@@ -1,271 +1,136 @@
 //! Small dense kernels on row-major slices, for the stage blocks: plain
-//! loops, no allocation. A Riccati stage of the unicycle (`nx = 3`,
-//! `nu = 2`) is a few hundred flops, and at that size a loop over run-time
-//! sizes spends more instructions on its bounds and indices than on the
-//! arithmetic (callgrind: 19 instructions a flop in the Newton direction).
-//! So the products dispatch sizes up to 8 (matrix–vector) and 4
-//! (matrix–matrix) to copies with the sizes as
-//! constants, which the compiler unrolls; other sizes take the general
-//! loops.
+//! loops, no allocation, each generic over the types of its sizes.
+//!
+//! A Riccati stage of the unicycle (`nx = 3`, `nu = 2`) is a few hundred
+//! flops, and at that size a loop over run-time sizes spends more
+//! instructions on its bounds, indices and calls than on the arithmetic.
+//! So a size is a type: [`Fixed`] makes it a constant the compiler unrolls
+//! and checks once, [`Dynamic`] keeps it a run-time value. The solver
+//! picks the types once per stage ([`crate::shape`]), and every kernel
+//! here inlines into that stage's code.
 
-/// Calls `$f::<M, N>$args` for `(m, n)` in 1..=8, else evaluates `$else`.
-macro_rules! fixed2 {
-    ($f:ident, $m:expr, $n:expr, $args:tt, $else:expr) => {
-        fixed2!(@m $f, $m, $n, [1, 2, 3, 4, 5, 6, 7, 8], [1, 2, 3, 4, 5, 6, 7, 8], $args, $else)
-    };
-    (@m $f:ident, $m:expr, $n:expr, [$($mm:literal),*], $ns:tt, $args:tt, $else:expr) => {
-        match $m {
-            $( $mm => fixed2!(@n $f, $mm, $n, $ns, $args, $else), )*
-            _ => $else,
-        }
-    };
-    (@n $f:ident, $mm:literal, $n:expr, [$($nn:literal),*], $args:tt, $else:expr) => {
-        match $n {
-            $( $nn => $f::<$mm, $nn> $args, )*
-            _ => $else,
-        }
-    };
+/// The type of a size: a constant ([`Fixed`]) or a run-time value
+/// ([`Dynamic`]).
+pub trait Dim: Copy {
+    /// The size.
+    fn n(self) -> usize;
 }
 
-/// Calls `$f::<M, N, K>$args` for `(m, n, k)` in 1..=4, else `$else`.
-macro_rules! fixed3 {
-    ($f:ident, $m:expr, $n:expr, $k:expr, $args:tt, $else:expr) => {
-        fixed3!(@m $f, $m, $n, $k, [1, 2, 3, 4], $args, $else)
-    };
-    (@m $f:ident, $m:expr, $n:expr, $k:expr, [$($mm:literal),*], $args:tt, $else:expr) => {
-        match $m {
-            $( $mm => fixed3!(@n $f, $mm, $n, $k, [1, 2, 3, 4], $args, $else), )*
-            _ => $else,
-        }
-    };
-    (@n $f:ident, $mm:literal, $n:expr, $k:expr, [$($nn:literal),*], $args:tt, $else:expr) => {
-        match $n {
-            $( $nn => fixed3!(@k $f, $mm, $nn, $k, [1, 2, 3, 4], $args, $else), )*
-            _ => $else,
-        }
-    };
-    (@k $f:ident, $mm:literal, $nn:literal, $k:expr, [$($kk:literal),*], $args:tt, $else:expr) => {
-        match $k {
-            $( $kk => $f::<$mm, $nn, $kk> $args, )*
-            _ => $else,
-        }
-    };
+/// A size known at compile time.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Fixed<const N: usize>;
+
+impl<const N: usize> Dim for Fixed<N> {
+    #[inline(always)]
+    fn n(self) -> usize {
+        N
+    }
+}
+
+/// A size known at run time.
+#[derive(Debug, Clone, Copy)]
+pub struct Dynamic(pub usize);
+
+impl Dim for Dynamic {
+    #[inline(always)]
+    fn n(self) -> usize {
+        self.0
+    }
+}
+
+/// `dst[..n] = src[..n]`.
+#[inline(always)]
+pub fn copy<N: Dim>(n: N, src: &[f64], dst: &mut [f64]) {
+    let n = n.n();
+    dst[..n].copy_from_slice(&src[..n]);
 }
 
 /// `c[m×n] (+)= a[m×k] · b[k×n]`; `accumulate` adds to `c` instead of
 /// overwriting it.
-#[inline]
-pub fn gemm_nn(
-    m: usize,
-    n: usize,
-    k: usize,
-    a: &[f64],
-    b: &[f64],
-    c: &mut [f64],
-    accumulate: bool,
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    fixed3!(
-        gemm_nn_fixed,
-        m,
-        n,
-        k,
-        (a, b, c, accumulate),
-        gemm_nn_any(m, n, k, a, b, c, accumulate)
-    )
-}
-
 #[inline(always)]
-fn gemm_nn_fixed<const M: usize, const N: usize, const K: usize>(
+pub fn gemm_nn<M: Dim, N: Dim, K: Dim>(
+    m: M,
+    n: N,
+    k: K,
     a: &[f64],
     b: &[f64],
     c: &mut [f64],
     accumulate: bool,
 ) {
-    let (a, b, c) = (&a[..M * K], &b[..K * N], &mut c[..M * N]);
-    for i in 0..M {
-        for j in 0..N {
-            let mut s = if accumulate { c[i * N + j] } else { 0.0 };
-            for l in 0..K {
-                s += a[i * K + l] * b[l * N + j];
+    let (m, n, k) = (m.n(), n.n(), k.n());
+    let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
+    for i in 0..m {
+        for j in 0..n {
+            let mut s = if accumulate { c[i * n + j] } else { 0.0 };
+            for l in 0..k {
+                s += a[i * k + l] * b[l * n + j];
             }
-            c[i * N + j] = s;
+            c[i * n + j] = s;
         }
     }
 }
 
 /// `c[m×n] += alpha · aᵀ · b` with `a` stored `k×m` and `b` stored `k×n`.
-#[inline]
-pub fn gemm_tn_acc(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], c: &mut [f64]) {
-    if m == 0 || n == 0 || k == 0 {
-        return;
-    }
-    fixed3!(
-        gemm_tn_acc_fixed,
-        m,
-        n,
-        k,
-        (alpha, a, b, c),
-        gemm_tn_acc_any(m, n, k, alpha, a, b, c)
-    )
-}
-
 #[inline(always)]
-fn gemm_tn_acc_fixed<const M: usize, const N: usize, const K: usize>(
+pub fn gemm_tn_acc<M: Dim, N: Dim, K: Dim>(
+    m: M,
+    n: N,
+    k: K,
     alpha: f64,
     a: &[f64],
     b: &[f64],
     c: &mut [f64],
 ) {
-    let (a, b, c) = (&a[..K * M], &b[..K * N], &mut c[..M * N]);
-    for i in 0..M {
-        for j in 0..N {
+    let (m, n, k) = (m.n(), n.n(), k.n());
+    let (a, b, c) = (&a[..k * m], &b[..k * n], &mut c[..m * n]);
+    for i in 0..m {
+        for j in 0..n {
             let mut s = 0.0;
-            for l in 0..K {
-                s += a[l * M + i] * b[l * N + j];
+            for l in 0..k {
+                s += a[l * m + i] * b[l * n + j];
             }
-            c[i * N + j] += alpha * s;
+            c[i * n + j] += alpha * s;
         }
     }
 }
 
-/// `y[m] (+)= a[m×n] · x`.
-#[inline]
-pub fn gemv_n(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64], accumulate: bool) {
-    if m == 0 {
-        return;
-    }
-    if n == 0 {
-        if !accumulate {
-            y[..m].fill(0.0);
-        }
-        return;
-    }
-    fixed2!(
-        gemv_n_fixed,
-        m,
-        n,
-        (a, x, y, accumulate),
-        gemv_n_any(m, n, a, x, y, accumulate)
-    )
-}
-
+/// `y[m] (+)= alpha · a[m×n] · x`.
 #[inline(always)]
-fn gemv_n_fixed<const M: usize, const N: usize>(
+pub fn gemv_n<M: Dim, N: Dim>(
+    m: M,
+    n: N,
+    alpha: f64,
     a: &[f64],
     x: &[f64],
     y: &mut [f64],
     accumulate: bool,
 ) {
-    let (a, x, y) = (&a[..M * N], &x[..N], &mut y[..M]);
-    for i in 0..M {
-        let mut s = if accumulate { y[i] } else { 0.0 };
-        for j in 0..N {
-            s += a[i * N + j] * x[j];
+    let (m, n) = (m.n(), n.n());
+    let (a, x, y) = (&a[..m * n], &x[..n], &mut y[..m]);
+    for i in 0..m {
+        let mut s = 0.0;
+        for j in 0..n {
+            s += a[i * n + j] * x[j];
         }
-        y[i] = s;
+        y[i] = if accumulate {
+            y[i] + alpha * s
+        } else {
+            alpha * s
+        };
     }
 }
 
 /// `y[n] += alpha · a[m×n]ᵀ · x`.
-#[inline]
-pub fn gemv_t_acc(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], y: &mut [f64]) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    fixed2!(
-        gemv_t_acc_fixed,
-        m,
-        n,
-        (alpha, a, x, y),
-        gemv_t_acc_any(m, n, alpha, a, x, y)
-    )
-}
-
 #[inline(always)]
-fn gemv_t_acc_fixed<const M: usize, const N: usize>(
-    alpha: f64,
-    a: &[f64],
-    x: &[f64],
-    y: &mut [f64],
-) {
-    let (a, x, y) = (&a[..M * N], &x[..M], &mut y[..N]);
-    for j in 0..N {
+pub fn gemv_t_acc<M: Dim, N: Dim>(m: M, n: N, alpha: f64, a: &[f64], x: &[f64], y: &mut [f64]) {
+    let (m, n) = (m.n(), n.n());
+    let (a, x, y) = (&a[..m * n], &x[..m], &mut y[..n]);
+    for j in 0..n {
         let mut s = 0.0;
-        for i in 0..M {
-            s += a[i * N + j] * x[i];
+        for i in 0..m {
+            s += a[i * n + j] * x[i];
         }
         y[j] += alpha * s;
-    }
-}
-
-/// [`gemm_nn`] for any size.
-fn gemm_nn_any(
-    m: usize,
-    n: usize,
-    k: usize,
-    a: &[f64],
-    b: &[f64],
-    c: &mut [f64],
-    accumulate: bool,
-) {
-    for i in 0..m {
-        let row = &mut c[i * n..(i + 1) * n];
-        if !accumulate {
-            row.fill(0.0);
-        }
-        for l in 0..k {
-            let ail = a[i * k + l];
-            if ail != 0.0 {
-                let brow = &b[l * n..(l + 1) * n];
-                for (cj, &bj) in row.iter_mut().zip(brow) {
-                    *cj += ail * bj;
-                }
-            }
-        }
-    }
-}
-
-/// [`gemm_tn_acc`] for any size.
-fn gemm_tn_acc_any(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], c: &mut [f64]) {
-    for l in 0..k {
-        let arow = &a[l * m..(l + 1) * m];
-        let brow = &b[l * n..(l + 1) * n];
-        for (i, &ali) in arow.iter().enumerate() {
-            let ali = alpha * ali;
-            if ali != 0.0 {
-                let row = &mut c[i * n..(i + 1) * n];
-                for (cj, &bj) in row.iter_mut().zip(brow) {
-                    *cj += ali * bj;
-                }
-            }
-        }
-    }
-}
-
-/// [`gemv_n`] for any size.
-fn gemv_n_any(m: usize, n: usize, a: &[f64], x: &[f64], y: &mut [f64], accumulate: bool) {
-    for (i, yi) in y.iter_mut().enumerate().take(m) {
-        let s: f64 = a[i * n..(i + 1) * n]
-            .iter()
-            .zip(x)
-            .map(|(p, q)| p * q)
-            .sum();
-        *yi = if accumulate { *yi + s } else { s };
-    }
-}
-
-/// [`gemv_t_acc`] for any size.
-fn gemv_t_acc_any(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], y: &mut [f64]) {
-    for (i, &xi) in x.iter().enumerate().take(m) {
-        let xi = alpha * xi;
-        if xi != 0.0 {
-            for (yj, &aij) in y.iter_mut().zip(&a[i * n..(i + 1) * n]) {
-                *yj += aij * xi;
-            }
-        }
     }
 }
 
@@ -277,8 +142,10 @@ fn gemv_t_acc_any(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], y: &mut 
 /// `relative_floor · max(1, a_jj)`: relative to its own diagonal entry, so
 /// that rows scaled up by an interior point's barrier terms do not make the
 /// others look singular.
-#[inline]
-pub fn cholesky(n: usize, a: &mut [f64], relative_floor: f64) -> bool {
+#[inline(always)]
+pub fn cholesky<N: Dim>(n: N, a: &mut [f64], relative_floor: f64) -> bool {
+    let n = n.n();
+    let a = &mut a[..n * n];
     for j in 0..n {
         let mut d = a[j * n + j];
         let floor = relative_floor * d.max(1.0);
@@ -305,8 +172,10 @@ pub fn cholesky(n: usize, a: &mut [f64], relative_floor: f64) -> bool {
 }
 
 /// Solves `L y = b` in place (`L` from [`cholesky`]: inverse diagonal).
-#[inline]
-pub fn solve_lower(n: usize, l: &[f64], b: &mut [f64]) {
+#[inline(always)]
+pub fn solve_lower<N: Dim>(n: N, l: &[f64], b: &mut [f64]) {
+    let n = n.n();
+    let (l, b) = (&l[..n * n], &mut b[..n]);
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
@@ -317,8 +186,10 @@ pub fn solve_lower(n: usize, l: &[f64], b: &mut [f64]) {
 }
 
 /// Solves `Lᵀ x = b` in place (`L` from [`cholesky`]).
-#[inline]
-pub fn solve_lower_transposed(n: usize, l: &[f64], b: &mut [f64]) {
+#[inline(always)]
+pub fn solve_lower_transposed<N: Dim>(n: N, l: &[f64], b: &mut [f64]) {
+    let n = n.n();
+    let (l, b) = (&l[..n * n], &mut b[..n]);
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
@@ -330,16 +201,16 @@ pub fn solve_lower_transposed(n: usize, l: &[f64], b: &mut [f64]) {
 
 /// `Y = L⁻¹ S` in place for `S` stored n×m (each column solved; `L` from
 /// [`cholesky`]).
-#[inline]
-pub fn solve_lower_matrix(n: usize, m: usize, l: &[f64], s: &mut [f64]) {
+#[inline(always)]
+pub fn solve_lower_matrix<N: Dim, M: Dim>(n: N, m: M, l: &[f64], s: &mut [f64]) {
+    let (n, m) = (n.n(), m.n());
+    let (l, s) = (&l[..n * n], &mut s[..n * m]);
     for i in 0..n {
         let d = l[i * n + i];
         for k in 0..i {
             let lik = l[i * n + k];
-            if lik != 0.0 {
-                for j in 0..m {
-                    s[i * m + j] -= lik * s[k * m + j];
-                }
+            for j in 0..m {
+                s[i * m + j] -= lik * s[k * m + j];
             }
         }
         for j in 0..m {
@@ -352,85 +223,134 @@ pub fn solve_lower_matrix(n: usize, m: usize, l: &[f64], s: &mut [f64]) {
 mod tests {
     use super::*;
 
+    /// The textbook definitions, for comparison.
+    fn reference_nn(m: usize, n: usize, k: usize, a: &[f64], b: &[f64]) -> Vec<f64> {
+        let mut c = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                c[i * n + j] = (0..k).map(|l| a[i * k + l] * b[l * n + j]).sum();
+            }
+        }
+        c
+    }
+
+    fn close(p: &[f64], q: &[f64]) -> bool {
+        p.iter()
+            .zip(q)
+            .all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + y.abs()))
+    }
+
     #[test]
     fn cholesky_solves_a_spd_system() {
         let a = [4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0];
-        let mut l = a;
-        assert!(cholesky(3, &mut l, 0.0));
-        let x = [1.0, -2.0, 0.5];
-        let mut b = [0.0; 3];
-        gemv_n(3, 3, &a, &x, &mut b, false);
-        solve_lower(3, &l, &mut b);
-        solve_lower_transposed(3, &l, &mut b);
-        for (p, q) in b.iter().zip(&x) {
-            assert!((p - q).abs() < 1e-14);
+        for fixed in [true, false] {
+            let mut l = a;
+            let x = [1.0, -2.0, 0.5];
+            let mut b = [0.0; 3];
+            if fixed {
+                assert!(cholesky(Fixed::<3>, &mut l, 0.0));
+                gemv_n(Fixed::<3>, Fixed::<3>, 1.0, &a, &x, &mut b, false);
+                solve_lower(Fixed::<3>, &l, &mut b);
+                solve_lower_transposed(Fixed::<3>, &l, &mut b);
+            } else {
+                assert!(cholesky(Dynamic(3), &mut l, 0.0));
+                gemv_n(Dynamic(3), Dynamic(3), 1.0, &a, &x, &mut b, false);
+                solve_lower(Dynamic(3), &l, &mut b);
+                solve_lower_transposed(Dynamic(3), &l, &mut b);
+            }
+            for (p, q) in b.iter().zip(&x) {
+                assert!((p - q).abs() < 1e-14);
+            }
         }
     }
 
     #[test]
     fn cholesky_refuses_an_indefinite_matrix() {
         let mut a = [1.0, 2.0, 2.0, 1.0];
-        assert!(!cholesky(2, &mut a, 0.0));
+        assert!(!cholesky(Fixed::<2>, &mut a, 0.0));
+        let mut a = [1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky(Dynamic(2), &mut a, 0.0));
     }
 
+    /// Every kernel at every size from 1 to 5, with run-time sizes and
+    /// with (some) constant ones, against the definitions.
     #[test]
-    fn fixed_size_kernels_equal_the_general_loops() {
+    fn kernels_equal_their_definitions_at_every_size() {
         let value = |i: usize| ((i * 7919) % 13) as f64 - 6.0;
-        for m in 1..=6 {
-            for n in 1..=6 {
-                for k in 1..=6 {
+        for m in 1..=5 {
+            for n in 1..=5 {
+                for k in 1..=5 {
                     let a: Vec<f64> = (0..m * k).map(value).collect();
                     let b: Vec<f64> = (0..k * n).map(|i| value(i + 3)).collect();
                     let at: Vec<f64> = (0..k * m).map(|i| value(i + 5)).collect();
                     let start: Vec<f64> = (0..m * n).map(|i| value(i + 1)).collect();
-                    for acc in [false, true] {
-                        let (mut c1, mut c2) = (start.clone(), start.clone());
-                        gemm_nn(m, n, k, &a, &b, &mut c1, acc);
-                        gemm_nn_any(m, n, k, &a, &b, &mut c2, acc);
-                        assert_eq!(c1, c2, "gemm_nn {m} {n} {k}");
+                    let ab = reference_nn(m, n, k, &a, &b);
+                    let mut c = start.clone();
+                    gemm_nn(Dynamic(m), Dynamic(n), Dynamic(k), &a, &b, &mut c, false);
+                    assert!(close(&c, &ab), "gemm_nn {m} {n} {k}");
+                    let mut c = start.clone();
+                    gemm_nn(Dynamic(m), Dynamic(n), Dynamic(k), &a, &b, &mut c, true);
+                    let sum: Vec<f64> = ab.iter().zip(&start).map(|(p, q)| p + q).collect();
+                    assert!(close(&c, &sum), "gemm_nn acc {m} {n} {k}");
+                    // aᵀ stored k×m.
+                    let mut a_of_at = vec![0.0; m * k];
+                    for l in 0..k {
+                        for i in 0..m {
+                            a_of_at[i * k + l] = at[l * m + i];
+                        }
                     }
-                    let (mut c1, mut c2) = (start.clone(), start.clone());
-                    gemm_tn_acc(m, n, k, -1.0, &at, &b, &mut c1);
-                    gemm_tn_acc_any(m, n, k, -1.0, &at, &b, &mut c2);
-                    for (p, q) in c1.iter().zip(&c2) {
-                        assert!(
-                            (p - q).abs() <= 1e-12 * (1.0 + q.abs()),
-                            "gemm_tn {m} {n} {k}"
-                        );
-                    }
+                    let atb = reference_nn(m, n, k, &a_of_at, &b);
+                    let mut c = start.clone();
+                    gemm_tn_acc(Dynamic(m), Dynamic(n), Dynamic(k), -1.0, &at, &b, &mut c);
+                    let want: Vec<f64> = start.iter().zip(&atb).map(|(p, q)| p - q).collect();
+                    assert!(close(&c, &want), "gemm_tn {m} {n} {k}");
                 }
                 let a: Vec<f64> = (0..m * n).map(value).collect();
                 let x: Vec<f64> = (0..n.max(m)).map(|i| value(i + 2)).collect();
-                for acc in [false, true] {
-                    let (mut y1, mut y2) = (vec![1.5; m], vec![1.5; m]);
-                    gemv_n(m, n, &a, &x, &mut y1, acc);
-                    gemv_n_any(m, n, &a, &x, &mut y2, acc);
-                    assert_eq!(y1, y2, "gemv_n {m} {n}");
-                }
-                let (mut y1, mut y2) = (vec![0.5; n], vec![0.5; n]);
-                gemv_t_acc(m, n, -1.0, &a, &x, &mut y1);
-                gemv_t_acc_any(m, n, -1.0, &a, &x, &mut y2);
-                for (p, q) in y1.iter().zip(&y2) {
-                    assert!((p - q).abs() <= 1e-12 * (1.0 + q.abs()), "gemv_t {m} {n}");
-                }
+                let ax = reference_nn(m, 1, n, &a, &x[..n]);
+                let mut y = vec![1.5; m];
+                gemv_n(Dynamic(m), Dynamic(n), 2.0, &a, &x, &mut y, true);
+                let want: Vec<f64> = ax.iter().map(|p| 1.5 + 2.0 * p).collect();
+                assert!(close(&y, &want), "gemv_n {m} {n}");
+                let mut y = vec![0.5; n];
+                gemv_t_acc(Dynamic(m), Dynamic(n), -1.0, &a, &x, &mut y);
+                let want: Vec<f64> = (0..n)
+                    .map(|j| 0.5 - (0..m).map(|i| a[i * n + j] * x[i]).sum::<f64>())
+                    .collect();
+                assert!(close(&y, &want), "gemv_t {m} {n}");
             }
         }
+        // Constant sizes give the same numbers as run-time ones.
+        let a: Vec<f64> = (0..15).map(value).collect();
+        let b: Vec<f64> = (0..15).map(|i| value(i + 4)).collect();
+        let (mut c1, mut c2) = (vec![0.3; 9], vec![0.3; 9]);
+        gemm_nn(Fixed::<3>, Fixed::<3>, Fixed::<5>, &a, &b, &mut c1, true);
+        gemm_nn(Dynamic(3), Dynamic(3), Dynamic(5), &a, &b, &mut c2, true);
+        assert_eq!(c1, c2);
+        let (mut c1, mut c2) = (vec![0.3; 6], vec![0.3; 6]);
+        gemm_tn_acc(Fixed::<2>, Fixed::<3>, Fixed::<5>, 0.5, &a, &b, &mut c1);
+        gemm_tn_acc(Dynamic(2), Dynamic(3), Dynamic(5), 0.5, &a, &b, &mut c2);
+        assert_eq!(c1, c2);
+        let (mut y1, mut y2) = (vec![0.3; 5], vec![0.3; 5]);
+        gemv_t_acc(Fixed::<3>, Fixed::<5>, -1.0, &a, &b, &mut y1);
+        gemv_t_acc(Dynamic(3), Dynamic(5), -1.0, &a, &b, &mut y2);
+        assert_eq!(y1, y2);
     }
 
     #[test]
-    fn products_agree_with_their_definitions() {
-        let a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]; // 2×3
-        let b = [1.0, 0.0, -1.0, 2.0, 0.5, 1.0]; // 3×2
-        let mut c = [0.0; 4];
-        gemm_nn(2, 2, 3, &a, &b, &mut c, false);
-        assert_eq!(c, [1.0 - 2.0 + 1.5, 4.0 + 3.0, 4.0 - 5.0 + 3.0, 10.0 + 6.0]);
-        // aᵀ a (3×3) from a stored 2×3.
-        let mut g = [0.0; 9];
-        gemm_tn_acc(3, 3, 2, 1.0, &a, &a, &mut g);
-        assert_eq!(g[0], 1.0 + 16.0);
-        assert_eq!(g[5], 2.0 * 3.0 + 5.0 * 6.0);
-        let mut y = [1.0, 1.0, 1.0];
-        gemv_t_acc(2, 3, 1.0, &a, &[1.0, -1.0], &mut y);
-        assert_eq!(y, [1.0 - 3.0, 1.0 - 3.0, 1.0 - 3.0]);
+    fn triangular_matrix_solve_equals_column_solves() {
+        let a = [4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0];
+        let mut l = a;
+        assert!(cholesky(Fixed::<3>, &mut l, 0.0));
+        let s = [1.0, -1.0, 2.0, 0.5, 3.0, -2.0]; // 3×2
+        let mut y = s;
+        solve_lower_matrix(Fixed::<3>, Fixed::<2>, &l, &mut y);
+        for j in 0..2 {
+            let mut col = [s[j], s[2 + j], s[4 + j]];
+            solve_lower(Dynamic(3), &l, &mut col);
+            for i in 0..3 {
+                assert!((col[i] - y[i * 2 + j]).abs() < 1e-14);
+            }
+        }
     }
 }

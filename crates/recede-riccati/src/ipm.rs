@@ -26,191 +26,21 @@
 //! Memory is sized once from the dimensions ([`RiccatiSolver::new`]); a
 //! solve allocates nothing.
 
-use crate::dense::{
-    cholesky, gemm_nn, gemm_tn_acc, gemv_n, gemv_t_acc, solve_lower, solve_lower_matrix,
-    solve_lower_transposed,
-};
+use crate::dense::{Dynamic, gemv_t_acc, solve_lower, solve_lower_transposed};
 use crate::dims::OcpQpDims;
 use crate::error::QpError;
-use crate::qp::{OcpQp, StageData};
+use crate::qp::OcpQp;
 use crate::settings::RiccatiSettings;
+use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
+use crate::stage::{
+    StageWork, factor, residuals as stage_residuals, rollout, sweep_backward, sweep_forward,
+};
 
 /// Slacks and multipliers of a warm start are lifted to at least this.
 const WARM_FLOOR: f64 = 1e-2;
-/// Pivots of a Cholesky factorisation at or below this fraction of their
-/// diagonal entry (a few hundred units of round-off) count as not positive.
-const PIVOT_FLOOR: f64 = 1e-13;
 /// Smallest step length before the iteration is declared stuck.
 const MIN_STEP: f64 = 1e-14;
-
-/// Per-stage memory: iterate, residuals, directions, Riccati factors.
-#[derive(Debug, Clone)]
-struct StageWork {
-    nx: usize,
-    nu: usize,
-    nv: usize,
-    ng: usize,
-    nx1: usize,
-    /// Inequality rows in use: one per finite bound, the box rows first
-    /// (`nb` of them), then the general ones; set at the start of a solve.
-    ni: usize,
-    /// Box rows among them.
-    nb: usize,
-    /// Per row: the variable (box) or the row of `C` (general).
-    row_index: Vec<usize>,
-    /// Per row: `+1` for a lower bound, `−1` for an upper one.
-    row_sign: Vec<f64>,
-    // Iterate.
-    v: Vec<f64>,
-    pi: Vec<f64>,
-    t: Vec<f64>,
-    lam: Vec<f64>,
-    // Residuals.
-    rv: Vec<f64>,
-    rb: Vec<f64>,
-    rd: Vec<f64>,
-    cv: Vec<f64>,
-    // Directions.
-    dv: Vec<f64>,
-    dpi: Vec<f64>,
-    dt: Vec<f64>,
-    dlam: Vec<f64>,
-    dt_aff: Vec<f64>,
-    dlam_aff: Vec<f64>,
-    rm: Vec<f64>,
-    // Riccati.
-    hh: Vec<f64>,
-    gg: Vec<f64>,
-    p: Vec<f64>,
-    pv: Vec<f64>,
-    l: Vec<f64>,
-    y: Vec<f64>,
-    yv: Vec<f64>,
-    pa: Vec<f64>,
-    pb: Vec<f64>,
-    m: Vec<f64>,
-    tmp: Vec<f64>,
-    /// `L₀` of `P₀` when `x_0` is free.
-    l0: Vec<f64>,
-    /// Scratch of one value per inequality row.
-    wni: Vec<f64>,
-    /// `1 / t`, computed once per iteration.
-    tinv: Vec<f64>,
-}
-
-impl StageWork {
-    fn new(dims: &OcpQpDims, k: usize) -> Self {
-        let (nx, nu, nv, ng) = (dims.nx(k), dims.nu(k), dims.nv(k), dims.ng(k));
-        let nx1 = if k < dims.horizon() {
-            dims.nx(k + 1)
-        } else {
-            0
-        };
-        let ni = 2 * nv + 2 * ng;
-        let z = |len: usize| vec![0.0; len];
-        Self {
-            nx,
-            nu,
-            nv,
-            ng,
-            nx1,
-            ni: 0,
-            nb: 0,
-            row_index: vec![0; ni],
-            row_sign: z(ni),
-            v: z(nv),
-            pi: z(nx),
-            t: z(ni),
-            lam: z(ni),
-            rv: z(nv),
-            rb: z(nx1),
-            rd: z(ni),
-            cv: z(ng),
-            dv: z(nv),
-            dpi: z(nx),
-            dt: z(ni),
-            dlam: z(ni),
-            dt_aff: z(ni),
-            dlam_aff: z(ni),
-            rm: z(ni),
-            hh: z(nv * nv),
-            gg: z(nv),
-            p: z(nx * nx),
-            pv: z(nx),
-            l: z(nu * nu),
-            y: z(nu * nx),
-            yv: z(nu),
-            pa: z(nx1 * nx),
-            pb: z(nx1 * nu),
-            m: z(nx1),
-            tmp: z(nv.max(nx1).max(ng)),
-            l0: if k == 0 { z(nx * nx) } else { Vec::new() },
-            wni: z(ni),
-            tinv: z(ni),
-        }
-    }
-
-    /// Lays out the rows of the finite bounds of `s`: the box's, then the
-    /// general constraints'.
-    fn build_rows(&mut self, s: &StageData) {
-        let mut r = 0;
-        r = self.push_rows(r, &s.lb, &s.ub);
-        self.nb = r;
-        r = self.push_rows(r, &s.lg, &s.ug);
-        self.ni = r;
-    }
-
-    /// Appends a row for each finite entry of `lower` and `upper` from row
-    /// `r` on; returns the next free row.
-    fn push_rows(&mut self, mut r: usize, lower: &[f64], upper: &[f64]) -> usize {
-        for (i, (&l, &u)) in lower.iter().zip(upper).enumerate() {
-            for (bound, sign) in [(l, 1.0), (u, -1.0)] {
-                if bound.is_finite() {
-                    self.row_index[r] = i;
-                    self.row_sign[r] = sign;
-                    r += 1;
-                }
-            }
-        }
-        r
-    }
-
-    /// The bound of row `r`, as the `d_r` of `σ_r a_rᵀ v ≥ d_r`.
-    fn row_bound(&self, s: &StageData, r: usize) -> f64 {
-        let (i, lower) = (self.row_index[r], self.row_sign[r] > 0.0);
-        match (r < self.nb, lower) {
-            (true, true) => s.lb[i],
-            (true, false) => -s.ub[i],
-            (false, true) => s.lg[i],
-            (false, false) => -s.ug[i],
-        }
-    }
-
-    /// `σ_r a_rᵀ x` for every row, into `out` (`cx` is `C x`).
-    fn rows_times(&self, x: &[f64], cx: &[f64], out: &mut [f64]) {
-        for r in 0..self.nb {
-            out[r] = self.row_sign[r] * x[self.row_index[r]];
-        }
-        for r in self.nb..self.ni {
-            out[r] = self.row_sign[r] * cx[self.row_index[r]];
-        }
-    }
-
-    /// `out += Σ_r σ_r a_r w_r` (`Dᵀ w`).
-    fn add_rows_transposed(&self, s: &StageData, w: &[f64], out: &mut [f64], tmp: &mut [f64]) {
-        for r in 0..self.nb {
-            out[self.row_index[r]] += self.row_sign[r] * w[r];
-        }
-        if self.ni > self.nb {
-            tmp[..self.ng].fill(0.0);
-            for r in self.nb..self.ni {
-                tmp[self.row_index[r]] += self.row_sign[r] * w[r];
-            }
-            gemv_t_acc(self.ng, self.nv, 1.0, &s.d, &tmp[..self.ng], out);
-        }
-    }
-}
 
 /// Which point the iteration starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -416,16 +246,16 @@ impl RiccatiSolver {
             }
             // Predictor: the affine-scaling direction.
             for w in &mut self.stages {
-                for i in 0..w.ni {
+                for i in 0..w.rows.ni {
                     w.rm[i] = w.lam[i] * w.t[i];
                 }
             }
-            self.direction(qp);
-            let alpha_aff = self.max_step(1.0);
+            let mut ratio = self.direction(qp);
+            let alpha_aff = ratio.min(1.0);
             if scales.rows > 0 {
                 let mut mu_aff = 0.0;
                 for w in &self.stages {
-                    for i in 0..w.ni {
+                    for i in 0..w.rows.ni {
                         mu_aff +=
                             (w.lam[i] + alpha_aff * w.dlam[i]) * (w.t[i] + alpha_aff * w.dt[i]);
                     }
@@ -438,20 +268,15 @@ impl RiccatiSolver {
                 let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
                 // Corrector: centring and the second-order term.
                 for w in &mut self.stages {
-                    let ni = w.ni;
-                    w.dt_aff[..ni].copy_from_slice(&w.dt[..ni]);
-                    w.dlam_aff[..ni].copy_from_slice(&w.dlam[..ni]);
-                    for i in 0..w.ni {
+                    std::mem::swap(&mut w.dt, &mut w.dt_aff);
+                    std::mem::swap(&mut w.dlam, &mut w.dlam_aff);
+                    for i in 0..w.rows.ni {
                         w.rm[i] = w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu;
                     }
                 }
-                self.direction(qp);
+                ratio = self.direction(qp);
             }
-            let alpha = if scales.rows > 0 {
-                self.max_step(s.fraction_to_boundary).min(1.0)
-            } else {
-                1.0
-            };
+            let alpha = (s.fraction_to_boundary * ratio).min(1.0);
             if alpha < MIN_STEP {
                 status = QpStatus::NumericalError;
                 break;
@@ -459,7 +284,7 @@ impl RiccatiSolver {
             for w in &mut self.stages {
                 axpy(alpha, &w.dv, &mut w.v);
                 axpy(alpha, &w.dpi, &mut w.pi);
-                let ni = w.ni;
+                let ni = w.rows.ni;
                 axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
                 axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
             }
@@ -483,11 +308,10 @@ impl RiccatiSolver {
             let w = &mut self.stages[k];
             scales.gradient = scales.gradient.max(inf_norm(&s.g));
             scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
-            w.build_rows(s);
-            for r in 0..w.ni {
-                scales.bounds = scales.bounds.max(w.row_bound(s, r).abs());
-            }
-            scales.rows += w.ni;
+            w.rows.build(s);
+            let ni = w.rows.ni;
+            scales.bounds = scales.bounds.max(inf_norm(&w.rows.bound[..ni]));
+            scales.rows += ni;
             if start == Start::Warm {
                 w.v.copy_from_slice(&self.solution[k].v);
                 if k > 0 {
@@ -512,22 +336,16 @@ impl RiccatiSolver {
             for k in 0..n {
                 let (head, tail) = self.stages.split_at_mut(k + 1);
                 let (w, next) = (&head[k], &mut tail[0]);
-                let s = qp.stage(k);
-                let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
                 let x1 = &mut next.v[next.nu..];
-                x1.copy_from_slice(&s.c);
-                gemv_n(nx1, nx, &s.a, &w.v[nu..], x1, true);
-                gemv_n(nx1, nu, &s.b, &w.v[..nu], x1, true);
+                with_shape!(sh = (w.nu, w.nx, w.nx1) => rollout(sh, w, qp.stage(k), x1));
             }
         }
         for k in 0..=n {
             let s = qp.stage(k);
             let w = &mut self.stages[k];
-            gemv_n(w.ng, w.nv, &s.d, &w.v, &mut w.cv, false);
-            let (mut value, mut tmp) = (std::mem::take(&mut w.rd), std::mem::take(&mut w.tmp));
-            w.rows_times(&w.v, &w.cv, &mut value);
-            for r in 0..w.ni {
-                let c = value[r] - w.row_bound(s, r);
+            w.constraint_values(s);
+            for r in 0..w.rows.ni {
+                let c = w.rd[r];
                 match start {
                     Start::Cold => {
                         w.t[r] = c.max(1.0);
@@ -539,9 +357,6 @@ impl RiccatiSolver {
                     }
                 }
             }
-            tmp.fill(0.0);
-            w.rd = value;
-            w.tmp = tmp;
         }
         scales
     }
@@ -564,48 +379,8 @@ impl RiccatiSolver {
             let w = &mut head[k];
             let next = tail.first();
             let s = qp.stage(k);
-            let (nu, nx, nv, ng, nx1) = (w.nu, w.nx, w.nv, w.ng, w.nx1);
-            // r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ.
-            w.rv.copy_from_slice(&s.g);
-            gemv_n(nv, nv, &s.h, &w.v, &mut w.rv, true);
-            if let Some(next) = next {
-                gemv_t_acc(nx1, nu, 1.0, &s.b, &next.pi, &mut w.rv[..nu]);
-                gemv_t_acc(nx1, nx, 1.0, &s.a, &next.pi, &mut w.rv[nu..]);
-                // r_b = x_{k+1} − A x − B u − b.
-                for i in 0..nx1 {
-                    w.rb[i] = next.v[next.nu + i] - s.c[i];
-                }
-                w.m.fill(0.0);
-                gemv_n(nx1, nx, &s.a, &w.v[nu..], &mut w.m, false);
-                gemv_n(nx1, nu, &s.b, &w.v[..nu], &mut w.m, true);
-                for i in 0..nx1 {
-                    w.rb[i] -= w.m[i];
-                }
-            }
-            if k > 0 {
-                for i in 0..nx {
-                    w.rv[nu + i] -= w.pi[i];
-                }
-            }
-            let mut neg = std::mem::take(&mut w.wni);
-            for i in 0..w.ni {
-                neg[i] = -w.lam[i];
-            }
-            let mut tmp = std::mem::take(&mut w.tmp);
-            let mut rv = std::mem::take(&mut w.rv);
-            w.add_rows_transposed(s, &neg, &mut rv, &mut tmp);
-            w.rv = rv;
-            w.tmp = tmp;
-            w.wni = neg;
-            // r_d = σ a_iᵀ v − d_i − t_i.
-            gemv_n(ng, nv, &s.d, &w.v, &mut w.cv, false);
-            let mut rd = std::mem::take(&mut w.rd);
-            w.rows_times(&w.v, &w.cv, &mut rd);
-            for r in 0..w.ni {
-                rd[r] -= w.row_bound(s, r) + w.t[r];
-            }
-            w.rd = rd;
-            let ni = w.ni;
+            with_shape!(sh = (w.nu, w.nx, w.nx1) => stage_residuals(sh, w, next, s, k > 0));
+            let ni = w.rows.ni;
             norms.stationarity = norms.stationarity.max(inf_norm(&w.rv));
             norms.equality = norms.equality.max(inf_norm(&w.rb));
             norms.inequality = norms.inequality.max(inf_norm(&w.rd[..ni]));
@@ -634,31 +409,55 @@ impl RiccatiSolver {
             let w = &mut head[k];
             let next = tail.first();
             let s = qp.stage(k);
-            let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
+            let (nu, nx, nx1, nv) = (w.nu, w.nx, w.nx1, w.nv);
             // Eᵀπ on (u_k, x_k): [−Bᵀπ_{k+1}; π_k − Aᵀπ_{k+1}]; here into gg.
             w.gg.fill(0.0);
             if let Some(next) = next {
                 for i in 0..nx1 {
-                    w.m[i] = -next.pi[i];
                     c += s.c[i] * next.pi[i];
                 }
-                gemv_t_acc(nx1, nu, 1.0, &s.b, &w.m, &mut w.gg[..nu]);
-                gemv_t_acc(nx1, nx, 1.0, &s.a, &w.m, &mut w.gg[nu..]);
+                gemv_t_acc(
+                    Dynamic(nx1),
+                    Dynamic(nu),
+                    -1.0,
+                    &s.b,
+                    &next.pi,
+                    &mut w.gg[..nu],
+                );
+                gemv_t_acc(
+                    Dynamic(nx1),
+                    Dynamic(nx),
+                    -1.0,
+                    &s.a,
+                    &next.pi,
+                    &mut w.gg[nu..],
+                );
             }
             if k > 0 {
                 for i in 0..nx {
                     w.gg[nu + i] += w.pi[i];
                 }
             }
-            let mut tmp = std::mem::take(&mut w.tmp);
-            let mut gg = std::mem::take(&mut w.gg);
-            w.add_rows_transposed(s, &w.lam, &mut gg, &mut tmp);
-            w.tmp = tmp;
-            for r in 0..w.ni {
-                c += w.row_bound(s, r) * w.lam[r];
+            let rows = &w.rows;
+            for r in 0..rows.nb {
+                w.gg[rows.index[r]] += rows.sign[r] * w.lam[r];
             }
-            residual = residual.max(inf_norm(&gg));
-            w.gg = gg;
+            w.tmp[..w.ng].fill(0.0);
+            for r in rows.nb..rows.ni {
+                w.tmp[rows.index[r]] += rows.sign[r] * w.lam[r];
+            }
+            gemv_t_acc(
+                Dynamic(w.ng),
+                Dynamic(nv),
+                1.0,
+                &s.d,
+                &w.tmp[..w.ng],
+                &mut w.gg,
+            );
+            for r in 0..rows.ni {
+                c += rows.bound[r] * w.lam[r];
+            }
+            residual = residual.max(inf_norm(&w.gg));
         }
         c > 0.0 && residual <= tol * c
     }
@@ -671,7 +470,7 @@ impl RiccatiSolver {
     /// regularisation is off, or no `δ` up to 1e40 helps.
     fn factorise(&mut self, qp: &OcpQp) -> bool {
         for w in &mut self.stages {
-            for i in 0..w.ni {
+            for i in 0..w.rows.ni {
                 w.tinv[i] = 1.0 / w.t[i];
             }
         }
@@ -709,65 +508,12 @@ impl RiccatiSolver {
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
-            let next = tail.first();
+            let next_p = tail.first().map(|next| &next.p[..]);
             let s = qp.stage(k);
-            let (nu, nx, nv, ng, nx1) = (w.nu, w.nx, w.nv, w.ng, w.nx1);
-            w.hh.copy_from_slice(&s.h);
-            for i in 0..nv {
-                w.hh[i * nv + i] += delta;
-            }
-            for r in 0..w.nb {
-                let i = w.row_index[r];
-                w.hh[i * nv + i] += w.lam[r] * w.tinv[r];
-            }
-            // Λ/T of the general rows, per row of C, into cv (free here).
-            w.cv.fill(0.0);
-            for r in w.nb..w.ni {
-                w.cv[w.row_index[r]] += w.lam[r] * w.tinv[r];
-            }
-            for j in 0..ng {
-                let wj = w.cv[j];
-                if wj != 0.0 {
-                    let row = &s.d[j * nv..(j + 1) * nv];
-                    for a in 0..nv {
-                        let ra = wj * row[a];
-                        if ra != 0.0 {
-                            for b in 0..nv {
-                                w.hh[a * nv + b] += ra * row[b];
-                            }
-                        }
-                    }
-                }
-            }
-            // R̃ into l, S̃ into y, Q̃ into p.
-            for i in 0..nu {
-                w.l[i * nu..(i + 1) * nu].copy_from_slice(&w.hh[i * nv..i * nv + nu]);
-                w.y[i * nx..(i + 1) * nx].copy_from_slice(&w.hh[i * nv + nu..(i + 1) * nv]);
-            }
-            for i in 0..nx {
-                w.p[i * nx..(i + 1) * nx]
-                    .copy_from_slice(&w.hh[(nu + i) * nv + nu..(nu + i + 1) * nv]);
-            }
-            if let Some(next) = next {
-                gemm_nn(nx1, nx, nx1, &next.p, &s.a, &mut w.pa, false);
-                gemm_nn(nx1, nu, nx1, &next.p, &s.b, &mut w.pb, false);
-                gemm_tn_acc(nu, nu, nx1, 1.0, &s.b, &w.pb, &mut w.l);
-                gemm_tn_acc(nu, nx, nx1, 1.0, &s.b, &w.pa, &mut w.y);
-                gemm_tn_acc(nx, nx, nx1, 1.0, &s.a, &w.pa, &mut w.p);
-            }
-            if nu > 0 {
-                if !cholesky(nu, &mut w.l, PIVOT_FLOOR) {
-                    return false;
-                }
-                solve_lower_matrix(nu, nx, &w.l, &mut w.y);
-                // P = Q̃ − YᵀY.
-                gemm_tn_acc(nx, nx, nu, -1.0, &w.y, &w.y, &mut w.p);
-            }
-            if k == 0 && nx > 0 {
-                w.l0.copy_from_slice(&w.p);
-                if !cholesky(nx, &mut w.l0, PIVOT_FLOOR) {
-                    return false;
-                }
+            let positive = with_shape!(sh = (w.nu, w.nx, w.nx1) =>
+                factor(sh, w, next_p, s, delta, k == 0));
+            if !positive {
+                return false;
             }
         }
         true
@@ -775,111 +521,40 @@ impl RiccatiSolver {
 
     /// The Newton direction for the complementarity target in `rm`: the
     /// vector pass of the recursion, the forward sweep, then `Δt`, `Δλ`.
-    fn direction(&mut self, qp: &OcpQp) {
+    /// Returns the largest step length that keeps every slack and
+    /// multiplier nonnegative (infinite when every length does).
+    fn direction(&mut self, qp: &OcpQp) -> f64 {
         let n = self.dims.horizon();
-        // ĝ = r_v + Dᵀ((λ r_d + r_m)/t), backward vector recursion.
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
             let next = tail.first();
             let s = qp.stage(k);
-            let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
-            w.gg.copy_from_slice(&w.rv);
-            let mut coef = std::mem::take(&mut w.wni);
-            for i in 0..w.ni {
-                coef[i] = (w.lam[i] * w.rd[i] + w.rm[i]) * w.tinv[i];
-            }
-            let mut tmp = std::mem::take(&mut w.tmp);
-            let mut gg = std::mem::take(&mut w.gg);
-            w.add_rows_transposed(s, &coef, &mut gg, &mut tmp);
-            w.gg = gg;
-            w.tmp = tmp;
-            w.wni = coef;
-            // r̃ into yv, q̃ into pv.
-            w.yv.copy_from_slice(&w.gg[..nu]);
-            w.pv.copy_from_slice(&w.gg[nu..]);
-            if let Some(next) = next {
-                // m = P_{k+1} b̂ + p_{k+1}, b̂ = −r_b.
-                for i in 0..nx1 {
-                    w.tmp[i] = -w.rb[i];
-                }
-                w.m.copy_from_slice(&next.pv);
-                gemv_n(nx1, nx1, &next.p, &w.tmp[..nx1], &mut w.m, true);
-                gemv_t_acc(nx1, nu, 1.0, &s.b, &w.m, &mut w.yv);
-                gemv_t_acc(nx1, nx, 1.0, &s.a, &w.m, &mut w.pv);
-            }
-            if nu > 0 {
-                solve_lower(nu, &w.l, &mut w.yv);
-                // p = q̃ − Yᵀ y.
-                gemv_t_acc(nu, nx, -1.0, &w.y, &w.yv, &mut w.pv);
-            }
+            with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_backward(sh, w, next, s));
         }
-        // Forward sweep.
         {
+            // A free x_0: Δx_0 = −P₀⁻¹ p₀.
             let w = &mut self.stages[0];
             let (nu, nx) = (w.nu, w.nx);
             if nx > 0 {
                 for i in 0..nx {
                     w.dv[nu + i] = -w.pv[i];
                 }
-                solve_lower(nx, &w.l0, &mut w.dv[nu..]);
-                solve_lower_transposed(nx, &w.l0, &mut w.dv[nu..]);
+                solve_lower(Dynamic(nx), &w.l0, &mut w.dv[nu..]);
+                solve_lower_transposed(Dynamic(nx), &w.l0, &mut w.dv[nu..]);
             }
         }
+        let mut ratio = f64::INFINITY;
         for k in 0..=n {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
+            let next = tail.first_mut();
             let s = qp.stage(k);
-            let (nu, nx, nx1) = (w.nu, w.nx, w.nx1);
-            if nu > 0 {
-                // Δu = −L⁻ᵀ(Y Δx + y).
-                let (du, dx) = w.dv.split_at_mut(nu);
-                du.copy_from_slice(&w.yv);
-                gemv_n(nu, nx, &w.y, dx, du, true);
-                for d in du.iter_mut() {
-                    *d = -*d;
-                }
-                solve_lower_transposed(nu, &w.l, du);
-            }
-            if let Some(next) = tail.first_mut() {
-                let nnu = next.nu;
-                let dx1 = &mut next.dv[nnu..];
-                for i in 0..nx1 {
-                    dx1[i] = -w.rb[i];
-                }
-                gemv_n(nx1, nx, &s.a, &w.dv[nu..], dx1, true);
-                gemv_n(nx1, nu, &s.b, &w.dv[..nu], dx1, true);
-                // Δπ_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}.
-                next.dpi.copy_from_slice(&next.pv);
-                gemv_n(nx1, nx1, &next.p, &next.dv[nnu..], &mut next.dpi, true);
-            }
-            // Δt = D Δv + r_d, Δλ = −(r_m + λ Δt)/t.
-            gemv_n(w.ng, w.nv, &s.d, &w.dv, &mut w.cv, false);
-            let mut dt = std::mem::take(&mut w.dt);
-            w.rows_times(&w.dv, &w.cv, &mut dt);
-            for r in 0..w.ni {
-                dt[r] += w.rd[r];
-                w.dlam[r] = -(w.rm[r] + w.lam[r] * dt[r]) * w.tinv[r];
-            }
-            w.dt = dt;
+            let stage_ratio =
+                with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_forward(sh, w, next, s));
+            ratio = ratio.min(stage_ratio);
         }
-    }
-
-    /// The largest `α <= 1` with `t + α Δt >= (1 − τ) t` and the same for
-    /// `λ`, `τ = fraction`.
-    fn max_step(&self, fraction: f64) -> f64 {
-        let mut alpha: f64 = 1.0;
-        for w in &self.stages {
-            for i in 0..w.ni {
-                if w.dt[i] < 0.0 {
-                    alpha = alpha.min(-fraction * w.t[i] / w.dt[i]);
-                }
-                if w.dlam[i] < 0.0 {
-                    alpha = alpha.min(-fraction * w.lam[i] / w.dlam[i]);
-                }
-            }
-        }
-        alpha
+        ratio
     }
 
     fn store_solution(&mut self) {
@@ -895,9 +570,9 @@ impl RiccatiSolver {
             ] {
                 v.fill(0.0);
             }
-            for r in 0..w.ni {
-                let i = w.row_index[r];
-                let target = match (r < w.nb, w.row_sign[r] > 0.0) {
+            for r in 0..w.rows.ni {
+                let i = w.rows.index[r];
+                let target = match w.rows.kind(r) {
                     (true, true) => &mut sol.lam_lb,
                     (true, false) => &mut sol.lam_ub,
                     (false, true) => &mut sol.lam_lg,
@@ -912,8 +587,8 @@ impl RiccatiSolver {
 
 /// The multiplier of inequality row `i` in a stored solution.
 fn previous_multiplier(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
-    let i = w.row_index[r];
-    match (r < w.nb, w.row_sign[r] > 0.0) {
+    let i = w.rows.index[r];
+    match w.rows.kind(r) {
         (true, true) => sol.lam_lb[i],
         (true, false) => sol.lam_ub[i],
         (false, true) => sol.lam_lg[i],
@@ -927,6 +602,16 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// `max |v_i|`, NaN if an entry is NaN (the iteration stops on a
+/// non-finite residual).
 fn inf_norm(v: &[f64]) -> f64 {
-    v.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+    let (mut m, mut nan) = (0.0, false);
+    for x in v {
+        let a = x.abs();
+        nan |= a.is_nan();
+        if a > m {
+            m = a;
+        }
+    }
+    if nan { f64::NAN } else { m }
 }

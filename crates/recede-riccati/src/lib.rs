@@ -62,7 +62,9 @@ mod error;
 mod ipm;
 mod qp;
 mod settings;
+mod shape;
 mod solution;
+mod stage;
 
 pub use dims::OcpQpDims;
 pub use error::QpError;

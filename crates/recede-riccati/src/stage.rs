@@ -1,0 +1,473 @@
+//! One stage's memory and its part of each pass of the interior point:
+//! residuals, the Riccati factorisation, the backward and forward sweeps
+//! of a Newton direction. Each pass is generic over the stage's
+//! [`Shape`], so the solver runs it with the sizes as constants where
+//! it can ([`crate::shape::with_shape`]).
+
+use crate::dense::{
+    Dim, Dynamic, cholesky, copy, gemm_nn, gemm_tn_acc, gemv_n, gemv_t_acc, solve_lower,
+    solve_lower_matrix, solve_lower_transposed,
+};
+use crate::dims::OcpQpDims;
+use crate::qp::StageData;
+use crate::shape::Shape;
+
+/// Pivots of a Cholesky factorisation at or below this fraction of their
+/// diagonal entry (a few hundred units of round-off) count as not positive.
+const PIVOT_FLOOR: f64 = 1e-13;
+
+/// The inequality rows of a stage in use: one per finite bound, the box
+/// rows first, then the general ones; laid out at the start of a solve.
+#[derive(Debug, Clone)]
+pub(crate) struct Rows {
+    /// Rows in use.
+    pub ni: usize,
+    /// Box rows among them.
+    pub nb: usize,
+    /// Per row: the variable (box) or the row of `C` (general).
+    pub index: Vec<usize>,
+    /// Per row: `+1` for a lower bound, `−1` for an upper one.
+    pub sign: Vec<f64>,
+    /// Per row: the `d_r` of `σ_r a_rᵀ v ≥ d_r`.
+    pub bound: Vec<f64>,
+}
+
+impl Rows {
+    fn new(capacity: usize) -> Self {
+        Self {
+            ni: 0,
+            nb: 0,
+            index: vec![0; capacity],
+            sign: vec![0.0; capacity],
+            bound: vec![0.0; capacity],
+        }
+    }
+
+    /// Lays out the rows of the finite bounds of `s`.
+    pub fn build(&mut self, s: &StageData) {
+        let r = self.push(0, &s.lb, &s.ub);
+        self.nb = r;
+        self.ni = self.push(r, &s.lg, &s.ug);
+    }
+
+    /// Appends a row for each finite entry of `lower` and `upper` from row
+    /// `r` on; returns the next free row.
+    fn push(&mut self, mut r: usize, lower: &[f64], upper: &[f64]) -> usize {
+        for (i, (&l, &u)) in lower.iter().zip(upper).enumerate() {
+            for (bound, sign) in [(l, 1.0), (-u, -1.0)] {
+                if bound.is_finite() {
+                    self.index[r] = i;
+                    self.sign[r] = sign;
+                    self.bound[r] = bound;
+                    r += 1;
+                }
+            }
+        }
+        r
+    }
+
+    /// Whether row `r` is a box row of a lower bound, a box row of an
+    /// upper one, a general row's lower bound or its upper one.
+    pub fn kind(&self, r: usize) -> (bool, bool) {
+        (r < self.nb, self.sign[r] > 0.0)
+    }
+
+    /// `σ_r a_rᵀ x` for every row, into `out` (`cx` is `C x`).
+    #[inline(always)]
+    fn times(&self, x: &[f64], cx: &[f64], out: &mut [f64]) {
+        for r in 0..self.nb {
+            out[r] = self.sign[r] * x[self.index[r]];
+        }
+        for r in self.nb..self.ni {
+            out[r] = self.sign[r] * cx[self.index[r]];
+        }
+    }
+
+    /// `out += alpha Σ_r σ_r a_r w_r` (`alpha Dᵀ w`); `tmp` holds `ng`
+    /// values.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn add_transposed<V: Dim>(
+        &self,
+        v: V,
+        ng: usize,
+        d: &[f64],
+        alpha: f64,
+        w: &[f64],
+        out: &mut [f64],
+        tmp: &mut [f64],
+    ) {
+        for r in 0..self.nb {
+            out[self.index[r]] += alpha * self.sign[r] * w[r];
+        }
+        if self.ni > self.nb {
+            tmp[..ng].fill(0.0);
+            for r in self.nb..self.ni {
+                tmp[self.index[r]] += self.sign[r] * w[r];
+            }
+            gemv_t_acc(Dynamic(ng), v, alpha, d, &tmp[..ng], out);
+        }
+    }
+}
+
+/// Per-stage memory: iterate, residuals, directions, Riccati factors.
+#[derive(Debug, Clone)]
+pub(crate) struct StageWork {
+    pub nx: usize,
+    pub nu: usize,
+    pub nv: usize,
+    pub ng: usize,
+    pub nx1: usize,
+    pub rows: Rows,
+    // Iterate.
+    pub v: Vec<f64>,
+    pub pi: Vec<f64>,
+    pub t: Vec<f64>,
+    pub lam: Vec<f64>,
+    // Residuals.
+    pub rv: Vec<f64>,
+    pub rb: Vec<f64>,
+    pub rd: Vec<f64>,
+    pub cv: Vec<f64>,
+    // Directions.
+    pub dv: Vec<f64>,
+    pub dpi: Vec<f64>,
+    pub dt: Vec<f64>,
+    pub dlam: Vec<f64>,
+    pub dt_aff: Vec<f64>,
+    pub dlam_aff: Vec<f64>,
+    pub rm: Vec<f64>,
+    // Riccati.
+    hh: Vec<f64>,
+    pub gg: Vec<f64>,
+    pub p: Vec<f64>,
+    pub pv: Vec<f64>,
+    l: Vec<f64>,
+    y: Vec<f64>,
+    yv: Vec<f64>,
+    pa: Vec<f64>,
+    pb: Vec<f64>,
+    pub m: Vec<f64>,
+    pub tmp: Vec<f64>,
+    /// `L₀` of `P₀` when `x_0` is free.
+    pub l0: Vec<f64>,
+    /// Scratch of one value per inequality row.
+    wni: Vec<f64>,
+    /// `1 / t`, computed once per iteration.
+    pub tinv: Vec<f64>,
+}
+
+impl StageWork {
+    pub fn new(dims: &OcpQpDims, k: usize) -> Self {
+        let (nx, nu, nv, ng) = (dims.nx(k), dims.nu(k), dims.nv(k), dims.ng(k));
+        let nx1 = if k < dims.horizon() {
+            dims.nx(k + 1)
+        } else {
+            0
+        };
+        let ni = 2 * nv + 2 * ng;
+        let z = |len: usize| vec![0.0; len];
+        Self {
+            nx,
+            nu,
+            nv,
+            ng,
+            nx1,
+            rows: Rows::new(ni),
+            v: z(nv),
+            pi: z(nx),
+            t: z(ni),
+            lam: z(ni),
+            rv: z(nv),
+            rb: z(nx1),
+            rd: z(ni),
+            cv: z(ng),
+            dv: z(nv),
+            dpi: z(nx),
+            dt: z(ni),
+            dlam: z(ni),
+            dt_aff: z(ni),
+            dlam_aff: z(ni),
+            rm: z(ni),
+            hh: z(nv * nv),
+            gg: z(nv),
+            p: z(nx * nx),
+            pv: z(nx),
+            l: z(nu * nu),
+            y: z(nu * nx),
+            yv: z(nu),
+            pa: z(nx1 * nx),
+            pb: z(nx1 * nu),
+            m: z(nx1),
+            tmp: z(nv.max(nx1).max(ng)),
+            l0: if k == 0 { z(nx * nx) } else { Vec::new() },
+            wni: z(ni),
+            tinv: z(ni),
+        }
+    }
+
+    /// `σ_r a_rᵀ v − d_r` for every row at the current iterate, into `rd`.
+    pub fn constraint_values(&mut self, s: &StageData) {
+        gemv_n(
+            Dynamic(self.ng),
+            Dynamic(self.nv),
+            1.0,
+            &s.d,
+            &self.v,
+            &mut self.cv,
+            false,
+        );
+        self.rows.times(&self.v, &self.cv, &mut self.rd);
+        for r in 0..self.rows.ni {
+            self.rd[r] -= self.rows.bound[r];
+        }
+    }
+}
+
+/// `x_{k+1} = A x + B u + b` from stage `w`'s iterate, into `x1`.
+#[inline(always)]
+pub(crate) fn rollout<S: Shape>(sh: S, w: &StageWork, s: &StageData, x1: &mut [f64]) {
+    let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
+    let nu = u.n();
+    let wv = &w.v[..v.n()];
+    copy(n1, &s.c, x1);
+    gemv_n(n1, x, 1.0, &s.a, &wv[nu..], x1, true);
+    gemv_n(n1, u, 1.0, &s.b, &wv[..nu], x1, true);
+}
+
+/// The stage's residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
+/// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i`.
+/// `has_pi`: the stage's states have a dynamics multiplier (`k > 0`).
+#[inline(always)]
+pub(crate) fn residuals<S: Shape>(
+    sh: S,
+    w: &mut StageWork,
+    next: Option<&StageWork>,
+    s: &StageData,
+    has_pi: bool,
+) {
+    let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
+    let (nu, nx, nv) = (u.n(), x.n(), v.n());
+    let wv = &w.v[..nv];
+    let rv = &mut w.rv[..nv];
+    copy(v, &s.g, rv);
+    gemv_n(v, v, 1.0, &s.h, wv, rv, true);
+    if let Some(next) = next {
+        let pi1 = &next.pi[..n1.n()];
+        gemv_t_acc(n1, u, 1.0, &s.b, pi1, &mut rv[..nu]);
+        gemv_t_acc(n1, x, 1.0, &s.a, pi1, &mut rv[nu..]);
+        let rb = &mut w.rb[..n1.n()];
+        let (x1, c) = (&next.v[next.nu..next.nu + n1.n()], &s.c[..n1.n()]);
+        for i in 0..n1.n() {
+            rb[i] = x1[i] - c[i];
+        }
+        gemv_n(n1, x, -1.0, &s.a, &wv[nu..], rb, true);
+        gemv_n(n1, u, -1.0, &s.b, &wv[..nu], rb, true);
+    }
+    if has_pi {
+        let pi = &w.pi[..nx];
+        for i in 0..nx {
+            rv[nu + i] -= pi[i];
+        }
+    }
+    w.rows
+        .add_transposed(v, w.ng, &s.d, -1.0, &w.lam, rv, &mut w.tmp);
+    gemv_n(Dynamic(w.ng), v, 1.0, &s.d, wv, &mut w.cv, false);
+    w.rows.times(wv, &w.cv, &mut w.rd);
+    let ni = w.rows.ni;
+    for ((rd, b), t) in w.rd[..ni]
+        .iter_mut()
+        .zip(&w.rows.bound[..ni])
+        .zip(&w.t[..ni])
+    {
+        *rd -= b + t;
+    }
+}
+
+/// The stage's step of the backward recursion on the matrices:
+/// `Ĥ = H + δ I + Dᵀ(Λ/T)D`, `R̃ = R + BᵀP_{k+1}B = L Lᵀ`, `Y = L⁻¹ S̃`,
+/// `P = Q̃ − YᵀY`; with `first`, also `P₀ = L₀ L₀ᵀ` for a free `x_0`.
+/// `false` when `R̃` (or `P₀`) is not positive definite.
+#[inline(always)]
+pub(crate) fn factor<S: Shape>(
+    sh: S,
+    w: &mut StageWork,
+    next_p: Option<&[f64]>,
+    s: &StageData,
+    delta: f64,
+    first: bool,
+) -> bool {
+    let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
+    let (nu, nx, nv, ng) = (u.n(), x.n(), v.n(), w.ng);
+    let hh = &mut w.hh[..nv * nv];
+    hh.copy_from_slice(&s.h[..nv * nv]);
+    for i in 0..nv {
+        hh[i * nv + i] += delta;
+    }
+    let rows = &w.rows;
+    let (ni, nb) = (rows.ni, rows.nb);
+    let (lam, tinv) = (&w.lam[..ni], &w.tinv[..ni]);
+    for ((&i, l), t) in rows.index[..nb].iter().zip(lam).zip(tinv) {
+        hh[i * nv + i] += l * t;
+    }
+    if ni > nb {
+        // Λ/T of the general rows, per row of C, into cv (free here).
+        let cv = &mut w.cv[..ng];
+        cv.fill(0.0);
+        for r in nb..ni {
+            cv[rows.index[r]] += lam[r] * tinv[r];
+        }
+        for j in 0..ng {
+            let wj = cv[j];
+            if wj != 0.0 {
+                let row = &s.d[j * nv..(j + 1) * nv];
+                for a in 0..nv {
+                    let ra = wj * row[a];
+                    for b in 0..nv {
+                        hh[a * nv + b] += ra * row[b];
+                    }
+                }
+            }
+        }
+    }
+    // R̃ into l, S̃ into y, Q̃ into p.
+    let (l, y, p) = (
+        &mut w.l[..nu * nu],
+        &mut w.y[..nu * nx],
+        &mut w.p[..nx * nx],
+    );
+    for i in 0..nu {
+        for j in 0..nu {
+            l[i * nu + j] = hh[i * nv + j];
+        }
+        for j in 0..nx {
+            y[i * nx + j] = hh[i * nv + nu + j];
+        }
+    }
+    for i in 0..nx {
+        for j in 0..nx {
+            p[i * nx + j] = hh[(nu + i) * nv + nu + j];
+        }
+    }
+    if let Some(pn) = next_p {
+        let (pa, pb) = (&mut w.pa[..], &mut w.pb[..]);
+        gemm_nn(n1, x, n1, pn, &s.a, pa, false);
+        gemm_nn(n1, u, n1, pn, &s.b, pb, false);
+        gemm_tn_acc(u, u, n1, 1.0, &s.b, pb, l);
+        gemm_tn_acc(u, x, n1, 1.0, &s.b, pa, y);
+        gemm_tn_acc(x, x, n1, 1.0, &s.a, pa, p);
+    }
+    if nu > 0 {
+        if !cholesky(u, l, PIVOT_FLOOR) {
+            return false;
+        }
+        solve_lower_matrix(u, x, l, y);
+        gemm_tn_acc(x, x, u, -1.0, y, y, p);
+    }
+    if first && nx > 0 {
+        w.l0.copy_from_slice(p);
+        if !cholesky(x, &mut w.l0, PIVOT_FLOOR) {
+            return false;
+        }
+    }
+    true
+}
+
+/// The stage's step of the backward sweep of a Newton direction for the
+/// complementarity target in `rm`: `ĝ = r_v + Dᵀ((λ r_d + r_m)/t)`, then
+/// `y = L⁻¹(r̃ + Bᵀ m)` and `p = q̃ + Aᵀ m − Yᵀ y` with
+/// `m = p_{k+1} − P_{k+1} r_b`.
+#[inline(always)]
+pub(crate) fn sweep_backward<S: Shape>(
+    sh: S,
+    w: &mut StageWork,
+    next: Option<&StageWork>,
+    s: &StageData,
+) {
+    let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
+    let (nu, nx, nv) = (u.n(), x.n(), v.n());
+    let ni = w.rows.ni;
+    let wni = &mut w.wni[..ni];
+    for (((c, l), (d, m)), t) in wni
+        .iter_mut()
+        .zip(&w.lam[..ni])
+        .zip(w.rd[..ni].iter().zip(&w.rm[..ni]))
+        .zip(&w.tinv[..ni])
+    {
+        *c = (l * d + m) * t;
+    }
+    let gg = &mut w.gg[..nv];
+    copy(v, &w.rv, gg);
+    w.rows
+        .add_transposed(v, w.ng, &s.d, 1.0, wni, gg, &mut w.tmp);
+    let (yv, pv) = (&mut w.yv[..nu], &mut w.pv[..nx]);
+    copy(u, gg, yv);
+    copy(x, &gg[nu..], pv);
+    if let Some(next) = next {
+        let m = &mut w.m[..n1.n()];
+        copy(n1, &next.pv, m);
+        gemv_n(n1, n1, -1.0, &next.p, &w.rb, m, true);
+        gemv_t_acc(n1, u, 1.0, &s.b, m, yv);
+        gemv_t_acc(n1, x, 1.0, &s.a, m, pv);
+    }
+    if nu > 0 {
+        solve_lower(u, &w.l, yv);
+        gemv_t_acc(u, x, -1.0, &w.y, yv, pv);
+    }
+}
+
+/// The stage's step of the forward sweep, its `Δx` already set:
+/// `Δu = −L⁻ᵀ(Y Δx + y)`, then the next stage's `Δx_{k+1} = A Δx + B Δu − r_b`
+/// and `Δπ_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}`, and this stage's
+/// `Δt = D Δv + r_d`, `Δλ = −(r_m + λ Δt)/t`. Returns the largest `α`
+/// that keeps `t + α Δt` and `λ + α Δλ` nonnegative (infinite if every
+/// step length does).
+#[inline(always)]
+pub(crate) fn sweep_forward<S: Shape>(
+    sh: S,
+    w: &mut StageWork,
+    next: Option<&mut StageWork>,
+    s: &StageData,
+) -> f64 {
+    let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
+    let (nu, nv) = (u.n(), v.n());
+    let dv = &mut w.dv[..nv];
+    if nu > 0 {
+        let (du, dx) = dv.split_at_mut(nu);
+        copy(u, &w.yv, du);
+        gemv_n(u, x, 1.0, &w.y, dx, du, true);
+        for d in du.iter_mut() {
+            *d = -*d;
+        }
+        solve_lower_transposed(u, &w.l, du);
+    }
+    if let Some(next) = next {
+        let nnu = next.nu;
+        let dx1 = &mut next.dv[nnu..nnu + n1.n()];
+        let rb = &w.rb[..n1.n()];
+        for i in 0..n1.n() {
+            dx1[i] = -rb[i];
+        }
+        gemv_n(n1, x, 1.0, &s.a, &dv[nu..], dx1, true);
+        gemv_n(n1, u, 1.0, &s.b, &dv[..nu], dx1, true);
+        let dpi = &mut next.dpi[..n1.n()];
+        copy(n1, &next.pv, dpi);
+        gemv_n(n1, n1, 1.0, &next.p, dx1, dpi, true);
+    }
+    gemv_n(Dynamic(w.ng), v, 1.0, &s.d, dv, &mut w.cv, false);
+    let ni = w.rows.ni;
+    let (dt, dlam) = (&mut w.dt[..ni], &mut w.dlam[..ni]);
+    w.rows.times(dv, &w.cv, dt);
+    let mut alpha = f64::INFINITY;
+    for r in 0..ni {
+        dt[r] += w.rd[r];
+        dlam[r] = -(w.rm[r] + w.lam[r] * dt[r]) * w.tinv[r];
+        if dt[r] < 0.0 {
+            alpha = alpha.min(-w.t[r] / dt[r]);
+        }
+        if dlam[r] < 0.0 {
+            alpha = alpha.min(-w.lam[r] / dlam[r]);
+        }
+    }
+    alpha
+}
