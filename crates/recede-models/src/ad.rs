@@ -5,10 +5,174 @@
 //! `Σ_k w_k ∇²F_k` (the piece a Lagrangian Hessian needs) from an
 //! [`AdWorkspace`], which owns every buffer: after the first call for a
 //! given size, evaluations allocate nothing.
+//!
+//! For up to [`MAX_VECTOR_INPUTS`] inputs, the Jacobian takes one sweep
+//! with all directions carried at once (`num-dual`'s `DualSVec64`) and the
+//! weighted Hessian one sweep of second-order vector duals
+//! (`Dual2SVec64`): the function's own work — its `sin`, `cos`, `atan` —
+//! is done once, not once per direction or pair of directions. Wider
+//! functions take the scalar sweeps (`n_in` for the Jacobian,
+//! `n_in (n_in + 1) / 2` hyper-dual ones for the Hessian).
 
 use crate::dynamics::Dynamics;
 use crate::integrate::rk4::{rk4_scratch_len, rk4_steps};
 use crate::scalar::{Dual64, HyperDual64, Scalar};
+use num_dual::{Dual2SVec64, DualSVec64};
+
+/// Functions with at most this many inputs are differentiated by vector
+/// duals, all directions in one sweep.
+pub const MAX_VECTOR_INPUTS: usize = 8;
+
+/// Input, output and scratch buffers of one scalar type.
+#[derive(Debug, Clone)]
+struct Buffers<T> {
+    z: Vec<T>,
+    out: Vec<T>,
+    scr: Vec<T>,
+}
+
+impl<T> Default for Buffers<T> {
+    fn default() -> Self {
+        Self {
+            z: Vec::new(),
+            out: Vec::new(),
+            scr: Vec::new(),
+        }
+    }
+}
+
+impl<T: Scalar> Buffers<T> {
+    fn fit<F: AdFunction>(&mut self, f: &F) {
+        fit(&mut self.z, f.n_in());
+        fit(&mut self.out, f.n_out());
+        fit(&mut self.scr, f.scratch_len());
+    }
+}
+
+/// Declares [`VectorBuffers`] with one pair of buffers (first and second
+/// order) per input count, and the dispatch on the input count.
+macro_rules! vector_buffers {
+    ($(($n:literal, $d:ident, $h:ident)),* $(,)?) => {
+        /// Buffers of vector duals, one set per input count.
+        #[derive(Debug, Clone, Default)]
+        struct VectorBuffers {
+            $($d: Buffers<DualSVec64<$n>>, $h: Buffers<Dual2SVec64<$n>>,)*
+        }
+
+        impl VectorBuffers {
+            /// Sizes the buffers `F` needs.
+            fn fit<F: AdFunction>(&mut self, f: &F) {
+                match f.n_in() {
+                    $($n => {
+                        self.$d.fit(f);
+                        self.$h.fit(f);
+                    })*
+                    _ => {}
+                }
+            }
+
+            /// `out = F(z)` and the Jacobian in one sweep; `false` when
+            /// `F` has too many inputs.
+            fn jacobian<F: AdFunction>(
+                &mut self,
+                f: &F,
+                z: &[f64],
+                out: &mut [f64],
+                jac: &mut [f64],
+            ) -> bool {
+                match f.n_in() {
+                    $($n => jacobian_sweep::<$n, F>(&mut self.$d, f, z, out, jac),)*
+                    _ => return false,
+                }
+                true
+            }
+
+            /// The weighted Hessian in one sweep; `false` when `F` has too
+            /// many inputs.
+            fn weighted_hessian<F: AdFunction>(
+                &mut self,
+                f: &F,
+                z: &[f64],
+                w: &[f64],
+                hess: &mut [f64],
+            ) -> bool {
+                match f.n_in() {
+                    $($n => hessian_sweep::<$n, F>(&mut self.$h, f, z, w, hess),)*
+                    _ => return false,
+                }
+                true
+            }
+        }
+    };
+}
+
+vector_buffers!(
+    (1, d1, h1),
+    (2, d2, h2),
+    (3, d3, h3),
+    (4, d4, h4),
+    (5, d5, h5),
+    (6, d6, h6),
+    (7, d7, h7),
+    (8, d8, h8),
+);
+
+/// One forward sweep of `N`-vector duals: `out = F(z)`, `jac = ∂F/∂z`
+/// (row-major `n_out × N`).
+fn jacobian_sweep<const N: usize, F: AdFunction>(
+    b: &mut Buffers<DualSVec64<N>>,
+    f: &F,
+    z: &[f64],
+    out: &mut [f64],
+    jac: &mut [f64],
+) {
+    b.fit(f);
+    for (j, (zd, &zv)) in b.z.iter_mut().zip(z).enumerate() {
+        *zd = DualSVec64::from_re(zv).derivative(j);
+    }
+    f.eval(&b.z, &mut b.out, &mut b.scr);
+    for (i, (o, d)) in out.iter_mut().zip(&b.out).enumerate() {
+        *o = d.re;
+        let row = &mut jac[i * N..(i + 1) * N];
+        match &d.eps.0 {
+            Some(eps) => {
+                for (j, r) in row.iter_mut().enumerate() {
+                    *r = eps[j];
+                }
+            }
+            None => row.fill(0.0),
+        }
+    }
+}
+
+/// One forward sweep of second-order `N`-vector duals: the lower triangle
+/// of `Σ_k w_k ∇²F_k(z)`, packed row by row.
+fn hessian_sweep<const N: usize, F: AdFunction>(
+    b: &mut Buffers<Dual2SVec64<N>>,
+    f: &F,
+    z: &[f64],
+    w: &[f64],
+    hess: &mut [f64],
+) {
+    b.fit(f);
+    for (j, (zh, &zv)) in b.z.iter_mut().zip(z).enumerate() {
+        *zh = Dual2SVec64::from_re(zv).derivative(j);
+    }
+    f.eval(&b.z, &mut b.out, &mut b.scr);
+    hess[..N * (N + 1) / 2].fill(0.0);
+    for (o, &wk) in b.out.iter().zip(w) {
+        if wk == 0.0 {
+            continue;
+        }
+        if let Some(h) = &o.v2.0 {
+            for i in 0..N {
+                for j in 0..=i {
+                    hess[i * (i + 1) / 2 + j] += wk * h[(i, j)];
+                }
+            }
+        }
+    }
+}
 
 /// A vector function `F: R^n_in → R^n_out`, generic over the scalar.
 pub trait AdFunction {
@@ -37,6 +201,7 @@ pub struct AdWorkspace {
     z_h: Vec<HyperDual64>,
     out_h: Vec<HyperDual64>,
     scr_h: Vec<HyperDual64>,
+    vector: VectorBuffers,
 }
 
 fn fit<T: Scalar>(v: &mut Vec<T>, n: usize) {
@@ -64,6 +229,7 @@ impl AdWorkspace {
         fit(&mut self.z_h, n);
         fit(&mut self.out_h, m);
         fit(&mut self.scr_h, s);
+        self.vector.fit(f);
     }
 
     /// `out = F(z)`.
@@ -72,8 +238,9 @@ impl AdWorkspace {
         f.eval(z, out, &mut self.scr_f);
     }
 
-    /// `out = F(z)` and `jac = ∂F/∂z`, row-major `n_out × n_in`, by `n_in`
-    /// forward sweeps.
+    /// `out = F(z)` and `jac = ∂F/∂z`, row-major `n_out × n_in`: one sweep
+    /// of vector duals for up to [`MAX_VECTOR_INPUTS`] inputs, else `n_in`
+    /// forward sweeps ([`AdWorkspace::jacobian_by_sweeps`]).
     ///
     /// ```
     /// use recede_models::ad::{AdWorkspace, DynamicsFn};
@@ -87,6 +254,20 @@ impl AdWorkspace {
     /// assert_eq!(jac[5 + 2], 2.0); // ∂ẏ/∂θ = (u1 + u2) cos θ
     /// ```
     pub fn jacobian<F: AdFunction>(&mut self, f: &F, z: &[f64], out: &mut [f64], jac: &mut [f64]) {
+        if !self.vector.jacobian(f, z, out, jac) {
+            self.jacobian_by_sweeps(f, z, out, jac);
+        }
+    }
+
+    /// [`AdWorkspace::jacobian`] by `n_in` forward sweeps of scalar duals,
+    /// one direction each (any input count).
+    pub fn jacobian_by_sweeps<F: AdFunction>(
+        &mut self,
+        f: &F,
+        z: &[f64],
+        out: &mut [f64],
+        jac: &mut [f64],
+    ) {
         self.fit(f);
         let n = f.n_in();
         for (zd, &zv) in self.z_d.iter_mut().zip(z) {
@@ -126,9 +307,24 @@ impl AdWorkspace {
     }
 
     /// The lower triangle of `Σ_k w_k ∇²F_k(z)`, packed row by row:
-    /// entry `(i, j)`, `j <= i`, at `i (i + 1) / 2 + j`. Uses
-    /// `n_in (n_in + 1) / 2` hyper-dual sweeps.
+    /// entry `(i, j)`, `j <= i`, at `i (i + 1) / 2 + j`: one sweep of
+    /// second-order vector duals for up to [`MAX_VECTOR_INPUTS`] inputs,
+    /// else [`AdWorkspace::weighted_hessian_by_sweeps`].
     pub fn weighted_hessian<F: AdFunction>(
+        &mut self,
+        f: &F,
+        z: &[f64],
+        w: &[f64],
+        hess: &mut [f64],
+    ) {
+        if !self.vector.weighted_hessian(f, z, w, hess) {
+            self.weighted_hessian_by_sweeps(f, z, w, hess);
+        }
+    }
+
+    /// [`AdWorkspace::weighted_hessian`] by `n_in (n_in + 1) / 2`
+    /// hyper-dual sweeps, one pair of directions each (any input count).
+    pub fn weighted_hessian_by_sweeps<F: AdFunction>(
         &mut self,
         f: &F,
         z: &[f64],

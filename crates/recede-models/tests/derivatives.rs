@@ -64,6 +64,66 @@ fn assert_derivatives<F: AdFunction>(f: &F, z: &[f64], w: &[f64]) {
             );
         }
     }
+    assert_sweeps_agree(&mut ws, f, z, w, &jac, &hess);
+}
+
+/// The scalar sweeps (one direction, or one pair of directions, at a
+/// time) give the vector sweeps' Jacobian and Hessian to round-off.
+fn assert_sweeps_agree<F: AdFunction>(
+    ws: &mut AdWorkspace,
+    f: &F,
+    z: &[f64],
+    w: &[f64],
+    jac: &[f64],
+    hess: &[f64],
+) {
+    let (n, m) = (f.n_in(), f.n_out());
+    let mut val = vec![0.0; m];
+    let mut jac_s = vec![0.0; m * n];
+    ws.jacobian_by_sweeps(f, z, &mut val, &mut jac_s);
+    let mut hess_s = vec![0.0; n * (n + 1) / 2];
+    ws.weighted_hessian_by_sweeps(f, z, w, &mut hess_s);
+    for (what, a, b) in [
+        ("Jacobian", jac, &jac_s[..]),
+        ("Hessian", hess, &hess_s[..]),
+    ] {
+        for (k, (p, q)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (p - q).abs() <= 1e-12 * (1.0 + q.abs()),
+                "{what}[{k}]: vector sweep {p} vs scalar sweeps {q} at {z:?}"
+            );
+        }
+    }
+}
+
+/// `z ↦ (Σ_i sin(z_i) z_{i+1}, Π_i (1 + z_i²/10))` on ten inputs: wider
+/// than the vector sweeps, so the scalar ones serve it.
+struct Wide;
+
+impl AdFunction for Wide {
+    fn n_in(&self) -> usize {
+        10
+    }
+    fn n_out(&self) -> usize {
+        2
+    }
+    fn eval<S: Scalar>(&self, z: &[S], out: &mut [S], _scratch: &mut [S]) {
+        let mut sum = S::cst(0.0);
+        let mut product = S::cst(1.0);
+        for i in 0..10 {
+            sum += z[i].sin() * z[(i + 1) % 10];
+            product *= S::cst(1.0) + z[i] * z[i] * 0.1;
+        }
+        out[0] = sum;
+        out[1] = product;
+    }
+}
+
+#[test]
+fn a_function_wider_than_the_vector_sweeps_has_exact_derivatives() {
+    let z: Vec<f64> = (0..10).map(|i| 0.3 * i as f64 - 1.2).collect();
+    assert!(Wide.n_in() > recede_models::ad::MAX_VECTOR_INPUTS);
+    assert_derivatives(&Wide, &z, &[0.7, -1.3]);
 }
 
 /// A point `(x, u)` with `x` in `[-3, 3]^nx` and `u` inside the input box.

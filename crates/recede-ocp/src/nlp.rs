@@ -57,37 +57,38 @@ impl RowAlloc {
     }
 }
 
-/// Gathers `e`'s inputs and evaluates its values into `buf.out`.
-fn element_value<D: Design>(
-    f: &ElementFn<'_, D>,
-    e: &Element,
-    ws: &mut AdWorkspace,
-    buf: &mut Buffers,
-    z: &[f64],
-) {
-    gather(buf, e, z, f.x0);
-    let (n_in, n_out) = (f.n_in(), f.n_out());
-    ws.value(f, &buf.zin[..n_in], &mut buf.out[..n_out]);
+/// Every element's outputs (and Jacobians) at the last point evaluated:
+/// the objective and the constraints at one point evaluate each element
+/// once, and so do the gradient and the Jacobian.
+#[derive(Debug, Clone, Default)]
+struct PointCache {
+    /// The point.
+    z: Vec<f64>,
+    /// `out` holds every element's values at `z`.
+    values: bool,
+    /// `jac` holds every element's Jacobian at `z` (and `out` its values).
+    jacobians: bool,
+    /// The elements' outputs, one after another.
+    out: Vec<f64>,
+    /// The elements' Jacobians (row-major `n_out × n_in`), one after another.
+    jac: Vec<f64>,
+    /// Per element: where its outputs start.
+    out_at: Vec<usize>,
+    /// Per element: where its Jacobian starts.
+    jac_at: Vec<usize>,
+    /// Per element: its input count.
+    n_in: Vec<usize>,
 }
 
-/// Gathers `e`'s inputs and evaluates its values and Jacobian (row-major
-/// `n_out × n_in` in `buf.jac`); returns `n_in`.
-fn element_jacobian<D: Design>(
-    f: &ElementFn<'_, D>,
-    e: &Element,
-    ws: &mut AdWorkspace,
-    buf: &mut Buffers,
-    z: &[f64],
-) -> usize {
-    gather(buf, e, z, f.x0);
-    let (n_in, n_out) = (f.n_in(), f.n_out());
-    ws.jacobian(
-        f,
-        &buf.zin[..n_in],
-        &mut buf.out[..n_out],
-        &mut buf.jac[..n_in * n_out],
-    );
-    n_in
+impl PointCache {
+    fn holds(&self, z: &[f64], jacobians: bool) -> bool {
+        (self.jacobians || (self.values && !jacobians)) && self.z == z
+    }
+
+    fn invalidate(&mut self) {
+        self.values = false;
+        self.jacobians = false;
+    }
 }
 
 /// Copies `e`'s inputs from `z` (variables) and `x0` (constants).
@@ -165,8 +166,6 @@ impl Element {
 #[derive(Debug, Clone, Default)]
 struct Buffers {
     zin: Vec<f64>,
-    out: Vec<f64>,
-    jac: Vec<f64>,
     hess: Vec<f64>,
     weights: Vec<f64>,
 }
@@ -228,6 +227,7 @@ pub struct OcpNlp<'a, D> {
     guess: Vec<f64>,
     workspaces: [AdWorkspace; KINDS],
     buf: Buffers,
+    cache: PointCache,
 }
 
 impl<'a, D: Design> OcpNlp<'a, D> {
@@ -428,6 +428,7 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             guess: vec![0.0; n],
             workspaces: Default::default(),
             buf: Buffers::default(),
+            cache: PointCache::default(),
         };
         nlp.size_buffers();
         nlp.guess = nlp.default_guess()?;
@@ -495,11 +496,55 @@ impl<'a, D: Design> OcpNlp<'a, D> {
         self.workspaces = ws;
         self.buf = Buffers {
             zin: vec![0.0; n_in],
-            out: vec![0.0; n_out],
-            jac: vec![0.0; n_in * n_out],
             hess: vec![0.0; n_in * (n_in + 1) / 2],
             weights: vec![0.0; n_out],
         };
+        let mut cache = PointCache {
+            z: vec![0.0; self.dims.n],
+            ..PointCache::default()
+        };
+        let (mut out_len, mut jac_len) = (0, 0);
+        for e in &self.elements {
+            let f = element_fn!(self, e);
+            cache.out_at.push(out_len);
+            cache.jac_at.push(jac_len);
+            cache.n_in.push(f.n_in());
+            out_len += f.n_out();
+            jac_len += f.n_out() * f.n_in();
+        }
+        cache.out = vec![0.0; out_len];
+        cache.jac = vec![0.0; jac_len];
+        self.cache = cache;
+    }
+
+    /// Every element's values at `z` into the cache (nothing to do when it
+    /// holds them); with `jacobians`, their Jacobians too.
+    fn evaluate_elements(&mut self, z: &[f64], jacobians: bool) {
+        if self.cache.holds(z, jacobians) {
+            return;
+        }
+        let c = &mut self.cache;
+        for (i, e) in self.elements.iter().enumerate() {
+            let f = element_fn!(self, e);
+            gather(&mut self.buf, e, z, &self.x0);
+            let (n_in, n_out) = (f.n_in(), f.n_out());
+            let (o, j) = (c.out_at[i], c.jac_at[i]);
+            let ws = &mut self.workspaces[e.kind as usize];
+            let zin = &self.buf.zin[..n_in];
+            if jacobians {
+                ws.jacobian(
+                    &f,
+                    zin,
+                    &mut c.out[o..o + n_out],
+                    &mut c.jac[j..j + n_in * n_out],
+                );
+            } else {
+                ws.value(&f, zin, &mut c.out[o..o + n_out]);
+            }
+        }
+        c.z.copy_from_slice(z);
+        c.values = true;
+        c.jacobians = jacobians;
     }
 
     /// Re-targets the NLP to a new measured state (structure unchanged).
@@ -508,6 +553,7 @@ impl<'a, D: Design> OcpNlp<'a, D> {
         check_vector("initial time", &[t0], 1)?;
         self.x0.copy_from_slice(x0);
         self.t0 = t0;
+        self.cache.invalidate();
         Ok(())
     }
 
@@ -805,13 +851,16 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
 
     fn objective(&mut self, z: &[f64]) -> Result<f64, EvalError> {
         EvalError::check_len("z", z.len(), self.dims.n)?;
+        self.evaluate_elements(z, false);
+        let c = &self.cache;
         let mut f = 0.0;
-        for e in self.elements.iter().filter(|e| e.has_objective()) {
-            let ws = &mut self.workspaces[e.kind as usize];
-            element_value(&element_fn!(self, e), e, ws, &mut self.buf, z);
+        for (i, e) in self.elements.iter().enumerate() {
+            if !e.has_objective() {
+                continue;
+            }
             for (o, t) in e.outputs.iter().enumerate() {
                 if *t == Target::Objective {
-                    f += self.buf.out[o];
+                    f += c.out[c.out_at[i] + o];
                 }
             }
         }
@@ -830,11 +879,12 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
         EvalError::check_len("z", z.len(), self.dims.n)?;
         EvalError::check_len("gradient", grad.len(), self.dims.n)?;
         grad.fill(0.0);
-        for e in self.elements.iter().filter(|e| e.has_objective()) {
-            let ws = &mut self.workspaces[e.kind as usize];
-            let n_in = element_jacobian(&element_fn!(self, e), e, ws, &mut self.buf, z);
+        self.evaluate_elements(z, true);
+        let c = &self.cache;
+        for (k, e) in self.elements.iter().enumerate() {
+            let (at, n_in) = (c.jac_at[k], c.n_in[k]);
             for &(o, i, v) in &e.grad_map {
-                grad[v] += self.buf.jac[o * n_in + i];
+                grad[v] += c.jac[at + o * n_in + i];
             }
         }
         EvalError::check("gradient", grad)
@@ -843,12 +893,15 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
     fn constraints(&mut self, z: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
         EvalError::check_len("z", z.len(), self.dims.n)?;
         EvalError::check_len("constraints", g.len(), self.dims.m)?;
-        for e in self.elements.iter().filter(|e| e.has_rows()) {
-            let ws = &mut self.workspaces[e.kind as usize];
-            element_value(&element_fn!(self, e), e, ws, &mut self.buf, z);
+        self.evaluate_elements(z, false);
+        let cache = &self.cache;
+        for (k, e) in self.elements.iter().enumerate() {
+            if !e.has_rows() {
+                continue;
+            }
             for (o, t) in e.outputs.iter().enumerate() {
                 if let Target::Row(r) = *t {
-                    g[r] = self.buf.out[o];
+                    g[r] = cache.out[cache.out_at[k] + o];
                 }
             }
             for &(o, inp, coeff) in &e.linear {
@@ -868,11 +921,15 @@ impl<D: Design> Nlp for OcpNlp<'_, D> {
         EvalError::check_len("z", z.len(), self.dims.n)?;
         EvalError::check_len("jacobian", values.len(), self.dims.nnz_jacobian)?;
         values.fill(0.0);
-        for e in self.elements.iter().filter(|e| e.has_rows()) {
-            let ws = &mut self.workspaces[e.kind as usize];
-            let n_in = element_jacobian(&element_fn!(self, e), e, ws, &mut self.buf, z);
+        self.evaluate_elements(z, true);
+        let c = &self.cache;
+        for (k, e) in self.elements.iter().enumerate() {
+            if !e.has_rows() {
+                continue;
+            }
+            let (at, n_in) = (c.jac_at[k], c.n_in[k]);
             for &(o, i, pos) in &e.jac_map {
-                values[pos] += self.buf.jac[o * n_in + i];
+                values[pos] += c.jac[at + o * n_in + i];
             }
             for &(pos, coeff) in &e.lin_jac {
                 values[pos] += coeff;

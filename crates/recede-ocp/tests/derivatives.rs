@@ -224,3 +224,53 @@ fn nonzero_counts_grow_linearly_with_n_for_sparse_transcriptions() {
     let m = recede_models::CarLike::unit();
     assert_eq!(m.nu(), 2);
 }
+
+/// Everything one NLP object returns: f, g, ∇f and the Jacobian at `z`.
+fn evaluations(nlp: &mut dyn Nlp, z: &[f64]) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
+    let dims = nlp.dims();
+    let (mut g, mut grad, mut jac) = (
+        vec![0.0; dims.m],
+        vec![0.0; dims.n],
+        vec![0.0; dims.nnz_jacobian],
+    );
+    let f = nlp.objective(z).unwrap();
+    nlp.constraints(z, &mut g).unwrap();
+    nlp.gradient(z, &mut grad).unwrap();
+    nlp.jacobian_values(z, &mut jac).unwrap();
+    (f, g, grad, jac)
+}
+
+/// One NLP evaluated in every order, at points it has seen and points it
+/// has not, and after a new measured state, answers as a fresh NLP at
+/// each point does: what it keeps of the last point never goes stale.
+#[test]
+fn evaluations_at_a_point_do_not_depend_on_what_came_before() {
+    let ocp = paper::unicycle(10).unwrap();
+    let mut rng = StdRng::seed_from_u64(7);
+    for t in TRANSCRIPTIONS {
+        let x0 = [1.0, 1.0, 0.0];
+        let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
+        let (z1, _) = random_point(&nlp, &mut rng);
+        let (z2, _) = random_point(&nlp, &mut rng);
+        let fresh = |x0: &[f64], z: &[f64]| {
+            let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, x0).unwrap();
+            evaluations(&mut nlp, z)
+        };
+        let (e1, e2) = (fresh(&x0, &z1), fresh(&x0, &z2));
+        // Values first, then derivatives; derivatives first, then values.
+        assert_eq!(evaluations(&mut nlp, &z1), e1, "{t:?}");
+        assert_eq!(evaluations(&mut nlp, &z2), e2, "{t:?}");
+        let dims = nlp.dims();
+        let mut jac = vec![0.0; dims.nnz_jacobian];
+        nlp.jacobian_values(&z1, &mut jac).unwrap();
+        assert_eq!(nlp.objective(&z1).unwrap(), e1.0, "{t:?}");
+        assert_eq!(nlp.objective(&z2).unwrap(), e2.0, "{t:?}");
+        assert_eq!(evaluations(&mut nlp, &z1), e1, "{t:?}");
+        // A new measured state at the same point.
+        let x0b = [0.5, -0.2, 1.0];
+        nlp.set_initial_state(0.0, &x0b).unwrap();
+        let moved = fresh(&x0b, &z1);
+        assert_eq!(evaluations(&mut nlp, &z1), moved, "{t:?}");
+        assert_ne!(moved, e1, "{t:?}: the state must matter to the test");
+    }
+}
