@@ -18,8 +18,8 @@ use std::time::Instant;
 use argmin::core::{Executor, State, TerminationReason};
 use recede_nlp::kkt::{KktPoint, Residuals};
 use recede_nlp::{
-    CommonSettings, Nlp, NlpProblemData, Solution, SolveError, SolveLimits, Solver, SolverStats,
-    Status, WarmStart,
+    CommonSettings, Nlp, NlpProblemData, ProblemDataCache, Solution, SolveError, SolveLimits,
+    Solver, SolverStats, Status, WarmStart,
 };
 
 use crate::box_lbfgs::{BoxLbfgs, InnerStop};
@@ -95,6 +95,8 @@ pub struct OuterIteration {
 pub struct AugLagSolver {
     settings: AugLagSettings,
     history: Vec<OuterIteration>,
+    /// The NLP's static data, kept between solves.
+    data: ProblemDataCache,
 }
 
 impl AugLagSolver {
@@ -104,6 +106,7 @@ impl AugLagSolver {
         Ok(Self {
             settings,
             history: Vec::new(),
+            data: ProblemDataCache::default(),
         })
     }
 
@@ -392,6 +395,7 @@ impl Solver for AugLagSolver {
         Some(Box::new(Self {
             settings: self.settings.clone(),
             history: Vec::new(),
+            data: ProblemDataCache::default(),
         }))
     }
 
@@ -403,7 +407,7 @@ impl Solver for AugLagSolver {
     ) -> Result<Solution, SolveError> {
         let start = Instant::now();
         self.settings.validate()?;
-        let data = NlpProblemData::read(nlp)?;
+        let data = self.data.refresh(nlp)?;
         if let Some(ws) = warm_start {
             ws.validate(data.dims)?;
         }
@@ -421,8 +425,8 @@ impl Solver for AugLagSolver {
         };
         let mut run = Run {
             s: &self.settings,
-            data: &data,
-            al: AugmentedLagrangian::new(nlp, &data),
+            data,
+            al: AugmentedLagrangian::new(nlp, data),
             inner: None,
             history: &mut self.history,
             deadline: limits.deadline(&self.settings.common, start),

@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use recede_nlp::{
-    CommonSettings, Nlp, NlpDims, NlpError, NlpProblemData, Solution, SolveError, SolveLimits,
-    Solver, SolverStats, StageError, StageStructure, Status, WarmStart,
+    CommonSettings, Nlp, NlpDims, NlpError, NlpProblemData, ProblemDataCache, Solution, SolveError,
+    SolveLimits, Solver, SolverStats, StageError, StageStructure, Status, WarmStart,
 };
 
 use recede_nlp::guard::{CallbackPanic, Guard, Guarded};
@@ -40,6 +40,8 @@ pub struct SqpSolver {
     observer: Option<Box<dyn SqpObserver>>,
     history: Vec<IterationStats>,
     work: Option<Workspace>,
+    /// The NLP's static data, kept between solves.
+    data: ProblemDataCache,
 }
 
 impl SqpSolver {
@@ -83,20 +85,38 @@ struct StructureKey {
     bound_kinds: Vec<u8>,
 }
 
+/// Whether a bound pair is an equality, or which of its sides are finite.
+fn bound_kind(l: f64, u: f64) -> u8 {
+    if l == u {
+        4
+    } else {
+        u8::from(l.is_finite()) | (u8::from(u.is_finite()) << 1)
+    }
+}
+
 impl StructureKey {
+    /// Whether `d` has this layout (compared in place, nothing allocated).
+    fn matches(&self, d: &NlpProblemData) -> bool {
+        self.dims == d.dims
+            && self.jacobian.0 == d.jac_rows
+            && self.jacobian.1 == d.jac_cols
+            && self.hessian.0 == d.hess_rows
+            && self.hessian.1 == d.hess_cols
+            && self.bound_kinds.len() == d.gl.len() + d.zl.len()
+            && d.gl
+                .iter()
+                .zip(&d.gu)
+                .chain(d.zl.iter().zip(&d.zu))
+                .zip(&self.bound_kinds)
+                .all(|((&l, &u), &k)| bound_kind(l, u) == k)
+    }
+
     fn of(d: &NlpProblemData) -> Self {
-        let kind = |l: f64, u: f64| {
-            if l == u {
-                4
-            } else {
-                u8::from(l.is_finite()) | (u8::from(u.is_finite()) << 1)
-            }
-        };
         let bound_kinds =
             d.gl.iter()
                 .zip(&d.gu)
                 .chain(d.zl.iter().zip(&d.zu))
-                .map(|(&l, &u)| kind(l, u))
+                .map(|(&l, &u)| bound_kind(l, u))
                 .collect();
         Self {
             dims: d.dims,
@@ -976,6 +996,7 @@ impl Solver for SqpSolver {
             observer: None,
             history: Vec::new(),
             work: None,
+            data: ProblemDataCache::default(),
         }))
     }
 
@@ -987,21 +1008,21 @@ impl Solver for SqpSolver {
     ) -> Result<Solution, SolveError> {
         let start = Instant::now();
         self.settings.validate()?;
-        let data = NlpProblemData::read(nlp)?;
+        let data = self.data.refresh(nlp)?;
         if let Some(ws) = warm_start {
             ws.validate(data.dims)?;
         }
-        let key = StructureKey::of(&data);
         let choice = self.settings.qp_solver;
         let wants_stages = choice != QpSolverChoice::Clarabel;
         if self
             .work
             .as_ref()
-            .is_none_or(|w| w.key != key || w.choice != choice)
+            .is_none_or(|w| !w.key.matches(data) || w.choice != choice)
         {
             self.work = None;
+            let key = StructureKey::of(data);
             let stages = if wants_stages { nlp.stages() } else { None };
-            self.work = Some(Workspace::new(&data, key, &self.settings, stages.as_ref())?);
+            self.work = Some(Workspace::new(data, key, &self.settings, stages.as_ref())?);
         }
         let Some(work) = self.work.as_mut() else {
             return Err(SolveError::Backend {
@@ -1020,7 +1041,7 @@ impl Solver for SqpSolver {
         work.hessian.reset();
         let mut run = Run {
             s: &self.settings,
-            data: &data,
+            data,
             w: work,
             nlp: Guarded::new(nlp),
             history: &mut self.history,
@@ -1077,4 +1098,29 @@ impl Solver for SqpSolver {
 
 fn work_vectors(w: &Option<Workspace>) -> Option<&Vectors> {
     w.as_ref().map(|w| &w.v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use recede_nlp::examples::Hs071;
+
+    #[test]
+    fn a_structure_key_matches_its_own_data_and_no_other_layout() {
+        let d = NlpProblemData::read(&Hs071::new()).expect("valid");
+        let key = StructureKey::of(&d);
+        assert!(key.matches(&d));
+        let mut bounds = d.clone();
+        bounds.zu[0] = f64::INFINITY; // a finite bound made infinite
+        assert!(!key.matches(&bounds));
+        let mut equality = d.clone();
+        equality.gu[0] = equality.gl[0]; // the inequality made an equality
+        assert!(!key.matches(&equality));
+        let mut moved = d.clone();
+        moved.zl[0] -= 0.5; // the same kinds of bounds elsewhere
+        assert!(key.matches(&moved));
+        let mut structure = d;
+        structure.hess_rows[0] += 1;
+        assert!(!key.matches(&structure));
+    }
 }

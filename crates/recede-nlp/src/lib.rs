@@ -31,7 +31,7 @@ mod stages;
 
 pub use check::{CheckOptions, DerivativeReport, EntryError, check_derivatives};
 pub use error::{EvalError, NlpError, SolveError};
-pub use problem::{Nlp, NlpDims, NlpProblemData, validate};
+pub use problem::{Nlp, NlpDims, NlpProblemData, ProblemDataCache, validate};
 pub use solver::{
     CommonSettings, Counted, EvalCounts, Solution, SolveLimits, Solver, SolverStats, Status,
     WarmStart,

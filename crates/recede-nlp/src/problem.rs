@@ -148,23 +148,35 @@ impl NlpProblemData {
             hess_rows: vec![0; dims.nnz_hessian],
             hess_cols: vec![0; dims.nnz_hessian],
         };
-        nlp.variable_bounds(&mut d.zl, &mut d.zu);
-        nlp.constraint_bounds(&mut d.gl, &mut d.gu);
-        nlp.initial_point(&mut d.z0);
+        d.read_values(nlp)?;
         nlp.jacobian_structure(&mut d.jac_rows, &mut d.jac_cols);
         nlp.hessian_structure(&mut d.hess_rows, &mut d.hess_cols);
-        check_bounds("variable bounds", &d.zl, &d.zu)?;
-        check_bounds("constraint bounds", &d.gl, &d.gu)?;
-        if let Some(index) = d.z0.iter().position(|v| !v.is_finite()) {
+        d.check_structure()?;
+        Ok(d)
+    }
+
+    /// Reads the bounds and the starting point into the buffers held (of
+    /// the right sizes) and checks them.
+    fn read_values(&mut self, nlp: &dyn Nlp) -> Result<(), NlpError> {
+        nlp.variable_bounds(&mut self.zl, &mut self.zu);
+        nlp.constraint_bounds(&mut self.gl, &mut self.gu);
+        nlp.initial_point(&mut self.z0);
+        check_bounds("variable bounds", &self.zl, &self.zu)?;
+        check_bounds("constraint bounds", &self.gl, &self.gu)?;
+        if let Some(index) = self.z0.iter().position(|v| !v.is_finite()) {
             return Err(NlpError::NonFinite {
                 what: "initial point",
                 index,
-                value: d.z0[index],
+                value: self.z0[index],
             });
         }
-        check_structure("Jacobian", &d.jac_rows, &d.jac_cols, m, n, false)?;
-        check_structure("Hessian", &d.hess_rows, &d.hess_cols, n, n, true)?;
-        Ok(d)
+        Ok(())
+    }
+
+    fn check_structure(&self) -> Result<(), NlpError> {
+        let (n, m) = (self.dims.n, self.dims.m);
+        check_structure("Jacobian", &self.jac_rows, &self.jac_cols, m, n, false)?;
+        check_structure("Hessian", &self.hess_rows, &self.hess_cols, n, n, true)
     }
 
     /// Largest violation of the bounds and constraints at `z` with
@@ -180,6 +192,66 @@ impl NlpProblemData {
             .zip(self.gl.iter().zip(&self.gu))
             .map(|(&v, (&l, &u))| over(v, l, u));
         zv.chain(gv).fold(0.0, f64::max)
+    }
+}
+
+/// An NLP's static data kept from one solve to the next:
+/// [`ProblemDataCache::refresh`] reads it again into the same buffers with
+/// the checks of [`NlpProblemData::read`], but checks the sparsity
+/// structure (a hash of every entry) only when it differs from the one
+/// held. A backend solving the same NLP from new states pays for copying
+/// the bounds, not for validating the structure or allocating.
+///
+/// ```
+/// use recede_nlp::{ProblemDataCache, examples::Hs071};
+/// let mut cache = ProblemDataCache::default();
+/// let nlp = Hs071::new();
+/// assert_eq!(cache.refresh(&nlp).unwrap().dims.n, 4);
+/// assert_eq!(cache.refresh(&nlp).unwrap().dims.n, 4); // the same buffers
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct ProblemDataCache {
+    data: NlpProblemData,
+    /// `data` was read and checked completely.
+    valid: bool,
+    jac_rows: Vec<usize>,
+    jac_cols: Vec<usize>,
+    hess_rows: Vec<usize>,
+    hess_cols: Vec<usize>,
+}
+
+impl ProblemDataCache {
+    /// `nlp`'s static data, read and checked (see the type's docs).
+    pub fn refresh(&mut self, nlp: &dyn Nlp) -> Result<&NlpProblemData, NlpError> {
+        let dims = nlp.dims();
+        if !self.valid || dims != self.data.dims {
+            self.valid = false;
+            self.data = NlpProblemData::read(nlp)?;
+            self.valid = true;
+            return Ok(&self.data);
+        }
+        self.valid = false;
+        self.data.read_values(nlp)?;
+        self.jac_rows.resize(dims.nnz_jacobian, 0);
+        self.jac_cols.resize(dims.nnz_jacobian, 0);
+        self.hess_rows.resize(dims.nnz_hessian, 0);
+        self.hess_cols.resize(dims.nnz_hessian, 0);
+        nlp.jacobian_structure(&mut self.jac_rows, &mut self.jac_cols);
+        nlp.hessian_structure(&mut self.hess_rows, &mut self.hess_cols);
+        let d = &mut self.data;
+        if self.jac_rows != d.jac_rows
+            || self.jac_cols != d.jac_cols
+            || self.hess_rows != d.hess_rows
+            || self.hess_cols != d.hess_cols
+        {
+            std::mem::swap(&mut self.jac_rows, &mut d.jac_rows);
+            std::mem::swap(&mut self.jac_cols, &mut d.jac_cols);
+            std::mem::swap(&mut self.hess_rows, &mut d.hess_rows);
+            std::mem::swap(&mut self.hess_cols, &mut d.hess_cols);
+            d.check_structure()?;
+        }
+        self.valid = true;
+        Ok(&self.data)
     }
 }
 

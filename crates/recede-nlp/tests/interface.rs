@@ -5,8 +5,8 @@
 
 use recede_nlp::examples::Hs071;
 use recede_nlp::{
-    CheckOptions, CommonSettings, EvalError, Nlp, NlpDims, NlpError, NlpProblemData, SolveError,
-    check_derivatives, validate,
+    CheckOptions, CommonSettings, EvalError, Nlp, NlpDims, NlpError, NlpProblemData,
+    ProblemDataCache, SolveError, check_derivatives, validate,
 };
 
 /// HS071 with changes planted: a wrong Jacobian value, a Hessian entry
@@ -201,6 +201,7 @@ fn malformed_problems_are_rejected() {
         assert!(!e.to_string().is_empty());
     }
     assert!(validate(&Hs071::new()).is_ok());
+    malformed_problems_are_rejected_by_a_cache_that_held_a_good_one();
     let e = check_derivatives(
         &mut Hs071::new(),
         &Z[..3],
@@ -268,4 +269,43 @@ fn hs071_optimum_is_consistent() {
         (g[0] - 25.0).abs() < 1e-5 && (g[1] - 40.0).abs() < 1e-5,
         "{g:?}"
     );
+}
+
+/// A cache refreshed with one problem after another reports each broken
+/// one as `validate` does (a changed structure of the same size is checked
+/// again), and holds exactly what `NlpProblemData::read` reads of the good
+/// ones.
+fn malformed_problems_are_rejected_by_a_cache_that_held_a_good_one() {
+    let mut cache = ProblemDataCache::default();
+    let good = Planted::default();
+    let read = NlpProblemData::read(&good).unwrap();
+    assert_eq!(cache.refresh(&good).unwrap(), &read);
+    let broken = [
+        Planted {
+            inverted_bound: true,
+            ..Default::default()
+        },
+        Planted {
+            upper_triangle: true,
+            ..Default::default()
+        },
+        Planted {
+            duplicate: true,
+            ..Default::default()
+        },
+        Planted {
+            nan_start: true,
+            ..Default::default()
+        },
+    ];
+    for p in &broken {
+        assert_eq!(
+            p.dims(),
+            good.dims(),
+            "same sizes: only the contents differ"
+        );
+        let e = cache.refresh(p).unwrap_err();
+        assert_eq!(e.to_string(), validate(p).unwrap_err().to_string());
+        assert_eq!(cache.refresh(&good).unwrap(), &read);
+    }
 }
