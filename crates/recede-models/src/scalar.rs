@@ -46,9 +46,21 @@ pub fn wrap_angle<S: Scalar>(a: S) -> S {
     atan2(s, c)
 }
 
-/// Wraps an `f64` angle to `(-π, π]`.
+/// Wraps an `f64` angle to `(-π, π]`: unchanged when it is there already,
+/// else shifted by the nearest multiple of 2π.
 pub fn wrap(a: f64) -> f64 {
-    a.sin().atan2(a.cos())
+    use std::f64::consts::{PI, TAU};
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let r = a - TAU * (a / TAU).round();
+    if r <= -PI {
+        r + TAU
+    } else if r > PI {
+        r - TAU
+    } else {
+        r
+    }
 }
 
 /// `sqrt(a² + ε²) − ε`: a smooth absolute value (exact when `eps == 0`).
@@ -103,5 +115,16 @@ mod tests {
             assert!((wrap(a) - 0.3).abs() < 1e-12);
         }
         assert!((wrap(std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-15);
+        assert_eq!(wrap(-std::f64::consts::PI), std::f64::consts::PI);
+        for i in -5000..=5000 {
+            let a = 0.01 * f64::from(i) + 1e-3;
+            let w = wrap(a);
+            assert!(
+                w > -std::f64::consts::PI && w <= std::f64::consts::PI,
+                "{a} -> {w}"
+            );
+            assert!((w - a.sin().atan2(a.cos())).abs() < 1e-12, "{a} -> {w}");
+        }
+        assert!(wrap(f64::NAN).is_nan() && wrap(f64::INFINITY).is_nan());
     }
 }
