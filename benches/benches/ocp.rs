@@ -1,4 +1,6 @@
-//! Derivative evaluation per transcription and its growth with N, one
+//! One stage's derivatives (the RK4 step map of the unicycle and of the
+//! car: Jacobian and weighted Hessian, by vector duals and by scalar
+//! sweeps), derivative evaluation per transcription and its growth with N, one
 //! unicycle OCP solve with Ipopt (multiple shooting, N = 10 to 200, cold
 //! and warm started), the backends side by side on the unicycle from
 //! (1, 1, 0), N = 20 (the augmented-Lagrangian one by shooting only: on
@@ -13,10 +15,54 @@ use recede_argmin::AugLagSolver;
 use recede_benches::EvalBuffers;
 use recede_clarabel::SqpSolver;
 use recede_ipopt::IpoptSolver;
+use recede_models::ad::{AdWorkspace, Rk4StepFn};
+use recede_models::{CarLike, Unicycle};
 use recede_nlp::{Solver, WarmStart};
 use recede_ocp::{OcpNlp, Transcription, paper};
 
 const X0: [f64; 3] = [1.0, 1.0, 0.0];
+
+/// The Jacobian and the weighted Hessian of one multiple-shooting stage
+/// (`x ↦` RK4 over `T/N` with 2 substeps, `z = (x, u)`), by one sweep of
+/// vector duals and by the scalar sweeps.
+fn stage_derivatives(c: &mut Criterion) {
+    let mut group = c.benchmark_group("derivatives/stage");
+    let (unicycle, car) = (Unicycle::paper(), CarLike::unit());
+    let z = [0.4, -0.3, 0.7, 0.5, -0.2];
+    let w = [0.3, -1.1, 0.8];
+    let mut run = |name: &str, f: &dyn Fn(&mut AdWorkspace, &mut [f64], &mut [f64])| {
+        let mut ws = AdWorkspace::default();
+        let (mut out, mut buf) = ([0.0; 3], [0.0; 15]);
+        group.bench_function(name, |b| {
+            b.iter(|| f(&mut ws, black_box(&mut out), black_box(&mut buf)));
+        });
+    };
+    macro_rules! stage {
+        ($model:expr, $label:literal) => {{
+            let step = Rk4StepFn {
+                model: &$model,
+                t: 0.0,
+                h: 0.04,
+                substeps: 2,
+            };
+            run(concat!($label, "/jacobian"), &|ws, out, jac| {
+                ws.jacobian(&step, &z, out, jac)
+            });
+            run(concat!($label, "/jacobian-by-sweeps"), &|ws, out, jac| {
+                ws.jacobian_by_sweeps(&step, &z, out, jac)
+            });
+            run(concat!($label, "/hessian"), &|ws, _, h| {
+                ws.weighted_hessian(&step, &z, &w, h)
+            });
+            run(concat!($label, "/hessian-by-sweeps"), &|ws, _, h| {
+                ws.weighted_hessian_by_sweeps(&step, &z, &w, h)
+            });
+        }};
+    }
+    stage!(unicycle, "unicycle");
+    stage!(car, "car");
+    group.finish();
+}
 
 fn derivatives(c: &mut Criterion) {
     let mut group = c.benchmark_group("derivatives/unicycle");
@@ -108,6 +154,7 @@ fn closed_loop_step(c: &mut Criterion) {
 
 criterion_group!(
     benches,
+    stage_derivatives,
     derivatives,
     ipopt_solve,
     backends,

@@ -23,6 +23,10 @@ pub struct EvalBuffers {
     pub hess: Vec<f64>,
     /// Multipliers used for the Hessian.
     pub lambda: Vec<f64>,
+    /// The two points evaluations alternate between.
+    points: [Vec<f64>; 2],
+    /// The point of the next evaluation.
+    next: usize,
 }
 
 impl EvalBuffers {
@@ -36,14 +40,19 @@ impl EvalBuffers {
             jac: vec![0.0; d.nnz_jacobian],
             hess: vec![0.0; d.nnz_hessian],
             lambda: vec![0.1; d.m],
+            points: [data.z0.clone(), data.z0.iter().map(|v| v + 1e-6).collect()],
+            next: 0,
             data,
         }
     }
 
-    /// One evaluation of f, ∇f, g, J and the Lagrangian Hessian at the
-    /// initial point; returns f.
+    /// One evaluation of f, ∇f, g, J and the Lagrangian Hessian — what a
+    /// second-order method needs at each new iterate — at the initial point
+    /// and, on the next call, at a point next to it: an NLP that keeps what
+    /// it evaluated at the last point does not answer from it; returns f.
     pub fn evaluate_all(&mut self, nlp: &mut dyn Nlp) -> f64 {
-        let z = &self.data.z0;
+        let z = &self.points[self.next];
+        self.next = 1 - self.next;
         let f = nlp.objective(z).unwrap_or(f64::NAN);
         let ok = nlp.gradient(z, &mut self.grad).is_ok()
             && nlp.constraints(z, &mut self.g).is_ok()
