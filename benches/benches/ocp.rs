@@ -22,6 +22,9 @@ use recede_ocp::{OcpNlp, Transcription, paper};
 
 const X0: [f64; 3] = [1.0, 1.0, 0.0];
 
+/// One derivative evaluation of a stage into `(values, derivatives)`.
+type StageEval<'a> = &'a dyn Fn(&mut AdWorkspace, &mut [f64], &mut [f64]);
+
 /// The Jacobian and the weighted Hessian of one multiple-shooting stage
 /// (`x ↦` RK4 over `T/N` with 2 substeps, `z = (x, u)`), by one sweep of
 /// vector duals and by the scalar sweeps.
@@ -30,7 +33,7 @@ fn stage_derivatives(c: &mut Criterion) {
     let (unicycle, car) = (Unicycle::paper(), CarLike::unit());
     let z = [0.4, -0.3, 0.7, 0.5, -0.2];
     let w = [0.3, -1.1, 0.8];
-    let mut run = |name: &str, f: &dyn Fn(&mut AdWorkspace, &mut [f64], &mut [f64])| {
+    let mut run = |name: &str, f: StageEval<'_>| {
         let mut ws = AdWorkspace::default();
         let (mut out, mut buf) = ([0.0; 3], [0.0; 15]);
         group.bench_function(name, |b| {
