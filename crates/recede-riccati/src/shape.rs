@@ -2,10 +2,13 @@
 //! types, chosen once per stage, so that the stage's whole pass (residuals,
 //! factorisation, direction) is compiled for its sizes.
 //!
-//! The common shapes of OCP-structured QPs (states 2–5, controls 1–3, the
-//! first stage without states, the terminal one without a successor and
-//! with up to two parameters) have constant sizes; every other shape runs
-//! the same code with run-time sizes.
+//! The shapes of the vehicles and integrators this workspace models
+//! (three states and two controls, two states and one control, four
+//! states and two controls; the first stage without states, the terminal
+//! one without a successor and with up to two parameters) have constant
+//! sizes; every other shape runs the same code with run-time sizes. Each
+//! shape listed is one more copy of every pass in the binary (and in its
+//! build time), so the list stays short.
 
 use crate::dense::{Dim, Dynamic, Fixed};
 
@@ -97,20 +100,12 @@ macro_rules! with_shape {
     ($sh:ident = ($u:expr, $x:expr, $x1:expr) => $body:expr) => {
         with_shape!(@arms $sh, ($u, $x, $x1), $body, [
             // Interior stages.
-            (1, 2, 2, 3), (2, 2, 2, 4), (3, 2, 2, 5),
-            (1, 3, 3, 4), (2, 3, 3, 5), (3, 3, 3, 6),
-            (1, 4, 4, 5), (2, 4, 4, 6), (3, 4, 4, 7),
-            (1, 5, 5, 6), (2, 5, 5, 7), (3, 5, 5, 8),
+            (2, 3, 3, 5), (1, 2, 2, 3), (1, 3, 3, 4), (2, 4, 4, 6),
             // The first stage, x_0 eliminated.
-            (1, 0, 2, 1), (2, 0, 2, 2), (3, 0, 2, 3),
-            (1, 0, 3, 1), (2, 0, 3, 2), (3, 0, 3, 3),
-            (1, 0, 4, 1), (2, 0, 4, 2), (3, 0, 4, 3),
-            (1, 0, 5, 1), (2, 0, 5, 2), (3, 0, 5, 3),
+            (2, 0, 3, 2), (1, 0, 2, 1), (1, 0, 3, 1), (2, 0, 4, 2),
             // The terminal stage, with up to two parameters.
-            (0, 2, 0, 2), (1, 2, 0, 3), (2, 2, 0, 4),
             (0, 3, 0, 3), (1, 3, 0, 4), (2, 3, 0, 5),
-            (0, 4, 0, 4), (1, 4, 0, 5), (2, 4, 0, 6),
-            (0, 5, 0, 5), (1, 5, 0, 6), (2, 5, 0, 7),
+            (0, 2, 0, 2), (0, 4, 0, 4), (2, 4, 0, 6),
         ])
     };
     (@arms $sh:ident, ($u:expr, $x:expr, $x1:expr), $body:expr,

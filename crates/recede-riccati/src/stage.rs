@@ -2,7 +2,9 @@
 //! residuals, the Riccati factorisation, the backward and forward sweeps
 //! of a Newton direction. Each pass is generic over the stage's
 //! [`Shape`], so the solver runs it with the sizes as constants where
-//! it can ([`crate::shape::with_shape`]).
+//! it can ([`crate::shape::with_shape`]); a pass is one function per
+//! shape (not inlined into its callers: one call a stage costs nothing
+//! beside its hundreds of flops, and each copy is compiled once).
 
 use crate::dense::{
     Dim, Dynamic, cholesky, copy, gemm_nn, gemm_tn_acc, gemv_n, gemv_t_acc, solve_lower,
@@ -225,7 +227,7 @@ impl StageWork {
 }
 
 /// `x_{k+1} = A x + B u + b` from stage `w`'s iterate, into `x1`.
-#[inline(always)]
+#[inline(never)]
 pub(crate) fn rollout<S: Shape>(sh: S, w: &StageWork, s: &StageData, x1: &mut [f64]) {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let nu = u.n();
@@ -238,7 +240,7 @@ pub(crate) fn rollout<S: Shape>(sh: S, w: &StageWork, s: &StageData, x1: &mut [f
 /// The stage's residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
 /// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i`.
 /// `has_pi`: the stage's states have a dynamics multiplier (`k > 0`).
-#[inline(always)]
+#[inline(never)]
 pub(crate) fn residuals<S: Shape>(
     sh: S,
     w: &mut StageWork,
@@ -288,7 +290,7 @@ pub(crate) fn residuals<S: Shape>(
 /// `Ĥ = H + δ I + Dᵀ(Λ/T)D`, `R̃ = R + BᵀP_{k+1}B = L Lᵀ`, `Y = L⁻¹ S̃`,
 /// `P = Q̃ − YᵀY`; with `first`, also `P₀ = L₀ L₀ᵀ` for a free `x_0`.
 /// `false` when `R̃` (or `P₀`) is not positive definite.
-#[inline(always)]
+#[inline(never)]
 pub(crate) fn factor<S: Shape>(
     sh: S,
     w: &mut StageWork,
@@ -377,7 +379,7 @@ pub(crate) fn factor<S: Shape>(
 /// complementarity target in `rm`: `ĝ = r_v + Dᵀ((λ r_d + r_m)/t)`, then
 /// `y = L⁻¹(r̃ + Bᵀ m)` and `p = q̃ + Aᵀ m − Yᵀ y` with
 /// `m = p_{k+1} − P_{k+1} r_b`.
-#[inline(always)]
+#[inline(never)]
 pub(crate) fn sweep_backward<S: Shape>(
     sh: S,
     w: &mut StageWork,
@@ -422,7 +424,7 @@ pub(crate) fn sweep_backward<S: Shape>(
 /// `Δt = D Δv + r_d`, `Δλ = −(r_m + λ Δt)/t`. Returns the largest `α`
 /// that keeps `t + α Δt` and `λ + α Δλ` nonnegative (infinite if every
 /// step length does).
-#[inline(always)]
+#[inline(never)]
 pub(crate) fn sweep_forward<S: Shape>(
     sh: S,
     w: &mut StageWork,
