@@ -439,21 +439,7 @@ impl RiccatiSolver {
                 }
             }
             let rows = &w.rows;
-            for r in 0..rows.nb {
-                w.gg[rows.index[r]] += rows.sign[r] * w.lam[r];
-            }
-            w.tmp[..w.ng].fill(0.0);
-            for r in rows.nb..rows.ni {
-                w.tmp[rows.index[r]] += rows.sign[r] * w.lam[r];
-            }
-            gemv_t_acc(
-                Dynamic(w.ng),
-                Dynamic(nv),
-                1.0,
-                &s.d,
-                &w.tmp[..w.ng],
-                &mut w.gg,
-            );
+            rows.add_transposed(Dynamic(nv), w.ng, &s.d, 1.0, &w.lam, &mut w.gg, &mut w.tmp);
             for r in 0..rows.ni {
                 c += rows.bound[r] * w.lam[r];
             }

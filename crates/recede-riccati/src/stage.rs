@@ -89,7 +89,7 @@ impl Rows {
     /// values.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn add_transposed<V: Dim>(
+    pub fn add_transposed<V: Dim>(
         &self,
         v: V,
         ng: usize,
@@ -149,7 +149,7 @@ pub(crate) struct StageWork {
     yv: Vec<f64>,
     pa: Vec<f64>,
     pb: Vec<f64>,
-    pub m: Vec<f64>,
+    m: Vec<f64>,
     pub tmp: Vec<f64>,
     /// `L₀` of `P₀` when `x_0` is free.
     pub l0: Vec<f64>,
