@@ -40,6 +40,7 @@ pub use recede_clarabel as clarabel;
 #[cfg(feature = "argmin")]
 pub use recede_argmin as argmin;
 
+#[cfg(feature = "cli")]
 pub mod scenario;
 
 use recede_nlp::Solver;

@@ -17,7 +17,7 @@
 //! assert!(err.to_string().starts_with("scenario line 1 (`modle = \"car\"`): unknown field `modle`"), "{err}");
 //! ```
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 use recede_models::design::{CarDesign, CarTerminalForm, UnicycleDesign};
 use recede_models::{CarLike, Unicycle};
 use recede_mpc::{MpcError, MpcSettings};
@@ -25,20 +25,86 @@ use recede_ocp::{Ocp, OcpError, Transcription};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+/// The system a scenario runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelName {
+    /// The paper's unicycle.
+    Unicycle,
+    /// The paper's car-like vehicle.
+    Car,
+}
+
+/// A design of the chosen system's terminal cost and set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DesignName {
+    /// Unicycle: `L` and `W` in the full state (the unicycle's default).
+    FullState,
+    /// Unicycle: the paper's printed costs; car: the paper's five implicit
+    /// branches, whose S2 heading equality degenerates at the origin.
+    Paper,
+    /// Unicycle: quadratic costs with the paper's auxiliary strategy.
+    Quadratic,
+    /// Car: S1 ∪ S2 as one branch parametrised by turning angle and arc
+    /// length (the car's default).
+    Curvature,
+}
+
+impl DesignName {
+    /// The name as written in a scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            DesignName::FullState => "full-state",
+            DesignName::Paper => "paper",
+            DesignName::Quadratic => "quadratic",
+            DesignName::Curvature => "curvature",
+        }
+    }
+}
+
+/// A solver backend, by the name [`crate::solver`] takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverName {
+    /// Ipopt (feature `ipopt`).
+    Ipopt,
+    /// The SQP, its QPs by the Riccati solver on multiple shooting, else
+    /// Clarabel (feature `clarabel`).
+    Sqp,
+    /// The SQP with Clarabel's QPs.
+    SqpClarabel,
+    /// The SQP with the Riccati QPs (multiple shooting).
+    SqpRiccati,
+    /// The augmented-Lagrangian L-BFGS backend (feature `argmin`).
+    ArgminLbfgs,
+}
+
+impl SolverName {
+    /// The name [`crate::solver`] takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverName::Ipopt => "ipopt",
+            SolverName::Sqp => "sqp",
+            SolverName::SqpClarabel => "sqp-clarabel",
+            SolverName::SqpRiccati => "sqp-riccati",
+            SolverName::ArgminLbfgs => "argmin-lbfgs",
+        }
+    }
+}
+
 /// A scenario: every field optional (defaults below), flags override the
 /// file.
 #[derive(Args, Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// `unicycle` (default) or `car`.
-    #[arg(long, allow_hyphen_values = true)]
-    pub model: Option<String>,
+    /// The system (default unicycle).
+    #[arg(long, value_enum)]
+    pub model: Option<ModelName>,
     /// Unicycle design: `full-state` (default), `paper` or `quadratic`; car:
-    /// `curvature` (default: S1 ∪ S2 as one branch parametrised by turning
-    /// angle and arc length) or `paper` (the five implicit branches, whose
-    /// S2 heading equality degenerates at the origin).
-    #[arg(long, allow_hyphen_values = true)]
-    pub design: Option<String>,
+    /// `curvature` (default) or `paper`.
+    #[arg(long, value_enum)]
+    pub design: Option<DesignName>,
     /// Smoothing parameter of the paper's unicycle costs (0 = exact).
     #[arg(long, allow_hyphen_values = true)]
     pub smoothing: Option<f64>,
@@ -47,11 +113,12 @@ pub struct Scenario {
     pub x0: Option<Vec<f64>>,
     /// `single-shooting`, `multiple-shooting` (default), `collocation`,
     /// `collocation-radau<d>`.
-    #[arg(long, allow_hyphen_values = true)]
-    pub transcription: Option<String>,
-    /// Solver backend: `ipopt` (default), `sqp`, `argmin-lbfgs`.
-    #[arg(long, allow_hyphen_values = true)]
-    pub solver: Option<String>,
+    #[arg(long, value_parser = parse_transcription)]
+    #[serde(default, with = "transcription_by_name")]
+    pub transcription: Option<Transcription>,
+    /// Solver backend (default ipopt).
+    #[arg(long, value_enum)]
+    pub solver: Option<SolverName>,
     /// Number of intervals N (default 20).
     #[arg(long, allow_hyphen_values = true)]
     pub intervals: Option<usize>,
@@ -193,36 +260,36 @@ impl Scenario {
     /// Checks every field and builds the OCP and the loop's settings.
     pub fn resolve(&self) -> Result<ResolvedScenario, ScenarioError> {
         let n = self.intervals.unwrap_or(20);
-        let system = match self.model.as_deref().unwrap_or("unicycle") {
-            "unicycle" => {
+        let system = match self.model.unwrap_or(ModelName::Unicycle) {
+            ModelName::Unicycle => {
                 let m = Unicycle::paper();
-                let design = match self.design.as_deref().unwrap_or("full-state") {
-                    "full-state" => UnicycleDesign::full_state(m),
-                    "paper" => {
+                let design = match self.design.unwrap_or(DesignName::FullState) {
+                    DesignName::FullState => UnicycleDesign::full_state(m),
+                    DesignName::Paper => {
                         let eps = self.smoothing.unwrap_or(0.0);
                         UnicycleDesign::paper(m)
                             .with_smoothing(eps)
                             .map_err(|e| invalid("smoothing", eps, e))?
                     }
-                    "quadratic" => UnicycleDesign::quadratic(m),
+                    DesignName::Quadratic => UnicycleDesign::quadratic(m),
                     other => {
                         return Err(invalid(
                             "design",
-                            other,
+                            other.name(),
                             "unknown for the unicycle (expected full-state, paper, quadratic)",
                         ));
                     }
                 };
                 System::Unicycle(Ocp::new(design, n).map_err(|e| ocp_error(e, n))?)
             }
-            "car" => {
-                let form = match self.design.as_deref().unwrap_or("curvature") {
-                    "curvature" => CarTerminalForm::Curvature,
-                    "paper" => CarTerminalForm::Branches,
+            ModelName::Car => {
+                let form = match self.design.unwrap_or(DesignName::Curvature) {
+                    DesignName::Curvature => CarTerminalForm::Curvature,
+                    DesignName::Paper => CarTerminalForm::Branches,
                     other => {
                         return Err(invalid(
                             "design",
-                            other,
+                            other.name(),
                             "unknown for the car (expected curvature, paper)",
                         ));
                     }
@@ -230,10 +297,9 @@ impl Scenario {
                 let design = CarDesign::new(CarLike::unit()).with_terminal_form(form);
                 System::Car(Ocp::new(design, n).map_err(|e| ocp_error(e, n))?)
             }
-            other => return Err(invalid("model", other, "unknown (expected unicycle, car)")),
         };
         let paper_unicycle =
-            matches!(system, System::Unicycle(_)) && self.design.as_deref() == Some("paper");
+            matches!(system, System::Unicycle(_)) && self.design == Some(DesignName::Paper);
         if self.smoothing.is_some() && !paper_unicycle {
             return Err(invalid(
                 "smoothing",
@@ -260,17 +326,20 @@ impl Scenario {
                 format!("{v} is not finite"),
             ));
         }
-        let solver = self.solver.clone().unwrap_or_else(|| "ipopt".into());
-        if !crate::solver_names().contains(&solver.as_str()) {
+        let solver = self.solver.unwrap_or(SolverName::Ipopt).name();
+        if !crate::solver_names().contains(&solver) {
             return Err(invalid(
                 "solver",
-                &solver,
-                format!("unknown (available: {})", crate::solver_names().join(", ")),
+                solver,
+                format!(
+                    "not compiled into this build (available: {})",
+                    crate::solver_names().join(", ")
+                ),
             ));
         }
-        let transcription_name = self.transcription.as_deref().unwrap_or("multiple-shooting");
-        let transcription = Transcription::from_name(transcription_name)
-            .map_err(|e| invalid("transcription", transcription_name, e))?;
+        let transcription = self
+            .transcription
+            .unwrap_or(Transcription::MultipleShooting);
         let default_delta = match &system {
             // δ = T/N for the car: the shifted plan is then exactly the
             // proof's candidate (with δ = 0.1 the resampled candidate lets
@@ -314,8 +383,33 @@ impl Scenario {
             system,
             x0,
             settings,
-            solver,
+            solver: solver.to_string(),
         })
+    }
+}
+
+/// `--transcription`'s parser: [`Transcription::from_name`].
+fn parse_transcription(name: &str) -> Result<Transcription, OcpError> {
+    Transcription::from_name(name)
+}
+
+/// A transcription in a scenario file: by its name.
+mod transcription_by_name {
+    use recede_ocp::Transcription;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(t: &Option<Transcription>, s: S) -> Result<S::Ok, S::Error> {
+        match t {
+            Some(t) => s.serialize_some(&t.name()),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Transcription>, D::Error> {
+        let name = String::deserialize(d)?;
+        Transcription::from_name(&name)
+            .map(Some)
+            .map_err(serde::de::Error::custom)
     }
 }
 
@@ -350,7 +444,7 @@ mod tests {
             ..Scenario::default()
         };
         let sc = file.overridden_by(flags);
-        assert_eq!(sc.model.as_deref(), Some("car"));
+        assert_eq!(sc.model, Some(ModelName::Car));
         assert_eq!(sc.duration, Some(1.0));
     }
 
