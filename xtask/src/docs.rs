@@ -51,7 +51,11 @@ pub fn build(check: bool) -> Result<()> {
     );
     if check {
         let images = check_links(Path::new("docs/book"))?;
-        check_images_decode(&images)?;
+        let sources: Vec<String> = images
+            .iter()
+            .map(|p| format!("file://{}", p.display()))
+            .collect();
+        check_images_decode(&sources, "the book's")?;
         screenshot(
             Path::new("docs/book/benchmarks.html"),
             Path::new("docs/book/benchmarks.png"),
@@ -138,22 +142,58 @@ fn chromium_command(profile: &Path) -> Result<Command> {
     Ok(cmd)
 }
 
-/// Every image the book shows, decoded by Chromium: a page of `<img>`
+/// A standalone page (the main job's report): every image it shows
+/// decodes in Chromium, and it renders to a screenshot beside it.
+pub fn check_page(page: &Path) -> Result<()> {
+    let html =
+        std::fs::read_to_string(page).with_context(|| format!("reading {}", page.display()))?;
+    let dir = std::fs::canonicalize(page.parent().unwrap_or(Path::new(".")))?;
+    let sources: Vec<String> = image_sources(&html)
+        .into_iter()
+        .map(|s| {
+            if s.starts_with("data:") || s.contains("://") {
+                s
+            } else {
+                format!("file://{}", dir.join(s).display())
+            }
+        })
+        .collect();
+    if sources.is_empty() {
+        bail!("{} shows no image", page.display());
+    }
+    check_images_decode(&sources, "the report's")?;
+    screenshot(page, &page.with_extension("png"))
+}
+
+/// The `src` of every `<img>` in `html`.
+fn image_sources(html: &str) -> Vec<String> {
+    html.split("<img")
+        .skip(1)
+        .filter_map(|tag| {
+            let tag = &tag[..tag.find('>')?];
+            let start = tag.find("src=\"")? + 5;
+            let end = tag[start..].find('"')?;
+            Some(tag[start..start + end].to_string())
+        })
+        .collect()
+}
+
+/// Every image in `sources` (URLs), decoded by Chromium: a page of `<img>`
 /// elements whose `decode()` promises write each result into the DOM,
 /// dumped after the scripts ran. A file that exists but is not a valid
 /// image (a truncated SVG, a PNG that is text) fails here.
-fn check_images_decode(images: &[PathBuf]) -> Result<()> {
+fn check_images_decode(sources: &[String], whose: &str) -> Result<()> {
     let mut html = String::from(
         "<!doctype html><meta charset=utf-8><body><pre id=out></pre><script>\nconst srcs = [",
     );
-    for p in images {
-        html.push_str(&format!("\"file://{}\",", p.display()));
+    for s in sources {
+        html.push_str(&format!("\"{s}\","));
     }
     html.push_str(
-        "];\nPromise.all(srcs.map(s => { const i = new Image(); i.src = s;\n  \
-         return i.decode().then(() => `ok ${i.naturalWidth}x${i.naturalHeight} ${s}`,\n    \
-         () => `broken ${s}`); }))\n\
-         .then(r => { document.getElementById('out').textContent = 'done\\n' + r.join('\\n'); });\n\
+        "];\nPromise.all(srcs.map((s, k) => { const i = new Image(); i.src = s;\n  \
+         return i.decode().then(() => `ok ${i.naturalWidth} ${i.naturalHeight} ${k}`,\n    \
+         () => `broken 0 0 ${k}`); }))\n\
+         .then(r => { document.getElementById('out').textContent = 'done\\n' + r.join('\\n') + '\\n'; });\n\
          </script>",
     );
     let dir = std::env::temp_dir().join(format!("recede-image-check-{}", std::process::id()));
@@ -172,30 +212,39 @@ fn check_images_decode(images: &[PathBuf]) -> Result<()> {
     let dom = String::from_utf8_lossy(&out.stdout);
     if !dom.contains("done") {
         bail!(
-            "Chromium did not finish decoding the book's images (status {})",
+            "Chromium did not finish decoding {whose} images (status {})",
             out.status
         );
     }
-    let broken: Vec<&str> = dom.lines().filter(|l| l.starts_with("broken ")).collect();
-    let ok = dom.lines().filter(|l| l.starts_with("ok ")).count();
-    let empty: Vec<&str> = dom
-        .lines()
-        .filter(|l| l.starts_with("ok 0x") || l.contains("x0 "))
+    // One line per image: `ok|broken <width> <height> <index>`.
+    let mut decoded = vec![false; sources.len()];
+    for line in dom.lines() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if let [status, w, h, k] = f[..] {
+            let k: usize = k.parse().unwrap_or(usize::MAX);
+            let sized =
+                w.parse::<u32>().is_ok_and(|w| w > 0) && h.parse::<u32>().is_ok_and(|h| h > 0);
+            if let Some(d) = decoded.get_mut(k) {
+                *d = status == "ok" && sized;
+            }
+        }
+    }
+    let failed: Vec<String> = decoded
+        .iter()
+        .zip(sources)
+        .filter(|(d, _)| !**d)
+        .map(|(_, s)| s.chars().take(100).collect())
         .collect();
-    if !broken.is_empty() || !empty.is_empty() || ok != images.len() {
+    if !failed.is_empty() {
         bail!(
-            "{} of {} images did not decode in Chromium:\n  {}",
-            images.len() - ok + empty.len(),
-            images.len(),
-            broken
-                .iter()
-                .chain(&empty)
-                .copied()
-                .collect::<Vec<_>>()
-                .join("\n  ")
+            "{} of {} of {whose} images did not decode in Chromium (or are empty):\n  {}",
+            failed.len(),
+            sources.len(),
+            failed.join("\n  ")
         );
     }
-    eprintln!("xtask: docs --check: {ok} images decoded by Chromium, none broken or empty");
+    let ok = sources.len();
+    eprintln!("xtask: {ok} of {whose} images decoded by Chromium, none broken or empty");
     Ok(())
 }
 
@@ -256,14 +305,15 @@ fn screenshot(page: &Path, png: &Path) -> Result<()> {
     ]);
     cmd.arg(format!("--screenshot={}", png_abs.display()));
     cmd.arg(format!("file://{}", page.display()));
-    run("render the results page", cmd)?;
+    run("render the page", cmd)?;
     let _ = std::fs::remove_dir_all(&profile);
     let size = std::fs::metadata(&png_abs).map(|m| m.len()).unwrap_or(0);
     if size == 0 {
         bail!("Chromium wrote no screenshot to {}", png_abs.display());
     }
     eprintln!(
-        "xtask: docs --check: screenshot of the results page: {} ({size} bytes)",
+        "xtask: screenshot of {}: {} ({size} bytes)",
+        page.display(),
         png.display()
     );
     Ok(())

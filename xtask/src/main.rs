@@ -1,8 +1,10 @@
 //! Project automation. `cargo xtask test` runs exactly what CI runs;
-//! `cargo xtask paper` prints the Theorem 1 checks of the paper's designs;
+//! `cargo xtask paper` is the main job: the paper's designs checked and its
+//! systems in closed loop, with an HTML report;
 //! `cargo xtask bench` runs the bench matrix into `docs/src/results`;
 //! `cargo xtask docs` builds the docs site with the API reference;
-//! `cargo xtask fuzz` and `cargo xtask reliability` run issue #8's checks.
+//! `cargo xtask fuzz` and `cargo xtask reliability` run the fuzzers and the
+//! reliability counts.
 
 use std::process::{Command, ExitCode};
 
@@ -16,7 +18,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("test") => test(args.iter().any(|a| a == "--no-ipopt")),
-        Some("paper") => paper(),
+        Some("paper") => paper(&args[1..]),
         Some("bench") => bench(&args[1..]),
         Some("docs") => docs::build(args.iter().any(|a| a == "--check")),
         Some("fuzz") => reliability::FuzzOptions::parse(&args[1..])
@@ -46,9 +48,14 @@ fn print_help() {
     println!(
         "cargo xtask <command>\n\n\
          commands:\n  \
-         test    what CI runs: system packages, cargo fmt --check, clippy -D warnings, all tests\n          \
+         test    what CI runs: system packages (Ipopt, Chromium), cargo fmt --check, clippy -D warnings,\n          \
+         all tests\n          \
          --no-ipopt: everything but the crates that link the system Ipopt\n  \
-         paper   check Theorem 1's conditions (SC1, SC2, SC3, SC5a, SC5b) for the paper's designs\n  \
+         paper   the main job (about a minute): Theorem 1's conditions checked for the designs, the\n          \
+         unicycle and the car in closed loop from the paper's states, a summary table and an HTML\n          \
+         report in target/paper (--out DIR); other options go to `recede paper` (--solver, --budget)\n          \
+         --check: render the report in headless Chromium and fail on an image that does not decode\n          \
+         --full: also the exhaustive open-loop sweep (every transcription and backend, ~10 min)\n  \
          bench   the bench matrix (models x transcriptions x backends x N x starts, open and\n          \
          closed loop) into docs/src/results: results.json, results.md, SVG plots\n          \
          --quick: the representative subset (well under a minute)\n          \
@@ -81,28 +88,34 @@ fn run(step: &str, mut cmd: Command) -> Result<()> {
     Ok(())
 }
 
-/// Crates that link the system Ipopt (left out by `--no-ipopt`);
-/// `recede-clarabel` and `recede-argmin` do only in their tests, which
-/// compare with Ipopt.
-const IPOPT_CRATES: [&str; 6] = [
+/// Crates that link the system Ipopt (left out by `--no-ipopt`, the
+/// facade then tested on its own without the feature). The pure-Rust
+/// backends and the loop compare with Ipopt only through their default
+/// `ipopt-reference` feature, which `--no-ipopt` turns off.
+const IPOPT_CRATES: [&str; 5] = [
     "recede-ipopt-sys",
     "recede-ipopt",
-    "recede-clarabel",
-    "recede-argmin",
     "recede-benches",
     "recede-fuzz",
+    "recede",
 ];
 
 fn test(no_ipopt: bool) -> Result<()> {
-    if !no_ipopt {
+    // The main job's report is rendered in Chromium by the CLI's tests,
+    // which need Ipopt.
+    let chromium = if no_ipopt {
+        None
+    } else {
         system::ensure_requirements()?;
-    }
+        Some(system::ensure_chromium()?)
+    };
     let scope = |cmd: &mut Command| {
         cmd.arg("--workspace");
         if no_ipopt {
-            for c in IPOPT_CRATES.iter().chain(&["recede"]) {
+            for c in IPOPT_CRATES {
                 cmd.args(["--exclude", c]);
             }
+            cmd.arg("--no-default-features");
         }
     };
     let mut fmt = cargo();
@@ -116,6 +129,11 @@ fn test(no_ipopt: bool) -> Result<()> {
     let mut tests = cargo();
     tests.arg("test");
     scope(&mut tests);
+    if let Some(c) = &chromium {
+        tests
+            .env("RECEDE_CHROMIUM", c)
+            .env("RECEDE_REQUIRE_CHROMIUM", "1");
+    }
     run("tests", tests)?;
     if no_ipopt {
         let mut facade = cargo();
@@ -125,26 +143,69 @@ fn test(no_ipopt: bool) -> Result<()> {
             "recede",
             "--no-default-features",
             "--features",
-            "clarabel,argmin",
+            "clarabel,argmin,cli",
         ]);
         run("facade without ipopt", facade)?;
     }
     Ok(())
 }
 
-fn paper() -> Result<()> {
+/// The main job: `recede paper` in a release build; `--full` adds the
+/// open-loop sweep of every transcription and backend, `--check` renders
+/// the report in headless Chromium.
+fn paper(args: &[String]) -> Result<()> {
     system::ensure_requirements()?;
-    let mut example = cargo();
-    example.args([
+    let full = args.iter().any(|a| a == "--full");
+    let check = args.iter().any(|a| a == "--check");
+    let mut pass: Vec<String> = args
+        .iter()
+        .filter(|a| *a != "--full" && *a != "--check")
+        .cloned()
+        .collect();
+    if !pass.iter().any(|a| a == "--out" || a.starts_with("--out=")) {
+        pass.extend(["--out".to_string(), "target/paper".to_string()]);
+    }
+    let out = pass
+        .iter()
+        .position(|a| a == "--out")
+        .and_then(|i| pass.get(i + 1))
+        .cloned()
+        .or_else(|| {
+            pass.iter()
+                .find_map(|a| a.strip_prefix("--out=").map(String::from))
+        })
+        .unwrap_or_else(|| "target/paper".to_string());
+    let mut job = cargo();
+    job.args([
         "run",
         "--quiet",
         "--release",
         "-p",
         "recede",
-        "--example",
+        "--bin",
+        "recede",
+        "--",
         "paper",
     ]);
-    run("paper", example)
+    job.args(&pass);
+    run("paper", job)?;
+    if check {
+        docs::check_page(&std::path::Path::new(&out).join("index.html"))?;
+    }
+    if full {
+        let mut example = cargo();
+        example.args([
+            "run",
+            "--quiet",
+            "--release",
+            "-p",
+            "recede",
+            "--example",
+            "paper",
+        ]);
+        run("paper sweep", example)?;
+    }
+    Ok(())
 }
 
 /// The bench binary in a release build, with the arguments passed on.

@@ -1,4 +1,4 @@
-//! `cargo xtask fuzz` and `cargo xtask reliability` (issue #8).
+//! `cargo xtask fuzz` and `cargo xtask reliability`.
 //!
 //! `fuzz` runs each target of `crates/recede-fuzz` for a bounded time —
 //! under cargo-fuzz (libFuzzer, nightly) when it can, else the proptest

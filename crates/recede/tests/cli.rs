@@ -173,3 +173,145 @@ fn feedback_map_writes_json_and_svg_and_rejects_bad_grids() {
     // Its bad grids: tests/bad_inputs.rs.
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The `src` of every `<img>` in `html`.
+fn image_sources(html: &str) -> Vec<String> {
+    html.split("<img")
+        .skip(1)
+        .map(|tag| {
+            let tag = &tag[..tag.find('>').unwrap()];
+            let start = tag.find("src=\"").unwrap() + 5;
+            let end = tag[start..].find('"').unwrap();
+            tag[start..start + end].to_string()
+        })
+        .collect()
+}
+
+/// Headless Chromium: `RECEDE_CHROMIUM`, else Debian's. `None` when there
+/// is none, which fails when `RECEDE_REQUIRE_CHROMIUM` is set (as `cargo
+/// xtask test` sets it after installing Chromium).
+fn chromium() -> Option<PathBuf> {
+    let found = std::env::var_os("RECEDE_CHROMIUM")
+        .map(PathBuf::from)
+        .or_else(|| Some(PathBuf::from("/usr/bin/chromium")))
+        .filter(|p| p.is_file());
+    assert!(
+        found.is_some() || std::env::var_os("RECEDE_REQUIRE_CHROMIUM").is_none(),
+        "RECEDE_REQUIRE_CHROMIUM is set but no Chromium was found"
+    );
+    found
+}
+
+/// For each source, whether Chromium decodes it to an image of nonzero
+/// size: a page of `<img>` whose `decode()` promises write one line each
+/// into the DOM, dumped after the scripts ran.
+fn decoded_in_chromium(
+    chromium: &std::path::Path,
+    sources: &[String],
+    dir: &std::path::Path,
+) -> Vec<bool> {
+    let mut html = String::from(
+        "<!doctype html><meta charset=utf-8><pre id=out></pre><script>\nconst srcs = [",
+    );
+    for s in sources {
+        html.push_str(&format!("\"{s}\","));
+    }
+    html.push_str(
+        "];\nPromise.all(srcs.map((s, k) => { const i = new Image(); i.src = s;\n\
+         return i.decode().then(() => `ok ${i.naturalWidth} ${i.naturalHeight} ${k}`, () => `broken 0 0 ${k}`); }))\n\
+         .then(r => { document.getElementById('out').textContent = 'done\\n' + r.join('\\n') + '\\n'; });\n</script>",
+    );
+    let page = dir.join("decode.html");
+    std::fs::write(&page, html).unwrap();
+    let out = Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+        ])
+        .args([
+            "--disable-background-networking",
+            "--disable-component-update",
+        ])
+        .args(["--virtual-time-budget=20000", "--dump-dom"])
+        .arg(format!("--user-data-dir={}", dir.join("profile").display()))
+        .arg(format!("file://{}", page.display()))
+        .stderr(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        dom.contains("done"),
+        "Chromium did not run the decode page ({})",
+        out.status
+    );
+    let mut decoded = vec![false; sources.len()];
+    for line in dom.lines() {
+        if let [status, w, h, k] = line.split_whitespace().collect::<Vec<_>>()[..] {
+            if let (Ok(k), Ok(w), Ok(h)) = (k.parse::<usize>(), w.parse::<u32>(), h.parse::<u32>())
+            {
+                decoded[k] = status == "ok" && w > 0 && h > 0;
+            }
+        }
+    }
+    decoded
+}
+
+#[test]
+fn the_main_job_prints_a_summary_and_writes_a_report_whose_plots_decode() {
+    use base64::Engine as _;
+    let dir = temp("paper");
+    let out = dir.join("report");
+    let (ok, stdout, stderr) = recede(&[
+        "paper",
+        "--intervals",
+        "10",
+        "--duration",
+        "0.3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    // Theorem 1: the paper's unicycle cost fails SC2, the designs run pass.
+    assert!(stdout.contains("unicycle/paper"), "{stdout}");
+    assert!(stdout.contains("SC2 VIOLATED"), "{stdout}");
+    assert!(stdout.contains("unicycle/full-state (exact)                                SC1 ok, SC2 ok, SC3 ok, SC5a ok, SC5b ok"), "{stdout}");
+    for title in [
+        "Unicycle from (1, 1, 0)",
+        "Car from (0, 0.5, π)",
+        "Car from (0, 2, π)",
+        "time to the 0.05 ball",
+    ] {
+        assert!(stdout.contains(title), "{title}: {stdout}");
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("<h2>Summary</h2>") && html.contains("Theorem 1"));
+    let sources = image_sources(&html);
+    assert_eq!(sources.len(), 15, "five plots for each of the three runs");
+    for s in &sources {
+        let data = s
+            .strip_prefix("data:image/svg+xml;base64,")
+            .expect("plots embedded as SVG data");
+        let svg = base64::engine::general_purpose::STANDARD
+            .decode(data)
+            .unwrap();
+        let svg = String::from_utf8(svg).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert!(svg.contains("<polyline"), "a plot without a line");
+    }
+    for run in ["unicycle", "car-right", "car-left"] {
+        assert!(out.join(run).join("run.json").is_file(), "{run}");
+    }
+    match chromium() {
+        Some(c) => {
+            let decoded = decoded_in_chromium(&c, &sources, &dir);
+            assert!(
+                decoded.iter().all(|&d| d),
+                "images Chromium did not decode: {decoded:?}"
+            );
+        }
+        None => eprintln!("no Chromium: the report's images were checked as SVG text only"),
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

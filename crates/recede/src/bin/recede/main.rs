@@ -20,7 +20,10 @@ use recede::ocp::{Ocp, Transcription};
 use recede::scenario::{ResolvedScenario, Scenario, System};
 use serde::Serialize;
 
+mod paper;
 mod plots;
+mod report;
+mod turning;
 
 #[derive(Parser)]
 #[command(
@@ -44,6 +47,17 @@ enum Command {
     ///
     /// Example: recede feedback-map --model car --theta 3.14159 --x-min -0.5 --x-max 0.5 --y-min 0.1 --y-max 2.5 --n 9
     FeedbackMap(MapArgs),
+    /// The paper in about a minute: Theorem 1 checked for the designs, the
+    /// unicycle and the car in closed loop from the paper's states, a
+    /// summary table, and an HTML report with the plots.
+    ///
+    /// Example: recede paper --out paper-report
+    Paper(paper::PaperArgs),
+    /// Locate, by bisection along (0, y, π), where the car's optimal first
+    /// turn switches from right to left (every branch, every guess).
+    ///
+    /// Example: recede turning-point --lo 1.5 --hi 2 --intervals 20,50
+    TurningPoint(turning::TurningArgs),
 }
 
 #[derive(Args)]
@@ -344,7 +358,7 @@ fn execute<D: Design>(
     sc: &Scenario,
     resolved: &ResolvedScenario,
     out: &Path,
-) -> Result<()> {
+) -> Result<MpcRun> {
     let solver = recede::solver(&resolved.solver)?;
     let settings = resolved.settings.clone();
     let x0 = resolved.x0.as_slice();
@@ -437,7 +451,7 @@ fn execute<D: Design>(
         run.fallbacks(),
         out.display()
     );
-    Ok(())
+    Ok(run)
 }
 
 /// How often run.json is rewritten while the loop runs.
@@ -454,9 +468,14 @@ fn run(args: RunArgs) -> Result<()> {
     };
     let sc = from_file.overridden_by(args.flags);
     let resolved = sc.resolve()?;
+    run_resolved(&sc, &resolved, &args.out).map(|_| ())
+}
+
+/// [`execute`] on the scenario's system.
+fn run_resolved(sc: &Scenario, resolved: &ResolvedScenario, out: &Path) -> Result<MpcRun> {
     match &resolved.system {
-        System::Unicycle(ocp) => execute(ocp, &sc, &resolved, &args.out),
-        System::Car(ocp) => execute(ocp, &sc, &resolved, &args.out),
+        System::Unicycle(ocp) => execute(ocp, sc, resolved, out),
+        System::Car(ocp) => execute(ocp, sc, resolved, out),
     }
 }
 
@@ -465,6 +484,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(args),
         Command::FeedbackMap(args) => feedback_map(args),
+        Command::Paper(args) => paper::run(args),
+        Command::TurningPoint(args) => turning::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
