@@ -1,4 +1,4 @@
-//! Bad input across the public API and the `recede` program (issue #8):
+//! Bad input across the public API and the `recede` program:
 //! every case must be rejected — an error, never a panic or a result — with
 //! a message that names the offending field and value. The cases are
 //! collected and checked together, so one run lists every defect; with
