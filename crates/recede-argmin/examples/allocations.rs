@@ -13,9 +13,9 @@
 //! function-count map keyed by `String`.
 
 use recede_argmin::{AugLagSettings, AugLagSolver};
-use recede_models::alloc_count::{CountingAllocator, allocations_during};
 use recede_nlp::{CommonSettings, Solver};
 use recede_ocp::{OcpNlp, Transcription, paper};
+use recede_testkit::alloc::{CountingAllocator, allocations_during};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;

@@ -7,8 +7,7 @@
 use recede_argmin::{AugLagSettings, AugLagSolver, LineSearchMethod};
 use recede_nlp::Solver;
 
-#[path = "../../recede-ocp/tests/support/named_problem.rs"]
-mod named_problem;
+use recede_testkit::named;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let name = std::env::args()
@@ -28,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         settings.common.max_iterations = k.parse()?;
     }
     let mut solver = AugLagSolver::new(settings)?;
-    let sol = named_problem::with_named_problem(&name, |nlp| solver.solve(nlp, None))??;
+    let sol = named::with_named_problem(&name, |nlp| solver.solve(nlp, None))??;
     println!(
         "{name}: {:?} f = {:.12}, violation {:.2e}, {} iterations, {} outer, {:?}, {:?}",
         sol.status,

@@ -40,5 +40,5 @@ pub const NAME: &str = "argmin-lbfgs";
 
 #[cfg(test)]
 #[global_allocator]
-static ALLOCATOR: recede_models::alloc_count::CountingAllocator =
-    recede_models::alloc_count::CountingAllocator;
+static ALLOCATOR: recede_testkit::alloc::CountingAllocator =
+    recede_testkit::alloc::CountingAllocator;

@@ -200,7 +200,7 @@ mod tests {
     fn push_and_direction_do_not_allocate() {
         let mut mem = Memory::new(3, 2);
         let mut d = [0.0; 3];
-        let n = recede_models::alloc_count::allocations_during(|| {
+        let n = recede_testkit::alloc::allocations_during(|| {
             for k in 0..5 {
                 let s = [1.0, 0.5 * k as f64, 0.1];
                 mem.push(&s, &[2.0, 1.0 + k as f64, 0.3]);

@@ -357,7 +357,7 @@ mod tests {
         let mut al = AugmentedLagrangian::new(&mut nlp, &data);
         al.set_merit(&[1.0, -1.0], 10.0);
         let mut z = [1.2, 4.1, 3.9, 1.7];
-        let allocations = recede_models::alloc_count::allocations_during(|| {
+        let allocations = recede_testkit::alloc::allocations_during(|| {
             for k in 0..10 {
                 z[0] += 1e-3 * k as f64;
                 let _ = al.gradient(&z);

@@ -5,15 +5,14 @@
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
-#[path = "../../recede-ocp/tests/support/lq_reference.rs"]
-mod lq_reference;
+use recede_testkit::lq;
 
 use recede_argmin::AugLagSolver;
 
 #[test]
 fn lq_ocp_matches_riccati_through_every_transcription() {
     let mut solver = AugLagSolver::default();
-    lq_reference::assert_matches_riccati(&mut solver, 1e-7, 1e-5, |t, sol, s| {
+    lq::assert_matches_riccati(&mut solver, 1e-7, 1e-5, |t, sol, s| {
         println!(
             "{}: {} iterations, {} outer",
             t.name(),

@@ -5,7 +5,7 @@
 //! Single and multiple shooting from four unicycle states; collocation from
 //! one (it takes 37 000 L-BFGS iterations there, 12 s in a release build:
 //! the other starts are in the `backends` bench, not in the test suite).
-
+#![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -14,9 +14,7 @@ use recede_argmin::AugLagSolver;
 use recede_nlp::Solver;
 use recede_ocp::{Transcription, paper};
 
-#[path = "../../recede-ocp/tests/support/paper_reference.rs"]
-mod paper_reference;
-use paper_reference::compare;
+use recede_testkit::paper::compare;
 
 const SHOOTING: [Transcription; 2] = [
     Transcription::SingleShooting,

@@ -8,9 +8,8 @@ use recede_argmin::{AugLagSettings, AugLagSolver, LineSearchMethod};
 use recede_nlp::examples::{Hs071, hock_schittkowski};
 use recede_nlp::{CommonSettings, SolveError, Solver, Status, WarmStart};
 
-#[path = "../../recede-nlp/tests/support/backend_checks.rs"]
-mod backend_checks;
-use backend_checks::{Hooked, Infeasible, assert_hock_schittkowski_solution, stationarity};
+use backend::{Hooked, Infeasible, assert_hock_schittkowski_solution, stationarity};
+use recede_testkit::backend;
 
 const METHODS: [LineSearchMethod; 2] =
     [LineSearchMethod::MoreThuente, LineSearchMethod::HagerZhang];
@@ -124,9 +123,7 @@ fn bounds_are_kept_exactly_at_every_evaluation() {
 
 #[test]
 fn callback_errors_and_panics_are_reported_not_propagated() {
-    backend_checks::assert_callback_failures_are_reported(&mut solver(
-        LineSearchMethod::MoreThuente,
-    ));
+    backend::assert_callback_failures_are_reported(&mut solver(LineSearchMethod::MoreThuente));
 }
 
 #[test]

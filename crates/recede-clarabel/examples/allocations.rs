@@ -4,9 +4,9 @@
 //! `cargo run --release -p recede-clarabel --example allocations`.
 
 use recede_clarabel::{SqpSettings, SqpSolver};
-use recede_models::alloc_count::{CountingAllocator, allocations_during};
 use recede_nlp::{CommonSettings, Solver};
 use recede_ocp::{OcpNlp, Transcription, paper};
+use recede_testkit::alloc::{CountingAllocator, allocations_during};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;

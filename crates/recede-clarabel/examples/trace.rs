@@ -5,8 +5,7 @@
 use recede_clarabel::{HessianModel, SqpSettings, SqpSolver};
 use recede_nlp::Solver;
 
-#[path = "../../recede-ocp/tests/support/named_problem.rs"]
-mod named_problem;
+use recede_testkit::named;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -25,7 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         settings = settings.globalisation(recede_clarabel::Globalisation::L1MeritLineSearch);
     }
     let mut solver = SqpSolver::new(settings)?;
-    let sol = named_problem::with_named_problem(name, |nlp| solver.solve(nlp, None))??;
+    let sol = named::with_named_problem(name, |nlp| solver.solve(nlp, None))??;
     println!(
         "iter  objective          infeas   stat     comp     step     alpha    penalty  qp  E S mod rho   shift"
     );

@@ -5,8 +5,7 @@
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
-#[path = "../../recede-ocp/tests/support/lq_reference.rs"]
-mod lq_reference;
+use recede_testkit::lq;
 
 use recede_clarabel::{SqpSettings, SqpSolver};
 use recede_nlp::CommonSettings;
@@ -15,7 +14,7 @@ use recede_nlp::CommonSettings;
 fn lq_ocp_is_solved_in_one_iteration_and_matches_riccati() {
     let settings = SqpSettings::default().common(CommonSettings::default().with_tolerance(1e-10));
     let mut solver = SqpSolver::new(settings).unwrap();
-    lq_reference::assert_matches_riccati(&mut solver, 1e-8, 1e-7, |t, sol, sqp| {
+    lq::assert_matches_riccati(&mut solver, 1e-8, 1e-7, |t, sol, sqp| {
         assert_eq!(sol.stats.iterations, 1, "{}", t.name());
         // The Hessian is positive semidefinite: used as it is.
         let h = &sqp.history()[1];

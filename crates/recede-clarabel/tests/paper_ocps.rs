@@ -4,19 +4,17 @@
 //! Same start means the NLP's default guess (the auxiliary plan where it
 //! exists) for both backends; the same local minimum is checked on the
 //! objective (1e-6 relative, both solved to 1e-8) and on the plan.
-
+#![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use recede_clarabel::{HessianModel, SqpSettings, SqpSolver};
-use recede_ipopt::IpoptSolver;
 use recede_nlp::{Solver, Status, WarmStart};
+use recede_testkit::ipopt::IpoptSolver;
 
-#[path = "../../recede-ocp/tests/support/paper_reference.rs"]
-mod paper_reference;
-use paper_reference::compare;
 use recede_ocp::{OcpNlp, Transcription, paper};
+use recede_testkit::paper::compare;
 
 #[test]
 fn unicycle_ocp_reaches_ipopts_optimum_through_every_transcription() {

@@ -6,10 +6,9 @@
 use recede_clarabel::{Globalisation, HessianModel, SqpSettings, SqpSolver};
 use recede_nlp::examples::{Hs071, hock_schittkowski};
 
-#[path = "../../recede-nlp/tests/support/backend_checks.rs"]
-mod backend_checks;
-use backend_checks::{Infeasible, assert_hock_schittkowski_solution, stationarity};
+use backend::{Infeasible, assert_hock_schittkowski_solution, stationarity};
 use recede_nlp::{CommonSettings, SolveError, Solver, Status, WarmStart};
+use recede_testkit::backend;
 
 fn sqp(model: HessianModel) -> SqpSolver {
     SqpSolver::new(SqpSettings::default().hessian(model)).unwrap()
@@ -206,7 +205,7 @@ fn full_steps_without_line_search_still_solve_a_convex_problem() {
 
 #[test]
 fn callback_errors_and_panics_are_reported_not_propagated() {
-    backend_checks::assert_callback_failures_are_reported(&mut sqp(HessianModel::Exact));
+    backend::assert_callback_failures_are_reported(&mut sqp(HessianModel::Exact));
 }
 
 #[test]

@@ -1,15 +1,15 @@
 //! The SQP on the Riccati QP solver: the paper's OCPs through multiple
 //! shooting reach Ipopt's optima with every QP solved by the recursion.
-
+#![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use recede_clarabel::{QpSolverChoice, SqpSettings, SqpSolver};
-use recede_ipopt::IpoptSolver;
 use recede_models::design::Design;
 use recede_nlp::{Nlp, SolveError, Solver, Status};
 use recede_ocp::{Ocp, OcpNlp, Transcription, paper, solve_ocp};
+use recede_testkit::ipopt::IpoptSolver;
 
 fn riccati() -> SqpSolver {
     SqpSolver::new(SqpSettings::default().qp_solver(QpSolverChoice::Riccati)).unwrap()

@@ -5,8 +5,7 @@
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
-#[path = "../../recede-ocp/tests/support/lq_reference.rs"]
-mod lq_reference;
+use recede_testkit::lq;
 
 use recede_ipopt::{IpoptSettings, IpoptSolver};
 use recede_nlp::CommonSettings;
@@ -15,5 +14,5 @@ use recede_nlp::CommonSettings;
 fn lq_ocp_matches_riccati_through_every_transcription() {
     let settings = IpoptSettings::default().common(CommonSettings::default().with_tolerance(1e-10));
     let mut solver = IpoptSolver::new(settings).unwrap();
-    lq_reference::assert_matches_riccati(&mut solver, 1e-6, 1e-6, |_, _, _| {});
+    lq::assert_matches_riccati(&mut solver, 1e-6, 1e-6, |_, _, _| {});
 }

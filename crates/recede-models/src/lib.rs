@@ -18,7 +18,6 @@
 //! ```
 
 pub mod ad;
-pub mod alloc_count;
 pub mod bounds;
 pub mod check;
 pub mod design;

@@ -4,9 +4,9 @@
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use recede_models::ad::{AdWorkspace, DynamicsFn, Rk4StepFn};
-use recede_models::alloc_count::{CountingAllocator, allocations_during};
 use recede_models::integrate::{DormandPrince, DormandPrinceSettings};
 use recede_models::{CarLike, Dynamics};
+use recede_testkit::alloc::{CountingAllocator, allocations_during};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;

@@ -5,9 +5,9 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use recede_ipopt::IpoptSolver;
 use recede_mpc::{Mpc, MpcSettings, PlanSource};
 use recede_ocp::{Transcription, paper};
+use recede_testkit::ipopt::IpoptSolver;
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);

@@ -11,10 +11,10 @@ use std::time::Instant;
 
 use recede_argmin::AugLagSolver;
 use recede_clarabel::SqpSolver;
-use recede_ipopt::IpoptSolver;
 use recede_mpc::{Mpc, MpcSettings};
 use recede_nlp::Solver;
 use recede_ocp::{Transcription, paper};
+use recede_testkit::ipopt::IpoptSolver;
 
 fn backend(name: &str) -> Option<Box<dyn Solver>> {
     match name {

@@ -8,11 +8,11 @@
 use std::f64::consts::PI;
 
 use recede_clarabel::SqpSolver;
-use recede_ipopt::IpoptSolver;
 use recede_models::design::UnicycleDesign;
 use recede_mpc::{Mpc, MpcSettings, PlanSource};
 use recede_nlp::Solver;
 use recede_ocp::{Ocp, Transcription, paper};
+use recede_testkit::ipopt::IpoptSolver;
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     if v.is_empty() {

@@ -184,14 +184,14 @@ impl ControlStep {
 /// controls until the next one.
 ///
 /// ```
-/// use recede_ipopt::IpoptSolver;
+/// use recede_clarabel::SqpSolver;
 /// use recede_models::Dynamics;
 /// use recede_models::design::Design;
 /// use recede_mpc::{Controller, MpcSettings};
 /// use recede_ocp::paper;
 /// let ocp = paper::unicycle(20).unwrap();
 /// let settings = MpcSettings { budget_fraction: None, ..MpcSettings::default() };
-/// let mut controller = Controller::new(&ocp, Box::new(IpoptSolver::default()), settings).unwrap();
+/// let mut controller = Controller::new(&ocp, Box::new(SqpSolver::default()), settings).unwrap();
 /// // The plant: here an Euler step of the model, in the user's own loop.
 /// let (mut x, delta) = (vec![1.0, 1.0, 0.0], 0.1);
 /// for i in 0..5 {

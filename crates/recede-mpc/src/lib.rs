@@ -19,12 +19,12 @@
 //! over the step (the Lyapunov decrease of the proof).
 //!
 //! ```
-//! use recede_ipopt::IpoptSolver;
+//! use recede_clarabel::SqpSolver;
 //! use recede_mpc::{Mpc, MpcSettings};
 //! use recede_ocp::paper;
 //! let ocp = paper::unicycle(20).unwrap();
 //! let settings = MpcSettings { duration: 1.0, budget_fraction: None, ..MpcSettings::default() };
-//! let mut mpc = Mpc::new(&ocp, Box::new(IpoptSolver::default()), settings).unwrap();
+//! let mut mpc = Mpc::new(&ocp, Box::new(SqpSolver::default()), settings).unwrap();
 //! let run = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
 //! assert_eq!(run.steps.len(), 10);
 //! assert!(run.final_norm() < 1.0);

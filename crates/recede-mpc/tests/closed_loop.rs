@@ -1,17 +1,17 @@
 //! The closed loop stabilises the unicycle (full state) and the car, and
 //! reproduces the car's discontinuous feedback; V decreases by the running cost; injected
 //! solver failures are survived and recorded; bad settings are errors.
-
+#![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use recede_ipopt::IpoptSolver;
 use recede_models::KinematicBicycle;
 use recede_models::design::{CarDesign, QuadraticDesign};
 use recede_mpc::faults::{Fault, at_steps};
 use recede_mpc::{Mpc, MpcError, MpcRun, MpcSettings, PlanSource};
 use recede_ocp::{Ocp, Transcription, paper};
+use recede_testkit::ipopt::IpoptSolver;
 
 fn run<D: recede_models::design::Design>(
     ocp: &Ocp<D>,

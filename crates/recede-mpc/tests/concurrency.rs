@@ -1,18 +1,18 @@
-//! Concurrency (issue #8): every backend and the loop itself are `Send`;
+//! Concurrency: every backend and the loop itself are `Send`;
 //! closed loops run side by side in threads give bit-for-bit the records
 //! they give one after the other (solve times aside) — no shared mutable
 //! state between them. Ipopt's own solves are serialised by the backend
 //! (its global lock), the SQP's and L-BFGS's run truly in parallel.
-
+#![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use recede_argmin::AugLagSolver;
 use recede_clarabel::SqpSolver;
-use recede_ipopt::IpoptSolver;
 use recede_models::design::UnicycleDesign;
 use recede_mpc::{Mpc, MpcRun, MpcSettings};
 use recede_nlp::Solver;
 use recede_ocp::{Ocp, Transcription, paper};
+use recede_testkit::ipopt::IpoptSolver;
 
 fn assert_send<T: Send>() {}
 

@@ -2,20 +2,20 @@
 //! ball, a stalling backend under the step's deadline, the step at rest,
 //! bad measurements. (Driven from a plant loop it does not own:
 //! `crates/recede/tests/guide_examples.rs`.)
-
+#![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use recede_ipopt::IpoptSolver;
 use recede_models::design::Design;
 use recede_mpc::{Controller, Fault, Mpc, MpcRun, MpcSettings, PlanSource};
 use recede_nlp::{
     CommonSettings, Nlp, Solution, SolveError, SolveLimits, Solver, SolverStats, Status, WarmStart,
 };
 use recede_ocp::{Ocp, paper};
+use recede_testkit::ipopt::IpoptSolver;
 
 const BALL: f64 = 0.05;
 

@@ -1,10 +1,10 @@
-//! Fault injection (issue #8): solver errors, skipped and stalled solves,
+//! Fault injection: solver errors, skipped and stalled solves,
 //! corrupt plans, and NaNs from a user model, at chosen steps and at random
 //! rates, through every backend. Each run completes, records every step and
 //! marks its fallbacks; a plant that fails stops the loop with the records
 //! kept. With `RECEDE_RELIABILITY_REPORT` set, each run appends a JSON line
 //! to that file (read by `cargo xtask reliability`).
-
+#![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::io::Write;
@@ -14,13 +14,13 @@ use std::time::Duration;
 
 use recede_argmin::AugLagSolver;
 use recede_clarabel::SqpSolver;
-use recede_ipopt::IpoptSolver;
 use recede_models::design::QuadraticDesign;
 use recede_models::{BoxBounds, Dynamics, Scalar, Unicycle};
 use recede_mpc::faults::{Fault, at_rate, at_steps, unit_hash};
 use recede_mpc::{Mpc, MpcError, MpcRun, MpcSettings, PlanSource};
 use recede_nlp::Solver;
 use recede_ocp::{Ocp, Transcription, paper};
+use recede_testkit::ipopt::IpoptSolver;
 
 /// Appends one run's outcome to the reliability report, when asked for.
 fn report(case: &str, run: &MpcRun, expected_steps: usize) {

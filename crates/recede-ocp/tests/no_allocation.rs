@@ -3,9 +3,9 @@
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
-use recede_models::alloc_count::{CountingAllocator, allocations_during};
 use recede_nlp::{Nlp, NlpProblemData};
 use recede_ocp::{Obstacle, OcpNlp, Transcription, paper};
+use recede_testkit::alloc::{CountingAllocator, allocations_during};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;

@@ -1,15 +1,14 @@
 //! Counting heap allocations of one thread, to verify that hot paths (NLP
-//! callbacks, the MPC step) allocate nothing after set-up — in our tests
-//! and in yours.
+//! callbacks, the MPC step) allocate nothing after set-up.
 //!
 //! Install [`CountingAllocator`] as the global allocator of a test binary,
 //! then measure with [`allocations_during`]:
 //!
 //! ```ignore
 //! #[global_allocator]
-//! static ALLOCATOR: recede_models::alloc_count::CountingAllocator =
-//!     recede_models::alloc_count::CountingAllocator;
-//! assert_eq!(recede_models::alloc_count::allocations_during(|| { /* hot path */ }), 0);
+//! static ALLOCATOR: recede_testkit::alloc::CountingAllocator =
+//!     recede_testkit::alloc::CountingAllocator;
+//! assert_eq!(recede_testkit::alloc::allocations_during(|| { /* hot path */ }), 0);
 //! ```
 //!
 //! Only allocations of the measuring thread are counted: a test harness's

@@ -1,4 +1,4 @@
-//! Checks and problems shared by the backends' tests (included by path):
+//! Checks and problems shared by the backends' tests:
 //! the Hock–Schittkowski solution check, an independent stationarity
 //! measure, an infeasible problem, and HS071 behind an evaluation hook
 //! (to fail, panic or record).

@@ -1,13 +1,11 @@
 //! The discrete LQ reference of the linear-quadratic OCP tests (double
-//! integrator), shared by every backend's tests through `#[path]`.
+//! integrator), shared by every backend's tests.
 //!
 //! The discrete LQ data are computed here independently of the NLP
 //! assembly: the one-step map and the stage cost of RK4 by probing the
 //! integrator with unit vectors (both are exactly linear / quadratic), those
 //! of Radau collocation by solving its linear stage equations with the
 //! scheme's nodes, differentiation matrix and weights.
-
-#![allow(dead_code, clippy::unwrap_used)]
 
 use recede_models::DoubleIntegrator;
 use recede_models::design::QuadraticDesign;

@@ -3,9 +3,6 @@
 //! `unicycle-{ss,ms,col}` / `car-{ss,ms,col}` (the paper's OCPs, N = 20,
 //! initial state from `X0="x,y,θ"`, default `1,1,0`, terminal branch from
 //! `BRANCH=k`, default 0).
-//!
-//! Included by path (`#[path = …] mod named_problem;`) so that each backend
-//! crate keeps its dependencies.
 
 use recede_nlp::Nlp;
 use recede_nlp::examples::{Hs071, hock_schittkowski};

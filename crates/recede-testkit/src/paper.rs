@@ -1,5 +1,5 @@
 //! The comparison of a backend with Ipopt on the paper's OCPs, shared by
-//! the backends' tests (included by path, like `lq_reference.rs`).
+//! the backends' tests.
 //!
 //! Same start means the NLP's default guess (the auxiliary plan where it
 //! exists) for both backends; the same local minimum is checked on the
