@@ -41,32 +41,56 @@ const STARTS: [[f64; 3]; 5] = [
 ];
 
 /// Every transcription with Ipopt, from each paper state (the SQP in
-/// `closed_loop_sqp.rs`; every backend in `examples/closed_loop_matrix.rs`).
-#[test]
-fn unicycle_reaches_the_ball_from_the_paper_states() {
-    let ocp = paper::unicycle(20).unwrap();
-    for t in Transcription::ALL {
-        for x0 in STARTS {
-            let r = run(
-                &ocp,
-                MpcSettings {
-                    stop_radius: Some(0.05),
-                    ..untimed(t)
-                },
-                &x0,
-            );
-            let ball = r.time_to_ball(0.05);
-            assert!(
-                ball.is_some_and(|s| s <= 8.0),
-                "{} from {x0:?}: final state {:?}",
-                t.name(),
-                r.final_state
-            );
-            assert_eq!(r.fallbacks(), 0, "{} from {x0:?}", t.name());
-            // Full state: θ goes to 0 as well, not only (x, y).
-            assert!(r.final_state[2].sin().atan2(r.final_state[2].cos()).abs() <= 0.05);
+/// `closed_loop_sqp.rs`; every backend in `examples/closed_loop_matrix.rs`),
+/// one test per transcription and start so that the harness runs them side
+/// by side.
+macro_rules! unicycle_reaches_the_ball {
+    ($($name:ident: $transcription:expr, $start:expr;)*) => {$(
+        #[test]
+        fn $name() {
+            unicycle_reaches_the_ball($transcription, STARTS[$start]);
         }
-    }
+    )*};
+}
+
+unicycle_reaches_the_ball! {
+    unicycle_ss_from_start_0: Transcription::SingleShooting, 0;
+    unicycle_ss_from_start_1: Transcription::SingleShooting, 1;
+    unicycle_ss_from_start_2: Transcription::SingleShooting, 2;
+    unicycle_ss_from_start_3: Transcription::SingleShooting, 3;
+    unicycle_ss_from_start_4: Transcription::SingleShooting, 4;
+    unicycle_ms_from_start_0: Transcription::MultipleShooting, 0;
+    unicycle_ms_from_start_1: Transcription::MultipleShooting, 1;
+    unicycle_ms_from_start_2: Transcription::MultipleShooting, 2;
+    unicycle_ms_from_start_3: Transcription::MultipleShooting, 3;
+    unicycle_ms_from_start_4: Transcription::MultipleShooting, 4;
+    unicycle_collocation_from_start_0: Transcription::COLLOCATION, 0;
+    unicycle_collocation_from_start_1: Transcription::COLLOCATION, 1;
+    unicycle_collocation_from_start_2: Transcription::COLLOCATION, 2;
+    unicycle_collocation_from_start_3: Transcription::COLLOCATION, 3;
+    unicycle_collocation_from_start_4: Transcription::COLLOCATION, 4;
+}
+
+fn unicycle_reaches_the_ball(t: Transcription, x0: [f64; 3]) {
+    let ocp = paper::unicycle(20).unwrap();
+    let r = run(
+        &ocp,
+        MpcSettings {
+            stop_radius: Some(0.05),
+            ..untimed(t)
+        },
+        &x0,
+    );
+    let ball = r.time_to_ball(0.05);
+    assert!(
+        ball.is_some_and(|s| s <= 8.0),
+        "{} from {x0:?}: final state {:?}",
+        t.name(),
+        r.final_state
+    );
+    assert_eq!(r.fallbacks(), 0, "{} from {x0:?}", t.name());
+    // Full state: θ goes to 0 as well, not only (x, y).
+    assert!(r.final_state[2].sin().atan2(r.final_state[2].cos()).abs() <= 0.05);
 }
 
 /// With δ equal to the grid step the shifted plan is exactly representable,
@@ -274,40 +298,48 @@ fn car_turns_left_above_rmin_and_right_below() {
 /// V decreases by the running cost on every step up to 1e-3 of V (observed
 /// shortfalls up to 1.7e-4 V, where the auxiliary tail's switch inside an
 /// interval is averaged).
-#[test]
-fn car_reaches_the_origin_from_the_papers_states_and_a_grid() {
-    let ocp = paper::car_curvature(20).unwrap();
-    for x0 in [
-        [0.0, 2.0, PI],
-        [0.0, 0.5, PI],
-        [-2.0, -1.5, 0.0],
-        [2.0, 1.5, FRAC_PI_2],
-    ] {
-        let r = run(&ocp, car_settings(&ocp, 20.0), &x0);
-        let t = r.time_to_ball(0.05);
-        println!("car from {x0:?}: ball at {t:?}, final {:?}", r.final_state);
-        assert!(t.is_some(), "from {x0:?}: final {:?}", r.final_state);
-        assert_eq!(r.fallbacks(), 0, "from {x0:?}");
-        let mut checked = 0;
-        for w in r.steps.windows(2) {
-            let (prev, cur) = (&w[0], &w[1]);
-            if let (Some(v_prev), Some(v)) = (prev.value, cur.value) {
-                let shortfall = v - (v_prev - prev.running_cost);
-                assert!(
-                    shortfall <= 1e-3 * v_prev + 1e-7,
-                    "from {x0:?} at t = {}: V {v} vs {v_prev} − {}",
-                    cur.t,
-                    prev.running_cost
-                );
-                checked += 1;
-            }
+macro_rules! car_reaches_the_origin {
+    ($($name:ident: $x0:expr;)*) => {$(
+        #[test]
+        fn $name() {
+            car_reaches_the_origin($x0);
         }
-        assert!(
-            checked + 1 == r.steps.len(),
-            "{checked} of {}",
-            r.steps.len()
-        );
+    )*};
+}
+
+car_reaches_the_origin! {
+    car_from_0_2_pi: [0.0, 2.0, PI];
+    car_from_0_05_pi: [0.0, 0.5, PI];
+    car_from_m2_m15_0: [-2.0, -1.5, 0.0];
+    car_from_2_15_half_pi: [2.0, 1.5, FRAC_PI_2];
+}
+
+fn car_reaches_the_origin(x0: [f64; 3]) {
+    let ocp = paper::car_curvature(20).unwrap();
+    let r = run(&ocp, car_settings(&ocp, 20.0), &x0);
+    let t = r.time_to_ball(0.05);
+    println!("car from {x0:?}: ball at {t:?}, final {:?}", r.final_state);
+    assert!(t.is_some(), "from {x0:?}: final {:?}", r.final_state);
+    assert_eq!(r.fallbacks(), 0, "from {x0:?}");
+    let mut checked = 0;
+    for w in r.steps.windows(2) {
+        let (prev, cur) = (&w[0], &w[1]);
+        if let (Some(v_prev), Some(v)) = (prev.value, cur.value) {
+            let shortfall = v - (v_prev - prev.running_cost);
+            assert!(
+                shortfall <= 1e-3 * v_prev + 1e-7,
+                "from {x0:?} at t = {}: V {v} vs {v_prev} − {}",
+                cur.t,
+                prev.running_cost
+            );
+            checked += 1;
+        }
     }
+    assert!(
+        checked + 1 == r.steps.len(),
+        "{checked} of {}",
+        r.steps.len()
+    );
 }
 
 /// Hopeless branches are not solved: from (10, 10, 0) only S3 upper is

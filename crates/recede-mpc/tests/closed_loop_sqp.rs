@@ -15,49 +15,55 @@ use recede_clarabel::SqpSolver;
 use recede_mpc::{Mpc, MpcSettings};
 use recede_ocp::{Transcription, paper};
 
-#[test]
-fn unicycle_reaches_the_ball_with_the_sqp_backend() {
-    reaches_the_ball(Transcription::MultipleShooting, 0);
+/// One test per start and transcription, so that the harness runs them
+/// side by side: multiple shooting with no fallback; collocation with at
+/// most one (from (2, −1, π) and (0.5, 0, π) one step each falls back, the
+/// shifted plan is applied, and the loop goes on to the ball).
+macro_rules! reaches_the_ball {
+    ($($name:ident: $transcription:expr, $max_fallbacks:expr, $x0:expr;)*) => {$(
+        #[test]
+        fn $name() {
+            reaches_the_ball($transcription, $max_fallbacks, $x0);
+        }
+    )*};
 }
 
-/// Collocation: from (2, −1, π) and (0.5, 0, π) one step each falls back
-/// (the shifted plan is applied) and the loop goes on to the ball.
-#[test]
-fn unicycle_reaches_the_ball_with_the_sqp_backend_through_collocation() {
-    reaches_the_ball(Transcription::COLLOCATION, 1);
+reaches_the_ball! {
+    sqp_ms_from_1_1_0: Transcription::MultipleShooting, 0, [1.0, 1.0, 0.0];
+    sqp_ms_from_m1_05_half_pi: Transcription::MultipleShooting, 0, [-1.0, 0.5, FRAC_PI_2];
+    sqp_ms_from_0_1_0: Transcription::MultipleShooting, 0, [0.0, 1.0, 0.0];
+    sqp_ms_from_2_m1_pi: Transcription::MultipleShooting, 0, [2.0, -1.0, PI];
+    sqp_ms_from_05_0_pi: Transcription::MultipleShooting, 0, [0.5, 0.0, PI];
+    sqp_collocation_from_1_1_0: Transcription::COLLOCATION, 1, [1.0, 1.0, 0.0];
+    sqp_collocation_from_m1_05_half_pi: Transcription::COLLOCATION, 1, [-1.0, 0.5, FRAC_PI_2];
+    sqp_collocation_from_0_1_0: Transcription::COLLOCATION, 1, [0.0, 1.0, 0.0];
+    sqp_collocation_from_2_m1_pi: Transcription::COLLOCATION, 1, [2.0, -1.0, PI];
+    sqp_collocation_from_05_0_pi: Transcription::COLLOCATION, 1, [0.5, 0.0, PI];
 }
 
-fn reaches_the_ball(transcription: Transcription, max_fallbacks: usize) {
+fn reaches_the_ball(transcription: Transcription, max_fallbacks: usize, x0: [f64; 3]) {
     let ocp = paper::unicycle(20).unwrap();
-    for x0 in [
-        [1.0, 1.0, 0.0],
-        [-1.0, 0.5, FRAC_PI_2],
-        [0.0, 1.0, 0.0],
-        [2.0, -1.0, PI],
-        [0.5, 0.0, PI],
-    ] {
-        let settings = MpcSettings {
-            duration: 8.0,
-            stop_radius: Some(0.05),
-            transcription,
-            budget_fraction: None,
-            ..MpcSettings::default()
-        };
-        let mut mpc = Mpc::new(&ocp, Box::new(SqpSolver::default()), settings).unwrap();
-        let r = mpc.run(&x0).unwrap();
-        let t = r.time_to_ball(0.05);
-        println!("from {x0:?}: ball at {t:?}, fallbacks {}", r.fallbacks());
-        assert!(
-            t.is_some_and(|t| t <= 8.0),
-            "from {x0:?}: {:?}",
-            r.final_state
-        );
-        assert!(
-            r.fallbacks() <= max_fallbacks,
-            "from {x0:?}: {}",
-            r.fallbacks()
-        );
-    }
+    let settings = MpcSettings {
+        duration: 8.0,
+        stop_radius: Some(0.05),
+        transcription,
+        budget_fraction: None,
+        ..MpcSettings::default()
+    };
+    let mut mpc = Mpc::new(&ocp, Box::new(SqpSolver::default()), settings).unwrap();
+    let r = mpc.run(&x0).unwrap();
+    let t = r.time_to_ball(0.05);
+    println!("from {x0:?}: ball at {t:?}, fallbacks {}", r.fallbacks());
+    assert!(
+        t.is_some_and(|t| t <= 8.0),
+        "from {x0:?}: {:?}",
+        r.final_state
+    );
+    assert!(
+        r.fallbacks() <= max_fallbacks,
+        "from {x0:?}: {}",
+        r.fallbacks()
+    );
 }
 
 /// Real-time iteration: with a candidate, each SQP solve is capped at three

@@ -1,7 +1,7 @@
 //! Heap allocations of the augmented-Lagrangian solver per L-BFGS
 //! iteration, measured as the difference between solves stopped after 100
 //! and after 50 iterations from the same start (the per-solve set-up
-//! cancels): `cargo run --release -p recede-argmin --example allocations`.
+//! cancels): `cargo run --release -p recede-argmin --example auglag_allocations`.
 //!
 //! None of them is in the merit function or the two-loop recursion (unit
 //! tests `evaluations_do_not_allocate`, `push_and_direction_do_not_allocate`);

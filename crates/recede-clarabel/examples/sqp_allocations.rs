@@ -1,7 +1,7 @@
 //! Heap allocations of one SQP iteration, measured as the difference
 //! between solves stopped after k + 1 and after k iterations from the same
 //! start (the per-solve set-up cancels):
-//! `cargo run --release -p recede-clarabel --example allocations`.
+//! `cargo run --release -p recede-clarabel --example sqp_allocations`.
 
 use recede_clarabel::{SqpSettings, SqpSolver};
 use recede_nlp::{CommonSettings, Solver};
