@@ -218,6 +218,9 @@ pub struct Summary {
     /// Steps where V fell by at least the running cost, of those where the
     /// check applies (not the first step, not after a fallback).
     pub decreasing: (usize, usize),
+    /// The largest shortfall of V's decrease, relative to V, on the steps
+    /// where it fell short (0 when none did).
+    pub worst_shortfall: f64,
     pub fallbacks: usize,
     /// Step times after the warm-up step, in ms: median, p95, max.
     pub step_ms: Option<(f64, f64, f64)>,
@@ -240,6 +243,14 @@ impl Summary {
             time_to_ball: run.time_to_ball(0.05),
             final_norm: run.final_norm(),
             decreasing: (checked.iter().filter(|&&d| d).count(), checked.len()),
+            worst_shortfall: run
+                .steps
+                .iter()
+                .filter_map(|s| match (s.lyapunov_margin, s.value) {
+                    (Some(m), Some(v)) if m < 0.0 && v > 0.0 => Some(-m / v),
+                    _ => None,
+                })
+                .fold(0.0, f64::max),
             fallbacks: run.fallbacks(),
             step_ms: (!ms.is_empty()).then(|| (pick(0.5), pick(0.95), ms[ms.len() - 1])),
             warm_up_ms: run.steps.first().map(|s| s.step_ms),
@@ -247,7 +258,7 @@ impl Summary {
     }
 
     /// The rows of the summary: one per run.
-    pub fn rows(cases: &[CaseReport]) -> Vec<[String; 7]> {
+    pub fn rows(cases: &[CaseReport]) -> Vec<[String; 8]> {
         cases
             .iter()
             .map(|c| {
@@ -258,6 +269,7 @@ impl Summary {
                         .map_or("never".into(), |t| format!("{t:.2} s")),
                     format!("{:.1e}", s.final_norm),
                     format!("{} of {}", s.decreasing.0, s.decreasing.1),
+                    format!("{:.2} %", 100.0 * s.worst_shortfall),
                     s.step_ms.map_or("–".into(), |(m, p, x)| {
                         format!("{m:.1} / {p:.1} / {x:.1}")
                     }),
@@ -268,11 +280,12 @@ impl Summary {
             .collect()
     }
 
-    pub const HEADER: [&'static str; 7] = [
+    pub const HEADER: [&'static str; 8] = [
         "run",
         "time to the 0.05 ball",
         "final ‖x‖",
         "V decreasing (steps)",
+        "worst shortfall of V",
         "step ms: median / p95 / max",
         "warm-up ms",
         "fallbacks",

@@ -145,7 +145,9 @@ pub fn write(path: &Path, page: &Page<'_>) -> Result<()> {
     h.push_str(
         "</table>\n<p>V decreasing counts the steps where the value fell by at least the \
          running cost over the previous step, as Theorem 1's proof requires (within the value \
-         tolerance); the first step and steps after a fallback have nothing to compare with.</p>\n",
+         tolerance); the first step and steps after a fallback have nothing to compare with. The \
+         worst shortfall is the largest miss relative to V; the closed-loop tests find it below 1 % \
+         and trace it to the auxiliary tail, whose switches inside an interval the grid averages.</p>\n",
     );
     h.push_str(
         "<h2>Theorem 1's conditions</h2>\n<p>Each condition sampled at random points (SC5 on the \
