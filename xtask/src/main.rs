@@ -136,6 +136,20 @@ fn test(no_ipopt: bool) -> Result<()> {
     }
     run("tests", tests)?;
     if no_ipopt {
+        let mut facade_clippy = cargo();
+        facade_clippy.args([
+            "clippy",
+            "-p",
+            "recede",
+            "--all-targets",
+            "--no-default-features",
+            "--features",
+            "clarabel,argmin,cli",
+            "--",
+            "-D",
+            "warnings",
+        ]);
+        run("facade clippy without ipopt", facade_clippy)?;
         let mut facade = cargo();
         facade.args([
             "test",

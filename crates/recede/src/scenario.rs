@@ -81,6 +81,18 @@ pub enum SolverName {
 }
 
 impl SolverName {
+    /// The default backend: Ipopt where it is compiled in, else the SQP,
+    /// else the augmented-Lagrangian L-BFGS.
+    pub fn default_available() -> SolverName {
+        if cfg!(feature = "ipopt") {
+            SolverName::Ipopt
+        } else if cfg!(feature = "clarabel") {
+            SolverName::Sqp
+        } else {
+            SolverName::ArgminLbfgs
+        }
+    }
+
     /// The name [`crate::solver`] takes.
     pub fn name(self) -> &'static str {
         match self {
@@ -116,7 +128,7 @@ pub struct Scenario {
     #[arg(long, value_parser = parse_transcription)]
     #[serde(default, with = "transcription_by_name")]
     pub transcription: Option<Transcription>,
-    /// Solver backend (default ipopt).
+    /// Solver backend (default ipopt; sqp in a build without Ipopt).
     #[arg(long, value_enum)]
     pub solver: Option<SolverName>,
     /// Number of intervals N (default 20).
@@ -326,7 +338,10 @@ impl Scenario {
                 format!("{v} is not finite"),
             ));
         }
-        let solver = self.solver.unwrap_or(SolverName::Ipopt).name();
+        let solver = self
+            .solver
+            .unwrap_or_else(SolverName::default_available)
+            .name();
         if !crate::solver_names().contains(&solver) {
             return Err(invalid(
                 "solver",

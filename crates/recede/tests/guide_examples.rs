@@ -17,6 +17,7 @@ mod custom_model;
 mod own_loop;
 
 /// `‖x‖` with the heading wrapped.
+#[cfg(feature = "ipopt")]
 fn wrapped_norm(x: &[f64]) -> f64 {
     x[0].hypot(x[1]).hypot(x[2].sin().atan2(x[2].cos()))
 }

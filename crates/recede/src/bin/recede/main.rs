@@ -112,7 +112,11 @@ fn map_model<D: Design>(ocp: &Ocp<D>, a: &MapArgs) -> Result<Vec<MapPoint>> {
         budget_fraction: None,
         ..MpcSettings::default()
     };
-    let mut mpc = Mpc::new(ocp, recede::solver("ipopt")?, settings)?;
+    let mut mpc = Mpc::new(
+        ocp,
+        recede::solver(recede::scenario::SolverName::default_available().name())?,
+        settings,
+    )?;
     let axis = |lo: f64, hi: f64, k: usize| {
         if a.n == 1 {
             lo

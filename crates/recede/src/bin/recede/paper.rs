@@ -24,7 +24,7 @@ pub struct PaperArgs {
     #[arg(long, default_value = "recede-paper")]
     pub out: PathBuf,
     /// Solver backend of the closed loops.
-    #[arg(long, value_enum, default_value_t = SolverName::Ipopt)]
+    #[arg(long, value_enum, default_value_t = SolverName::default_available())]
     pub solver: SolverName,
     /// Time budget per step as a fraction of δ; 0 (the default) solves
     /// every step to convergence, the feedback Theorem 1 is about.

@@ -27,7 +27,7 @@ pub struct TurningArgs {
     #[arg(long, value_delimiter = ',', default_value = "20,50")]
     pub intervals: Vec<usize>,
     /// Solver backend.
-    #[arg(long, value_enum, default_value_t = SolverName::Ipopt)]
+    #[arg(long, value_enum, default_value_t = SolverName::default_available())]
     pub solver: SolverName,
 }
 
