@@ -830,6 +830,28 @@ fn the_program_rejects_bad_flags_files_and_paths_in_one_line() {
             vec!["design", "x"],
         ),
         (
+            vec![
+                "feedback-map".into(),
+                "--turning-point".into(),
+                "inf".into(),
+            ],
+            vec!["turning_point = inf"],
+        ),
+        (
+            vec![
+                "turning-point".into(),
+                "--lo".into(),
+                "2".into(),
+                "--hi".into(),
+                "1".into(),
+            ],
+            vec!["bracket [2, 1]"],
+        ),
+        (
+            vec!["paper".into(), "--solver".into(), "snopt".into()],
+            vec!["snopt"],
+        ),
+        (
             vec!["feedback-map".into(), "--intervals".into(), "0".into()],
             vec!["intervals", "0"],
         ),

@@ -92,6 +92,10 @@ struct MapArgs {
     /// Output directory: feedback_map.json and feedback_map.svg.
     #[arg(long, default_value = "recede-feedback-map")]
     out: PathBuf,
+    /// Mark (x = 0, ±y) on the map: where `recede turning-point` located
+    /// the switch of the first turn.
+    #[arg(long, allow_hyphen_values = true)]
+    turning_point: Option<f64>,
 }
 
 /// One evaluated grid state.
@@ -154,6 +158,9 @@ fn map_model<D: Design>(ocp: &Ocp<D>, a: &MapArgs) -> Result<Vec<MapPoint>> {
 fn feedback_map(a: MapArgs) -> Result<()> {
     if a.n == 0 {
         bail!("n = 0: the grid needs at least one point per axis");
+    }
+    if let Some(y) = a.turning_point.filter(|y| !y.is_finite()) {
+        bail!("turning_point = {y} is not finite");
     }
     for (name, v) in [
         ("theta", a.theta),
@@ -221,6 +228,7 @@ fn feedback_map(a: MapArgs) -> Result<()> {
             a.model, a.theta
         ),
         &turns,
+        a.turning_point,
     )?;
     println!(
         "{} states evaluated; wrote {}",

@@ -261,8 +261,14 @@ pub fn write_all(
 }
 
 /// Grid states coloured by the sign of the turn they command: blue left
-/// (positive), red right (negative), grey straight.
-pub fn feedback_map(path: &Path, title: &str, points: &[(f64, f64, f64)]) -> Result<()> {
+/// (positive), red right (negative), grey straight; black crosses at
+/// (0, ±y) for a turning point `y`.
+pub fn feedback_map(
+    path: &Path,
+    title: &str,
+    points: &[(f64, f64, f64)],
+    turning_point: Option<f64>,
+) -> Result<()> {
     let (x0, x1) = range(points.iter().map(|p| p.0));
     let (y0, y1) = range(points.iter().map(|p| p.1));
     let root = SVGBackend::new(path, (640, 640)).into_drawing_area();
@@ -279,5 +285,14 @@ pub fn feedback_map(path: &Path, title: &str, points: &[(f64, f64, f64)]) -> Res
             Circle::new((x, y), 6, color.filled())
         }))
         .map_err(err)?;
+    if let Some(y) = turning_point {
+        chart
+            .draw_series(
+                [y, -y]
+                    .into_iter()
+                    .map(|y| Cross::new((0.0, y), 7, BLACK.stroke_width(2))),
+            )
+            .map_err(err)?;
+    }
     root.present().map_err(err)
 }
