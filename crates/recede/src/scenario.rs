@@ -18,7 +18,7 @@
 //! ```
 
 use clap::{Args, ValueEnum};
-use recede_models::design::{CarDesign, CarTerminalForm, UnicycleDesign};
+use recede_models::design::{CarDesign, CarTerminalForm, Design, UnicycleDesign};
 use recede_models::{CarLike, Unicycle};
 use recede_mpc::{MpcError, MpcSettings};
 use recede_ocp::{Ocp, OcpError, Transcription};
@@ -207,6 +207,32 @@ pub enum System {
     Car(Ocp<CarDesign>),
 }
 
+impl System {
+    /// The OCP's horizon T.
+    pub fn horizon(&self) -> f64 {
+        match self {
+            System::Unicycle(o) => o.horizon(),
+            System::Car(o) => o.horizon(),
+        }
+    }
+
+    /// The grid step T/N.
+    pub fn interval_length(&self) -> f64 {
+        match self {
+            System::Unicycle(o) => o.interval_length(),
+            System::Car(o) => o.interval_length(),
+        }
+    }
+
+    /// [`Design::describe`] of the OCP's design.
+    pub fn describe(&self) -> String {
+        match self {
+            System::Unicycle(o) => o.design().describe(),
+            System::Car(o) => o.design().describe(),
+        }
+    }
+}
+
 /// A checked scenario, ready to run.
 #[derive(Debug, Clone)]
 pub struct ResolvedScenario {
@@ -319,10 +345,8 @@ impl Scenario {
                 "applies only to the unicycle's paper design",
             ));
         }
-        let (horizon, h, nx) = match &system {
-            System::Unicycle(o) => (o.horizon(), o.interval_length(), 3),
-            System::Car(o) => (o.horizon(), o.interval_length(), 3),
-        };
+        // Both systems have the state (x, y, θ).
+        let (horizon, h, nx) = (system.horizon(), system.interval_length(), 3);
         let x0 = self.x0.clone().unwrap_or_else(|| vec![1.0, 1.0, 0.0]);
         if x0.len() != nx {
             return Err(invalid(

@@ -13,11 +13,11 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use recede::models::design::{CarDesign, CarTerminalForm, Design, UnicycleDesign};
-use recede::models::{CarLike, Dynamics, Unicycle};
+use recede::models::Dynamics;
+use recede::models::design::Design;
 use recede::mpc::{Mpc, MpcRun, MpcSettings};
 use recede::ocp::{Ocp, Transcription};
-use recede::scenario::{ResolvedScenario, Scenario, System};
+use recede::scenario::{DesignName, ModelName, ResolvedScenario, Scenario, System};
 use serde::Serialize;
 
 mod paper;
@@ -62,9 +62,9 @@ enum Command {
 
 #[derive(Args)]
 struct MapArgs {
-    /// `unicycle` or `car`.
-    #[arg(long, default_value = "car")]
-    model: String,
+    /// The system.
+    #[arg(long, value_enum, default_value_t = ModelName::Car)]
+    model: ModelName,
     /// The heading θ of every grid state.
     #[arg(long, default_value_t = std::f64::consts::PI, allow_hyphen_values = true)]
     theta: f64,
@@ -80,15 +80,15 @@ struct MapArgs {
     /// Grid points per axis.
     #[arg(long, default_value_t = 7)]
     n: usize,
-    /// Car design: `curvature` (default) or `paper` (see `recede run --help`).
-    #[arg(long, default_value = "curvature")]
-    design: String,
+    /// Design (as for `recede run`; the system's default when left out).
+    #[arg(long, value_enum)]
+    design: Option<DesignName>,
     /// Number of intervals N.
     #[arg(long, default_value_t = 20)]
     intervals: usize,
     /// `single-shooting`, `multiple-shooting`, `collocation`, ...
-    #[arg(long, default_value = "multiple-shooting")]
-    transcription: String,
+    #[arg(long, default_value = "multiple-shooting", value_parser = Transcription::from_name)]
+    transcription: Transcription,
     /// Output directory: feedback_map.json and feedback_map.svg.
     #[arg(long, default_value = "recede-feedback-map")]
     out: PathBuf,
@@ -108,11 +108,10 @@ struct MapPoint {
 }
 
 fn map_model<D: Design>(ocp: &Ocp<D>, a: &MapArgs) -> Result<Vec<MapPoint>> {
-    let transcription = Transcription::from_name(&a.transcription)?;
     let settings = MpcSettings {
         duration: 0.1,
         delta: 0.1,
-        transcription,
+        transcription: a.transcription,
         budget_fraction: None,
         ..MpcSettings::default()
     };
@@ -182,27 +181,18 @@ fn feedback_map(a: MapArgs) -> Result<()> {
             a.y_max
         );
     }
-    let (points, turn_index, label) = match a.model.as_str() {
-        "car" => (
-            map_model(
-                &Ocp::new(
-                    CarDesign::new(CarLike::unit()).with_terminal_form(car_form(&a.design)?),
-                    a.intervals,
-                )?,
-                &a,
-            )?,
-            1,
-            "curvature c",
-        ),
-        "unicycle" => (
-            map_model(
-                &Ocp::new(UnicycleDesign::full_state(Unicycle::paper()), a.intervals)?,
-                &a,
-            )?,
-            0,
-            "u1 (u1 − u2 turns)",
-        ),
-        other => bail!("unknown model `{other}` (expected unicycle, car)"),
+    // The OCP as a scenario builds it: one place maps design names.
+    let resolved = Scenario {
+        model: Some(a.model),
+        design: a.design,
+        intervals: Some(a.intervals),
+        transcription: Some(a.transcription),
+        ..Scenario::default()
+    }
+    .resolve()?;
+    let (points, turn_index, label) = match &resolved.system {
+        System::Car(ocp) => (map_model(ocp, &a)?, 1, "curvature c"),
+        System::Unicycle(ocp) => (map_model(ocp, &a)?, 0, "u1 (u1 − u2 turns)"),
     };
     fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create output directory {}", a.out.display()))?;
@@ -213,7 +203,7 @@ fn feedback_map(a: MapArgs) -> Result<()> {
     let turns: Vec<(f64, f64, f64)> = points
         .iter()
         .map(|p| {
-            let turn = if a.model == "unicycle" {
+            let turn = if a.model == ModelName::Unicycle {
                 p.control[0] - p.control[1]
             } else {
                 p.control[turn_index]
@@ -225,7 +215,8 @@ fn feedback_map(a: MapArgs) -> Result<()> {
         &a.out.join("feedback_map.svg"),
         &format!(
             "{} feedback at θ = {:.3}: sign of the turn ({label})",
-            a.model, a.theta
+            resolved.system.describe(),
+            a.theta
         ),
         &turns,
         a.turning_point,
@@ -307,15 +298,6 @@ fn csv(run: &MpcRun, nx: usize, nu: usize) -> String {
         ));
     }
     out
-}
-
-/// The car's terminal-set form from its design name.
-fn car_form(name: &str) -> Result<CarTerminalForm> {
-    Ok(match name {
-        "paper" => CarTerminalForm::Branches,
-        "curvature" => CarTerminalForm::Curvature,
-        other => bail!("unknown design `{other}` for the car (expected curvature, paper)"),
-    })
 }
 
 /// A progress bar on stderr over `len` items; hidden when stderr is not a

@@ -143,11 +143,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         // δ = T/N: the shifted plan is then exactly the proof's candidate,
         // so V's decrease is Theorem 1's and not a resampling's.
         let mut sc = case.scenario(&a);
-        let grid_step = match &sc.resolve()?.system {
-            recede::scenario::System::Unicycle(o) => o.interval_length(),
-            recede::scenario::System::Car(o) => o.interval_length(),
-        };
-        sc.delta = Some(grid_step);
+        sc.delta = Some(sc.resolve()?.system.interval_length());
         let resolved = sc.resolve()?;
         let dir = a.out.join(case.id);
         let run = crate::run_resolved(&sc, &resolved, &dir)?;
@@ -155,7 +151,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             id: case.id,
             title: case.title,
             caption: case.caption,
-            design: describe(&resolved),
+            design: resolved.system.describe(),
             delta: resolved.settings.delta,
             summary: Summary::of(&run),
             first_curvature: (case.model == ModelName::Car)
@@ -199,14 +195,6 @@ pub fn run(a: PaperArgs) -> Result<()> {
     )?;
     println!("report: {}", page.display());
     Ok(())
-}
-
-fn describe(r: &recede::scenario::ResolvedScenario) -> String {
-    use recede::models::design::Design;
-    match &r.system {
-        recede::scenario::System::Unicycle(o) => o.design().describe(),
-        recede::scenario::System::Car(o) => o.design().describe(),
-    }
 }
 
 /// What the summary table says about one run.
