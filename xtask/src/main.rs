@@ -126,8 +126,8 @@ fn test(no_ipopt: bool) -> Result<()> {
     scope(&mut clippy);
     clippy.args(["--all-targets", "--", "-D", "warnings"]);
     run("clippy", clippy)?;
-    let mut tests = cargo();
-    tests.arg("test");
+    let runner = TestRunner::detect();
+    let mut tests = runner.command();
     scope(&mut tests);
     if let Some(c) = &chromium {
         tests
@@ -135,33 +135,64 @@ fn test(no_ipopt: bool) -> Result<()> {
             .env("RECEDE_REQUIRE_CHROMIUM", "1");
     }
     run("tests", tests)?;
+    let mut doc = cargo();
+    doc.args(["test", "--doc"]);
+    scope(&mut doc);
+    run("doc tests", doc)?;
     if no_ipopt {
+        let features = ["--no-default-features", "--features", "clarabel,argmin,cli"];
         let mut facade_clippy = cargo();
-        facade_clippy.args([
-            "clippy",
-            "-p",
-            "recede",
-            "--all-targets",
-            "--no-default-features",
-            "--features",
-            "clarabel,argmin,cli",
-            "--",
-            "-D",
-            "warnings",
-        ]);
+        facade_clippy.args(["clippy", "-p", "recede", "--all-targets"]);
+        facade_clippy.args(features);
+        facade_clippy.args(["--", "-D", "warnings"]);
         run("facade clippy without ipopt", facade_clippy)?;
-        let mut facade = cargo();
-        facade.args([
-            "test",
-            "-p",
-            "recede",
-            "--no-default-features",
-            "--features",
-            "clarabel,argmin,cli",
-        ]);
+        let mut facade = runner.command();
+        facade.args(["-p", "recede"]).args(features);
         run("facade without ipopt", facade)?;
+        let mut facade_doc = cargo();
+        facade_doc
+            .args(["test", "--doc", "-p", "recede"])
+            .args(features);
+        run("facade doc tests without ipopt", facade_doc)?;
     }
     Ok(())
+}
+
+/// What runs the unit and integration tests: cargo-nextest where it is
+/// installed (every test its own process, scheduled across all test
+/// binaries at once, so a long closed loop never leaves a core idle while
+/// the other binaries wait), else `cargo test`. Examples are not built
+/// here: clippy's `--all-targets` has compiled them, and the tests that
+/// exercise an example include its source. Doc tests run separately
+/// (nextest does not run them).
+enum TestRunner {
+    Nextest,
+    CargoTest,
+}
+
+impl TestRunner {
+    fn detect() -> Self {
+        let found = cargo()
+            .args(["nextest", "--version"])
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if found {
+            TestRunner::Nextest
+        } else {
+            eprintln!("xtask: cargo-nextest not found; the tests run under cargo test");
+            TestRunner::CargoTest
+        }
+    }
+
+    fn command(&self) -> Command {
+        let mut cmd = cargo();
+        match self {
+            TestRunner::Nextest => cmd.args(["nextest", "run", "--no-fail-fast"]),
+            TestRunner::CargoTest => cmd.args(["test", "--no-fail-fast"]),
+        };
+        cmd.args(["--lib", "--bins", "--tests"]);
+        cmd
+    }
 }
 
 /// The main job: `recede paper` in a release build; `--full` adds the

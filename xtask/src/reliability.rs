@@ -246,21 +246,15 @@ pub fn fuzz(o: &FuzzOptions) -> Result<Value> {
     Ok(report)
 }
 
-/// A test binary run with the report file set; its JSON lines.
-fn reported_test(
-    package: &str,
-    test: &str,
-    filter: Option<&str>,
-    report: &Path,
-) -> Result<Vec<Value>> {
+/// One module of a package's test suite run with the report file set; its
+/// JSON lines.
+fn reported_test(package: &str, module: &str, report: &Path) -> Result<Vec<Value>> {
     let _ = std::fs::remove_file(report);
     let mut c = cargo();
-    c.args(["test", "--release", "-p", package, "--test", test]);
-    if let Some(f) = filter {
-        c.args(["--", f]);
-    }
+    c.args(["test", "--release", "-p", package, "--test", "suite", "--"]);
+    c.arg(format!("{module}::"));
     c.env("RECEDE_RELIABILITY_REPORT", report);
-    run(&format!("{package} {test}"), c)?;
+    run(&format!("{package} {module}"), c)?;
     let text = std::fs::read_to_string(report).unwrap_or_default();
     text.lines()
         .map(|l| serde_json::from_str(l).with_context(|| format!("bad report line {l}")))
@@ -318,8 +312,8 @@ pub fn reliability(o: &FuzzOptions) -> Result<()> {
     crate::system::ensure_requirements()?;
     let tmp = std::env::temp_dir().join(format!("recede-reliability-{}", std::process::id()));
     std::fs::create_dir_all(&tmp)?;
-    let bad = reported_test("recede", "bad_inputs", None, &tmp.join("bad.jsonl"))?;
-    let faults = reported_test("recede-mpc", "faults", None, &tmp.join("faults.jsonl"))?;
+    let bad = reported_test("recede", "bad_inputs", &tmp.join("bad.jsonl"))?;
+    let faults = reported_test("recede-mpc", "faults", &tmp.join("faults.jsonl"))?;
     run("leak count", {
         let mut c = cargo();
         c.args([
@@ -354,7 +348,9 @@ pub fn reliability(o: &FuzzOptions) -> Result<()> {
             "-p",
             "recede-mpc",
             "--test",
-            "concurrency",
+            "suite",
+            "--",
+            "concurrency::",
         ]);
         c
     })?;
@@ -366,9 +362,9 @@ pub fn reliability(o: &FuzzOptions) -> Result<()> {
             "-p",
             "recede",
             "--test",
-            "cli",
+            "suite",
             "--",
-            "an_interrupted_run",
+            "cli::an_interrupted_run",
         ]);
         c
     })?;

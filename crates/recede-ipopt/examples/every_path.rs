@@ -13,7 +13,7 @@ use recede_ipopt::{IpoptSettings, IpoptSolver, OptionValue, live_problems};
 use recede_nlp::{EvalError, Nlp, NlpDims, Solver, WarmStart};
 
 /// One variable, two constraint rows; its callbacks fail on demand (also
-/// the test problem of `tests/basics.rs`).
+/// the test problem of `tests/suite/basics.rs`).
 #[derive(Default)]
 pub struct Flaky {
     /// Objective evaluations so far.
@@ -117,7 +117,7 @@ impl Nlp for Flaky {
 }
 
 /// Runs every path; returns `(path, how it ended, live problems after)`.
-#[allow(dead_code)] // tests/basics.rs uses only Flaky
+#[allow(dead_code)] // tests/suite/basics.rs uses only Flaky
 pub fn run_every_path() -> Vec<(&'static str, String, usize)> {
     let mut out = Vec::new();
     let mut record = |path: &'static str, ended: String| out.push((path, ended, live_problems()));

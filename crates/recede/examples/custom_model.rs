@@ -6,7 +6,7 @@
 //! the loop brings the robot from ‖x‖ = 1.41 to about 0.64 and parks it
 //! there — the reason the paper's terminal costs and sets exist.
 //! `cargo run --release -p recede --example custom_model`
-//! (also run by `tests/guide_examples.rs`).
+//! (also run by `tests/suite/guide_examples.rs`).
 
 use recede::models::design::QuadraticDesign;
 use recede::models::{BoxBounds, Dynamics, ModelError, Scalar};

@@ -1,6 +1,6 @@
 //! The shortest closed loop: the paper's unicycle from (1, 1, 0), the
 //! solver picked by name. `cargo run --release -p recede --example quickstart [-- sqp]`
-//! (also run by `tests/guide_examples.rs`, and shown in the docs' library
+//! (also run by `tests/suite/guide_examples.rs`, and shown in the docs' library
 //! guide, so it cannot drift).
 
 use recede::mpc::{Mpc, MpcRun, MpcSettings};

@@ -1,5 +1,5 @@
 //! `recede run`: a short run writes complete JSON and CSV; an interrupted
-//! one leaves valid records; the feedback map. Bad input: tests/bad_inputs.rs.
+//! one leaves valid records; the feedback map. Bad input: tests/suite/bad_inputs.rs.
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 #![cfg(feature = "ipopt")]
@@ -170,7 +170,7 @@ fn feedback_map_writes_json_and_svg_and_rejects_bad_grids() {
             .unwrap()
             .contains("<circle")
     );
-    // Its bad grids: tests/bad_inputs.rs.
+    // Its bad grids: tests/suite/bad_inputs.rs.
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -5,15 +5,15 @@
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 #[allow(dead_code)]
-#[path = "../examples/quickstart.rs"]
+#[path = "../../examples/quickstart.rs"]
 mod quickstart;
 
 #[allow(dead_code)]
-#[path = "../examples/custom_model.rs"]
+#[path = "../../examples/custom_model.rs"]
 mod custom_model;
 
 #[allow(dead_code)]
-#[path = "../examples/own_loop.rs"]
+#[path = "../../examples/own_loop.rs"]
 mod own_loop;
 
 /// `‖x‖` with the heading wrapped.

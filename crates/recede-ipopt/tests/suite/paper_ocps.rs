@@ -8,7 +8,7 @@
 //! relative). Radau collocation (degree 3) integrates the same continuous
 //! problem with a different scheme; with N = 20 the two discretisations of
 //! a fixed control sequence differ by about 1e-5 relative
-//! (`recede-ocp/tests/transcriptions.rs`), and optimal values by the same
+//! (`recede-ocp/tests/suite/transcriptions.rs`), and optimal values by the same
 //! order: we require 1e-3 relative, and print the figures.
 //!
 //! The default guess follows the auxiliary strategy where it is defined (the

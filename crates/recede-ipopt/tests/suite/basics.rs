@@ -106,7 +106,7 @@ fn unknown_options_and_bad_values_are_rejected_by_name() {
 }
 
 /// The failing-on-demand problem of `examples/every_path.rs`.
-#[path = "../examples/every_path.rs"]
+#[path = "../../examples/every_path.rs"]
 mod every_path;
 use every_path::Flaky as Tiny;
 

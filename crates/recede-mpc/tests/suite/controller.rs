@@ -1,7 +1,7 @@
 //! The controller on its own: failing solves once the state is in the
 //! ball, a stalling backend under the step's deadline, the step at rest,
 //! bad measurements. (Driven from a plant loop it does not own:
-//! `crates/recede/tests/guide_examples.rs`.)
+//! `crates/recede/tests/suite/guide_examples.rs`.)
 #![cfg(feature = "ipopt-reference")]
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 

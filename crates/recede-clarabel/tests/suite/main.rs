@@ -1,0 +1,7 @@
+//! The integration tests of `recede-clarabel` in one binary, so that the stack is
+//! compiled and linked once for all of them; a module per subject.
+
+mod lq_riccati;
+mod paper_ocps;
+mod problems;
+mod riccati_sqp;
