@@ -20,7 +20,7 @@
 use clap::{Args, ValueEnum};
 use recede_models::design::{CarDesign, CarTerminalForm, Design, UnicycleDesign};
 use recede_models::{CarLike, Unicycle};
-use recede_mpc::{MpcError, MpcSettings};
+use recede_mpc::{MpcError, MpcRun, MpcSettings};
 use recede_ocp::{Ocp, OcpError, Transcription};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -231,6 +231,26 @@ impl System {
             System::Car(o) => o.design().describe(),
         }
     }
+}
+
+/// What a run's `run.json` holds: the scenario as given, the design, and
+/// every step so far. `status` is `running` while a loop runs, then
+/// `complete`, or `aborted` with the error; in a file that is not complete,
+/// `final_state` and `final_time` are where the records end.
+#[derive(Debug, Serialize)]
+pub struct RunFile<'a> {
+    /// `running`, `complete` or `aborted`.
+    pub status: &'a str,
+    /// The error that aborted the run.
+    pub error: Option<String>,
+    /// The scenario as given (unset fields are their defaults).
+    pub scenario: &'a Scenario,
+    /// [`Design::describe`] of the OCP's design.
+    pub design: String,
+    /// The OCP's horizon T.
+    pub horizon: f64,
+    /// The records.
+    pub run: &'a MpcRun,
 }
 
 /// A checked scenario, ready to run.

@@ -315,3 +315,56 @@ fn the_main_job_prints_a_summary_and_writes_a_report_whose_plots_decode() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `recede solve --json`: the library's solve of the same problem, printed
+/// whole; the table form names the backend and the status; bad input is
+/// a one-line error.
+#[test]
+fn solve_prints_the_plan_the_library_computes() {
+    use recede::ocp::{Transcription, paper, solve_ocp};
+    let (ok, stdout, stderr) = recede(&[
+        "solve", "--model", "unicycle", "--x0", "1,1,0", "--solver", "sqp", "--json",
+    ]);
+    assert!(ok, "{stderr}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let ocp = paper::unicycle(20).unwrap();
+    let mut solver = recede::solver("sqp").unwrap();
+    let sol = solve_ocp(
+        &ocp,
+        Transcription::MultipleShooting,
+        0.0,
+        &[1.0, 1.0, 0.0],
+        solver.as_mut(),
+    )
+    .unwrap();
+    assert_eq!(json["status"], format!("{:?}", sol.solution.status));
+    assert_eq!(json["value"].as_f64().unwrap(), sol.solution.objective);
+    assert_eq!(json["iterations"], sol.solution.stats.iterations);
+    let states = json["states"].as_array().unwrap();
+    assert_eq!(states.len(), 21);
+    for (row, x) in states.iter().zip(&sol.trajectory.states) {
+        let row: Vec<f64> = row
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(&row, x);
+    }
+    assert_eq!(json["controls"].as_array().unwrap().len(), 20);
+
+    let (ok, stdout, stderr) = recede(&["solve", "--model", "car", "--x0", "0,2,3.14159"]);
+    assert!(ok, "{stderr}");
+    assert!(
+        stdout.contains("ipopt through multiple-shooting: Solved"),
+        "{stdout}"
+    );
+    assert_eq!(stdout.lines().count(), 2 + 1 + 21, "{stdout}");
+
+    let (ok, _, stderr) = recede(&["solve", "--x0", "nan,1,0"]);
+    assert!(!ok);
+    assert!(stderr.contains("x0"), "{stderr}");
+    let (ok, _, stderr) = recede(&["solve", "--t0", "inf"]);
+    assert!(!ok);
+    assert!(stderr.contains("--t0 inf"), "{stderr}");
+}

@@ -23,6 +23,7 @@ use serde::Serialize;
 mod paper;
 mod plots;
 mod report;
+mod solve;
 mod turning;
 
 #[derive(Parser)]
@@ -58,6 +59,11 @@ enum Command {
     ///
     /// Example: recede turning-point --lo 1.5 --hi 2 --intervals 20,50
     TurningPoint(turning::TurningArgs),
+    /// Solve the open-loop problem P(t0, x0, T) once (every terminal
+    /// branch, the best kept) and print the plan, or `--json` it.
+    ///
+    /// Example: recede solve --model unicycle --x0 1,1,0 --solver sqp
+    Solve(solve::SolveArgs),
 }
 
 #[derive(Args)]
@@ -241,21 +247,6 @@ struct RunArgs {
     flags: Scenario,
 }
 
-/// What run.json holds: the scenario as given, the design, and every step
-/// so far. `status` is `running` while the loop runs (the file is rewritten
-/// atomically every half second, so an interrupted run leaves its steps
-/// behind), then `complete`, or `aborted` with the error; in a file that is
-/// not complete, `final_state` and `final_time` are where the records end.
-#[derive(Serialize)]
-struct RunFile<'a> {
-    status: &'a str,
-    error: Option<String>,
-    scenario: &'a Scenario,
-    design: String,
-    horizon: f64,
-    run: &'a MpcRun,
-}
-
 fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
     let mut f =
@@ -331,7 +322,7 @@ impl Output<'_> {
     }
 
     fn write_json(&self, status: &str, error: Option<String>, run: &MpcRun) -> Result<()> {
-        let file = RunFile {
+        let file = recede::scenario::RunFile {
             status,
             error,
             scenario: self.scenario,
@@ -480,6 +471,7 @@ fn main() -> ExitCode {
         Command::FeedbackMap(args) => feedback_map(args),
         Command::Paper(args) => paper::run(args),
         Command::TurningPoint(args) => turning::run(args),
+        Command::Solve(args) => solve::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
