@@ -11,6 +11,7 @@ use std::process::{Command, ExitCode};
 use anyhow::{Context, Result, bail};
 
 mod docs;
+mod python;
 mod reliability;
 mod system;
 
@@ -20,6 +21,7 @@ fn main() -> ExitCode {
         Some("test") => test(args.iter().any(|a| a == "--no-ipopt")),
         Some("paper") => paper(&args[1..]),
         Some("bench") => bench(&args[1..]),
+        Some("python-bench") => python::bench(&args[1..]),
         Some("docs") => docs::build(args.iter().any(|a| a == "--check")),
         Some("fuzz") => reliability::FuzzOptions::parse(&args[1..])
             .and_then(|o| reliability::fuzz(&o))
@@ -49,7 +51,7 @@ fn print_help() {
         "cargo xtask <command>\n\n\
          commands:\n  \
          test    what CI runs: system packages (Ipopt, Chromium), cargo fmt --check, clippy -D warnings,\n          \
-         all tests\n          \
+         all tests (cargo-nextest where installed), doc tests, the Python package's pytest suite\n          \
          --no-ipopt: everything but the crates that link the system Ipopt\n  \
          paper   the main job (about a minute): Theorem 1's conditions checked for the designs, the\n          \
          unicycle and the car in closed loop from the paper's states, a summary table and an HTML\n          \
@@ -60,6 +62,8 @@ fn print_help() {
          closed loop) into docs/src/results: results.json, results.md, SVG plots\n          \
          --quick: the representative subset (well under a minute)\n          \
          --models, --solvers, --transcriptions: comma-separated filters; --out DIR; --repeat K\n  \
+         python-bench  the Python binding from a release build: the per-step overhead of Controller.step\n          \
+         called from Python (--repeat K, --solver NAME) and the docs' closed-loop picture\n  \
          docs    the docs site: mdBook (docs/) into docs/book, the API reference (rustdoc) into\n          \
          docs/book/api; installs mdbook 0.4 with cargo install when it is missing\n          \
          --check: fail on broken local links or images, and render the results page in headless\n          \
@@ -92,12 +96,13 @@ fn run(step: &str, mut cmd: Command) -> Result<()> {
 /// facade then tested on its own without the feature). The pure-Rust
 /// backends and the loop compare with Ipopt only through their default
 /// `ipopt-reference` feature, which `--no-ipopt` turns off.
-const IPOPT_CRATES: [&str; 5] = [
+const IPOPT_CRATES: [&str; 6] = [
     "recede-ipopt-sys",
     "recede-ipopt",
     "recede-benches",
     "recede-fuzz",
     "recede",
+    "recede-py",
 ];
 
 fn test(no_ipopt: bool) -> Result<()> {
@@ -139,6 +144,9 @@ fn test(no_ipopt: bool) -> Result<()> {
     doc.args(["test", "--doc"]);
     scope(&mut doc);
     run("doc tests", doc)?;
+    if !no_ipopt {
+        python::test()?;
+    }
     if no_ipopt {
         let features = ["--no-default-features", "--features", "clarabel,argmin,cli"];
         let mut facade_clippy = cargo();
