@@ -336,6 +336,14 @@ struct PyController {
     nx: usize,
 }
 
+impl PyController {
+    fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, AnyController>> {
+        self.inner
+            .lock()
+            .map_err(|_| solve_error("an earlier step panicked; build a new Controller"))
+    }
+}
+
 #[pymethods]
 impl PyController {
     /// `solver`: a name of `solver_names()` (default Ipopt); `delta`: the
@@ -422,10 +430,7 @@ impl PyController {
                 self.nx
             )));
         }
-        let mut guard = self
-            .inner
-            .lock()
-            .map_err(|_| solve_error("an earlier step panicked; build a new Controller"))?;
+        let mut guard = self.lock()?;
         let controller: &mut AnyController = &mut guard;
         let step = py.detach(|| controller.step(t, &x)).map_err(mpc_error)?;
         let out = PyDict::new(py);
@@ -449,10 +454,7 @@ impl PyController {
 
     /// Forgets the previous plan: the next step starts cold.
     fn reset(&self) -> PyResult<()> {
-        let mut guard = self
-            .inner
-            .lock()
-            .map_err(|_| solve_error("an earlier step panicked; build a new Controller"))?;
+        let mut guard = self.lock()?;
         guard.reset();
         Ok(())
     }
