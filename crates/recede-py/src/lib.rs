@@ -107,12 +107,13 @@ struct PyOcp {
 }
 
 impl PyOcp {
+    /// This OCP's scenario with the call's fields over it.
+    fn given(&self, over: Scenario) -> Scenario {
+        self.scenario.clone().overridden_by(over)
+    }
+
     fn with(&self, over: Scenario) -> PyResult<ResolvedScenario> {
-        self.scenario
-            .clone()
-            .overridden_by(over)
-            .resolve()
-            .map_err(value_error)
+        self.given(over).resolve().map_err(value_error)
     }
 }
 
@@ -375,28 +376,18 @@ impl PyController {
             warm_up,
             iterations_per_step,
         )?)?;
-        let backend = || recede::solver(&resolved.solver).map_err(value_error);
+        let backend = recede::solver(&resolved.solver).map_err(value_error)?;
         let settings = resolved.settings.clone();
         let (nx, _) = dims(&resolved.system);
         let inner = match resolved.system {
-            System::Unicycle(o) => {
-                let backend = backend()?;
-                AnyController::Unicycle(
-                    OwnedUnicycleController::try_new(o, |o| {
-                        Controller::new(o, backend, settings.clone())
-                    })
+            System::Unicycle(o) => AnyController::Unicycle(
+                OwnedUnicycleController::try_new(o, |o| Controller::new(o, backend, settings))
                     .map_err(mpc_error)?,
-                )
-            }
-            System::Car(o) => {
-                let backend = backend()?;
-                AnyController::Car(
-                    OwnedCarController::try_new(o, |o| {
-                        Controller::new(o, backend, settings.clone())
-                    })
+            ),
+            System::Car(o) => AnyController::Car(
+                OwnedCarController::try_new(o, |o| Controller::new(o, backend, settings))
                     .map_err(mpc_error)?,
-                )
-            }
+            ),
         };
         Ok(Self {
             inner: Mutex::new(inner),
@@ -501,7 +492,7 @@ fn simulate<'py>(
         iterations_per_step,
     )?;
     over.x0 = Some(x0);
-    let given = ocp.scenario.clone().overridden_by(over);
+    let given = ocp.given(over);
     let resolved = given.resolve().map_err(value_error)?;
     let backend = recede::solver(&resolved.solver).map_err(value_error)?;
     let settings = resolved.settings.clone();
