@@ -63,6 +63,8 @@ struct Candidate {
     /// Its constraint violation is within the candidate tolerance (set
     /// once the step has measured it).
     feasible: bool,
+    /// Its constraint violation (NaN until the step has measured it).
+    violation: f64,
 }
 
 impl Candidate {
@@ -332,6 +334,7 @@ impl<'a, D: Design> Controller<'a, D> {
         let candidate_violation = candidate.as_ref().map(|c| self.violation(c.branch, &c.z));
         if let (Some(c), Some(v)) = (candidate.as_mut(), candidate_violation) {
             c.feasible = v <= self.settings.candidate_tolerance;
+            c.violation = v;
         }
         let at_rest = candidate
             .as_ref()
@@ -339,7 +342,7 @@ impl<'a, D: Design> Controller<'a, D> {
         let attempts = if at_rest {
             Attempts::default()
         } else {
-            self.attempts(i, x, candidate.as_ref(), cold, deadline)?
+            self.attempts(i, t, x, candidate.as_ref(), cold, deadline)?
         };
         let candidate_value = candidate.as_ref().map(|c| c.value);
         let decision = self.decide(t, x, attempts.best.clone(), candidate, previous);
@@ -482,6 +485,7 @@ impl<'a, D: Design> Controller<'a, D> {
             is_guess: false,
             solved_until: prev.solved_until,
             feasible: false,
+            violation: f64::NAN,
         })
     }
 
@@ -510,6 +514,7 @@ impl<'a, D: Design> Controller<'a, D> {
                         is_guess: true,
                         solved_until: t,
                         feasible: false,
+                        violation,
                     });
                 }
             }
@@ -525,6 +530,7 @@ impl<'a, D: Design> Controller<'a, D> {
     fn attempts(
         &mut self,
         i: usize,
+        t: f64,
         x: &[f64],
         candidate: Option<&Candidate>,
         cold: bool,
@@ -552,15 +558,25 @@ impl<'a, D: Design> Controller<'a, D> {
             max_iterations: self.settings.iterations_per_step.filter(|_| rti),
             deadline,
         };
+        // A capped real-time iterate is not converged and gets the
+        // candidate's feasibility slack, or the violation of the shifted
+        // plan itself where that is larger and the plan lasts over the
+        // step: the fallback would apply it, so an iterate no less feasible
+        // is no worse a choice.
+        let delta = self.settings.delta;
+        let fallback_violation = candidate
+            .filter(|c| {
+                !c.is_guess && c.violation.is_finite() && t + delta <= c.solved_until + 1e-9 * delta
+            })
+            .map_or(0.0, |c| c.violation);
         let (candidate_tolerance, feasibility_tolerance) = (
-            self.settings.candidate_tolerance,
+            self.settings.candidate_tolerance.max(fallback_violation),
             self.settings.feasibility_tolerance,
         );
         let solved_branch = move |sol: &Solution| {
             // Suboptimal MPC: a feasible plan is usable even if the solver
             // stopped at a limit (the acceptance rule still bounds its
-            // value by the candidate's); a capped real-time iterate is not
-            // converged and gets the candidate's feasibility slack.
+            // value by the candidate's).
             let usable = sol.status.is_success()
                 || matches!(sol.status, Status::MaxIterations | Status::TimeLimit);
             let tol = if rti && sol.status == Status::MaxIterations {
