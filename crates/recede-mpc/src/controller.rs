@@ -74,6 +74,11 @@ impl Candidate {
     }
 }
 
+/// A plan solved until `until` covers the step `[t, t + δ]` (to rounding).
+fn lasts_over_step(t: f64, delta: f64, until: f64) -> bool {
+    t + delta <= until + 1e-9 * delta
+}
+
 /// A usable plan from a solve.
 #[derive(Debug, Clone)]
 struct Solved {
@@ -566,7 +571,7 @@ impl<'a, D: Design> Controller<'a, D> {
         let delta = self.settings.delta;
         let fallback_violation = candidate
             .filter(|c| {
-                !c.is_guess && c.violation.is_finite() && t + delta <= c.solved_until + 1e-9 * delta
+                !c.is_guess && c.violation.is_finite() && lasts_over_step(t, delta, c.solved_until)
             })
             .map_or(0.0, |c| c.violation);
         let (candidate_tolerance, feasibility_tolerance) = (
@@ -769,7 +774,7 @@ impl<'a, D: Design> Controller<'a, D> {
         let vtol = |v: f64| self.settings.value_tolerance * (1.0 + v.abs());
         let horizon = self.ocp.horizon();
         let delta = self.settings.delta;
-        let lasts = |until: f64| t + delta <= until + 1e-9 * delta;
+        let lasts = |until: f64| lasts_over_step(t, delta, until);
         let keep = |c: Candidate, solved_until: f64| {
             let value = c.value;
             Choice::Plan(
