@@ -4,9 +4,9 @@ from a Python loop with a numpy plant), the checker's verdicts, errors for
 bad input, and solves that release the GIL."""
 
 import json
-import math
 import os
 import subprocess
+import sys
 import threading
 import time
 
@@ -14,6 +14,10 @@ import numpy as np
 import pytest
 
 import recede
+
+# The examples' numpy plant, so that the tests drive the same one.
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
+from plant import distance, rk4  # noqa: E402
 
 X0 = [1.0, 1.0, 0.0]
 
@@ -24,9 +28,6 @@ def recede_program():
     path = os.environ.get("RECEDE_BIN")
     return path if path and os.path.exists(path) else None
 
-
-def wrapped_norm(x):
-    return math.hypot(x[0], x[1], math.remainder(x[2], 2 * math.pi))
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "sqp"])
@@ -74,26 +75,13 @@ def test_a_simulated_closed_loop_reaches_the_ball_and_writes_the_cli_json():
     assert doc["run"]["steps"][0]["state"] == X0
 
 
-def unicycle_rhs(x, u):
-    v = u[0] + u[1]
-    return np.array([v * math.cos(x[2]), v * math.sin(x[2]), u[0] - u[1]])
-
-
-def rk4(x, u, h):
-    k1 = unicycle_rhs(x, u)
-    k2 = unicycle_rhs(x + 0.5 * h * k1, u)
-    k3 = unicycle_rhs(x + 0.5 * h * k2, u)
-    k4 = unicycle_rhs(x + h * k3, u)
-    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
 def test_the_controller_drives_a_python_plant_into_the_ball():
     ocp = recede.Ocp("unicycle", intervals=20)
     ctrl = recede.Controller(ocp, solver="sqp", budget=0.0)
     assert ctrl.delta == pytest.approx(0.1) and ctrl.solver == "sqp"
     x, t = np.array(X0), 0.0
     sources = []
-    while t < 8.0 and wrapped_norm(x) > 0.05:
+    while t < 8.0 and distance(x) > 0.05:
         step = ctrl.step(t, x)
         sources.append(step["source"])
         assert sum(d for d, _ in step["segments"]) == pytest.approx(ctrl.delta)
@@ -101,7 +89,7 @@ def test_the_controller_drives_a_python_plant_into_the_ball():
             for _ in range(4):
                 x = rk4(x, u, duration / 4)
         t += ctrl.delta
-    assert wrapped_norm(x) <= 0.05, f"at t = {t}: {x}"
+    assert distance(x) <= 0.05, f"at t = {t}: {x}"
     assert sources[0] == "solved"
     assert not any(s.startswith("fallback") for s in sources), sources
     rec = step["record"]
