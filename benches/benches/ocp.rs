@@ -1,6 +1,8 @@
 //! One stage's derivatives (the RK4 step map of the unicycle and of the
 //! car: Jacobian and weighted Hessian, by vector duals and by scalar
-//! sweeps), derivative evaluation per transcription and its growth with N, one
+//! sweeps), derivative evaluation per transcription and its growth with N,
+//! single shooting's first derivatives (the work of one first-order
+//! iteration) and their growth with N, one
 //! unicycle OCP solve with Ipopt (multiple shooting, N = 10 to 200, cold
 //! and warm started), the backends side by side on the unicycle from
 //! (1, 1, 0), N = 20 (the augmented-Lagrangian one by shooting only: on
@@ -82,6 +84,31 @@ fn derivatives(c: &mut Criterion) {
     group.finish();
 }
 
+/// First derivatives (f, ∇f, g, J at a new point) of the quadratic
+/// unicycle's and the curvature car's single shooting, N = 10 to 200: what
+/// each iteration of the first-order backend evaluates.
+fn first_order_single_shooting(c: &mut Criterion) {
+    let mut group = c.benchmark_group("derivatives/single-shooting-first-order");
+    for n in [10, 20, 50, 100, 200] {
+        let unicycle = paper::unicycle_quadratic(n).expect("valid OCP");
+        let mut nlp =
+            OcpNlp::new(&unicycle, Transcription::SingleShooting, 0, 0.0, &X0).expect("valid NLP");
+        let mut bufs = EvalBuffers::new(&nlp);
+        group.bench_with_input(BenchmarkId::new("unicycle", n), &n, |b, _| {
+            b.iter(|| black_box(bufs.evaluate_first_order(&mut nlp)));
+        });
+        let car = paper::car_curvature(n).expect("valid OCP");
+        let x0 = [0.0, 2.0, std::f64::consts::PI];
+        let mut nlp =
+            OcpNlp::new(&car, Transcription::SingleShooting, 0, 0.0, &x0).expect("valid NLP");
+        let mut bufs = EvalBuffers::new(&nlp);
+        group.bench_with_input(BenchmarkId::new("car", n), &n, |b, _| {
+            b.iter(|| black_box(bufs.evaluate_first_order(&mut nlp)));
+        });
+    }
+    group.finish();
+}
+
 fn ipopt_solve(c: &mut Criterion) {
     let mut group = c.benchmark_group("ipopt/unicycle/multiple-shooting");
     group.sample_size(20);
@@ -159,6 +186,7 @@ criterion_group!(
     benches,
     stage_derivatives,
     derivatives,
+    first_order_single_shooting,
     ipopt_solve,
     backends,
     closed_loop_step

@@ -46,6 +46,19 @@ impl EvalBuffers {
         }
     }
 
+    /// One evaluation of f, ∇f, g and J — what a first-order method needs
+    /// at each new iterate — alternating points as
+    /// [`EvalBuffers::evaluate_all`] does; returns f.
+    pub fn evaluate_first_order(&mut self, nlp: &mut dyn Nlp) -> f64 {
+        let z = &self.points[self.next];
+        self.next = 1 - self.next;
+        let f = nlp.objective(z).unwrap_or(f64::NAN);
+        let ok = nlp.gradient(z, &mut self.grad).is_ok()
+            && nlp.constraints(z, &mut self.g).is_ok()
+            && nlp.jacobian_values(z, &mut self.jac).is_ok();
+        if ok { f } else { f64::NAN }
+    }
+
     /// One evaluation of f, ∇f, g, J and the Lagrangian Hessian — what a
     /// second-order method needs at each new iterate — at the initial point
     /// and, on the next call, at a point next to it: an NLP that keeps what

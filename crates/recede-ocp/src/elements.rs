@@ -172,9 +172,13 @@ impl<D: Design> AdFunction for ElementFn<'_, D> {
                 for (a, &x) in aug.iter_mut().zip(self.x0) {
                     *a = S::cst(x);
                 }
-                aug[nx] = S::zero();
+                // Each interval's cost from zero, summed in order: the
+                // numbers the interval elements of the adjoint sweep give.
+                let mut running = S::zero();
                 for k in 0..self.ocp.intervals() {
+                    aug[nx] = S::zero();
                     self.integrate_interval(k, aug, &z[k * nu..(k + 1) * nu], rest);
+                    running += aug[nx];
                     let start = 1 + k * n_obs;
                     self.obstacles(&aug[..nx], &mut out[start..start + n_obs]);
                 }
@@ -183,7 +187,7 @@ impl<D: Design> AdFunction for ElementFn<'_, D> {
                 let mut w = S::zero();
                 let params = &z[self.ocp.intervals() * nu..];
                 self.terminal(&aug[..nx], params, &mut w, rows);
-                cost[0] = aug[nx] + w;
+                cost[0] = running + w;
             }
         }
     }

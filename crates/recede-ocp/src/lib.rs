@@ -21,6 +21,7 @@
 //! }
 //! ```
 
+mod adjoint;
 mod elements;
 mod error;
 mod nlp;

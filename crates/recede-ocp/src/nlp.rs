@@ -9,6 +9,7 @@ use recede_models::design::{Design, Segment, TerminalSet, plan_average};
 use recede_models::integrate::{rk4_scratch_len, rk4_steps};
 use recede_nlp::{EvalError, Nlp, NlpDims, Stage, StageStructure};
 
+use crate::adjoint::{Context, RolloutSweep};
 use crate::elements::{ElemKind, ElementFn, KINDS};
 use crate::error::{OcpError, check_vector};
 use crate::ocp::Ocp;
@@ -226,6 +227,8 @@ pub struct OcpNlp<'a, D> {
     gu: Vec<f64>,
     guess: Vec<f64>,
     workspaces: [AdWorkspace; KINDS],
+    /// Single shooting's values and Jacobian by the adjoint sweep.
+    sweep: Option<RolloutSweep>,
     buf: Buffers,
     cache: PointCache,
 }
@@ -427,6 +430,7 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             gu: alloc.gu,
             guess: vec![0.0; n],
             workspaces: Default::default(),
+            sweep: None,
             buf: Buffers::default(),
             cache: PointCache::default(),
         };
@@ -494,6 +498,8 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             }
         }
         self.workspaces = ws;
+        self.sweep = (self.transcription == Transcription::SingleShooting)
+            .then(|| RolloutSweep::new(&self.context()));
         self.buf = Buffers {
             zin: vec![0.0; n_in],
             hess: vec![0.0; n_in * (n_in + 1) / 2],
@@ -531,7 +537,16 @@ impl<'a, D: Design> OcpNlp<'a, D> {
             let (o, j) = (c.out_at[i], c.jac_at[i]);
             let ws = &mut self.workspaces[e.kind as usize];
             let zin = &self.buf.zin[..n_in];
-            if jacobians {
+            if let (ElemKind::Rollout, Some(sweep)) = (e.kind, self.sweep.as_mut()) {
+                let ctx = Context {
+                    ocp: self.ocp,
+                    x0: &self.x0,
+                    t0: self.t0,
+                    branch: self.branch,
+                };
+                let jac = jacobians.then(|| &mut c.jac[j..j + n_in * n_out]);
+                sweep.evaluate(&ctx, zin, &mut c.out[o..o + n_out], jac);
+            } else if jacobians {
                 ws.jacobian(
                     &f,
                     zin,
@@ -545,6 +560,15 @@ impl<'a, D: Design> OcpNlp<'a, D> {
         c.z.copy_from_slice(z);
         c.values = true;
         c.jacobians = jacobians;
+    }
+
+    fn context(&self) -> Context<'_, D> {
+        Context {
+            ocp: self.ocp,
+            x0: &self.x0,
+            t0: self.t0,
+            branch: self.branch,
+        }
     }
 
     /// Re-targets the NLP to a new measured state (structure unchanged).
