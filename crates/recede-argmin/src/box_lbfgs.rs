@@ -470,7 +470,10 @@ impl BoxLbfgs {
     /// subproblem with a large penalty, the decrease a step can make is
     /// below the rounding of `Φ` (`‖∇Φ‖² / ρ` against `ε|Φ|`), and
     /// Moré–Thuente, which tests values, cannot tell good steps from bad
-    /// ones; slopes are still accurate there. Counted in
+    /// ones; slopes are still accurate there. When the conditions are not
+    /// met within its iterations, the lowest trial below `φ(0)` is taken
+    /// (the slope can leap over the Wolfe interval within a tiny step where
+    /// a penalised row becomes active). Counted in
     /// [`Self::slope_searches`].
     fn slope_search(
         &mut self,
@@ -492,6 +495,11 @@ impl BoxLbfgs {
         let (mut lo, mut hi) = (0.0_f64, f64::INFINITY);
         let (mut slope_lo, mut slope_hi) = (slope0, f64::NAN);
         let mut alpha = alpha0.min(alpha_max);
+        // The lowest trial below Φ(z): taken when the curvature condition
+        // cannot be met in the iterations (across a jump in curvature, as
+        // where a penalised row becomes active, the slope leaps over the
+        // Wolfe interval within a tiny step).
+        let mut best: Option<(Vec<f64>, f64, Vec<f64>)> = None;
         for _ in 0..SLOPE_SEARCH_ITERATIONS {
             let mut trial: Vec<f64> = z.iter().zip(&self.d).map(|(a, b)| a + alpha * b).collect();
             self.project_and_snap(&mut trial);
@@ -528,6 +536,9 @@ impl BoxLbfgs {
             if low_enough && descending {
                 lo = alpha;
                 slope_lo = slope;
+                if c < cost && best.as_ref().is_none_or(|b| c < b.1) && trial.as_slice() != z {
+                    best = Some((trial, c, g));
+                }
             } else {
                 hi = alpha;
                 slope_hi = if low_enough { slope } else { f64::NAN };
@@ -544,7 +555,10 @@ impl BoxLbfgs {
                 0.5 * (lo + hi)
             };
         }
-        Attempt::NoDecrease
+        match best {
+            Some((z, cost, grad)) => Attempt::Decrease { z, cost, grad },
+            None => Attempt::NoDecrease,
+        }
     }
 
     /// How often [`Self::slope_search`] ran since the solver was built.

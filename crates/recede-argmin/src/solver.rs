@@ -165,21 +165,23 @@ impl Run<'_, '_> {
     }
 
     /// Bound multipliers from `∇Φ = ∇f + Jᵀλ̂` at the cached point: a
-    /// gradient component that pushes against its nearer finite bound is
-    /// that bound's multiplier; what is left is the stationarity residual.
+    /// component `∇Φ_j > 0` pushes against the lower bound, `< 0` against
+    /// the upper one, at slack `s` from it; the multiplier `μ = |∇Φ_j| /
+    /// (1 + s)` splits it so that stationarity (`|∇Φ_j| − μ`) and
+    /// complementarity (`μ s`) are equal and as small as they can both be:
+    /// all of it at the bound, almost none far from it.
     fn residuals(&mut self) -> Residuals {
         let d = self.data;
         let z = self.al.point();
         let grad = self.al.merit_gradient();
         for j in 0..d.dims.n {
             let (l, u, v, gj) = (d.zl[j], d.zu[j], z[j], grad[j]);
-            let nearer_lower = !u.is_finite() || (l.is_finite() && v - l <= u - v);
             self.lower[j] = 0.0;
             self.upper[j] = 0.0;
-            if gj > 0.0 && l.is_finite() && (nearer_lower || l == u) {
-                self.lower[j] = gj;
-            } else if gj < 0.0 && u.is_finite() && (!nearer_lower || l == u) {
-                self.upper[j] = -gj;
+            if gj > 0.0 && l.is_finite() {
+                self.lower[j] = gj / (1.0 + (v - l).max(0.0));
+            } else if gj < 0.0 && u.is_finite() {
+                self.upper[j] = -gj / (1.0 + (u - v).max(0.0));
             }
         }
         KktPoint {

@@ -4,7 +4,9 @@ use crate::error::EvalError;
 use crate::problem::{Nlp, NlpDims};
 
 mod hock_schittkowski;
-pub use hock_schittkowski::{HsProblem, MAX_CONSTRAINTS, MAX_VARIABLES, hock_schittkowski};
+pub use hock_schittkowski::{
+    HsProblem, MAX_CONSTRAINTS, MAX_VARIABLES, hock_schittkowski, more_hock_schittkowski,
+};
 
 /// Hock–Schittkowski problem 71, the example of Ipopt's documentation:
 ///

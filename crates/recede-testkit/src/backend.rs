@@ -25,7 +25,9 @@ pub fn stationarity(nlp: &mut dyn Nlp, sol: &Solution) -> f64 {
 
 /// A Hock–Schittkowski solution: `Solved`, the known optimal value to 1e-7
 /// (relative to `1 + |f*|`), the minimiser to `minimiser_tol`, violation
-/// at most 1e-8, stationarity of the returned multipliers below 1e-6.
+/// at most 1e-8, stationarity of the returned multipliers below 1e-6. The
+/// problem's documented local minimum ([`HsProblem::local_minimum`]) is
+/// accepted in the same terms.
 pub fn assert_hock_schittkowski_solution(
     p: &mut HsProblem,
     sol: &Solution,
@@ -34,14 +36,19 @@ pub fn assert_hock_schittkowski_solution(
 ) {
     let n = p.dims().n;
     assert_eq!(sol.status, Status::Solved, "{} {label}", p.name);
+    let close = |value: f64| (sol.objective - value).abs() <= 1e-7 * (1.0 + value.abs());
+    let (value, minimiser) = match p.local_minimum {
+        Some((value, point)) if !close(p.optimal_value) => (value, point),
+        _ => (p.optimal_value, p.minimiser),
+    };
     assert!(
-        (sol.objective - p.optimal_value).abs() <= 1e-7 * (1.0 + p.optimal_value.abs()),
+        close(value),
         "{} {label}: f = {} vs {}",
         p.name,
         sol.objective,
-        p.optimal_value
+        value
     );
-    for (a, b) in sol.z.iter().zip(&p.minimiser[..n]) {
+    for (a, b) in sol.z.iter().zip(&minimiser[..n]) {
         assert!(
             (a - b).abs() < minimiser_tol,
             "{} {label}: {:?}",

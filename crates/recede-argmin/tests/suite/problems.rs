@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use recede_argmin::{AugLagSettings, AugLagSolver, LineSearchMethod};
-use recede_nlp::examples::{Hs071, hock_schittkowski};
+use recede_nlp::examples::{Hs071, hock_schittkowski, more_hock_schittkowski};
 use recede_nlp::{CommonSettings, SolveError, Solver, Status, WarmStart};
 
 use backend::{Hooked, Infeasible, assert_hock_schittkowski_solution, stationarity};
@@ -45,7 +45,10 @@ fn hs071_reaches_the_known_optimum_with_both_line_searches() {
 #[test]
 fn hock_schittkowski_set_reaches_the_known_optima() {
     for method in METHODS {
-        for mut p in hock_schittkowski() {
+        for mut p in hock_schittkowski()
+            .into_iter()
+            .chain(more_hock_schittkowski())
+        {
             let sol = solver(method).solve(&mut p, None).unwrap();
             assert_hock_schittkowski_solution(&mut p, &sol, &format!("{method:?}"), 1e-4);
         }

@@ -15,7 +15,7 @@ use crate::problem::{Nlp, NlpDims};
 /// Largest number of variables of a problem in the set.
 pub const MAX_VARIABLES: usize = 4;
 /// Largest number of constraints of a problem in the set.
-pub const MAX_CONSTRAINTS: usize = 3;
+pub const MAX_CONSTRAINTS: usize = 5;
 
 type H = HyperDual64;
 /// `x ↦ [f(x), g(x)]`.
@@ -36,8 +36,11 @@ pub struct HsProblem {
     x0: [f64; MAX_VARIABLES],
     /// The known optimal value.
     pub optimal_value: f64,
-    /// The known (unique) minimiser, first `n` entries.
+    /// The known (global) minimiser, first `n` entries.
     pub minimiser: [f64; MAX_VARIABLES],
+    /// A second, local minimiser and its value, where the standard start
+    /// leads some methods to it.
+    pub local_minimum: Option<(f64, [f64; MAX_VARIABLES])>,
 }
 
 const FREE: f64 = f64::INFINITY;
@@ -108,6 +111,98 @@ fn hs076(x: &[H], out: &mut [H]) {
     out[3] = b + d * 4.0 - 1.5;
 }
 
+fn rosenbrock(x: &[H]) -> H {
+    let (a, b) = (x[1] - x[0] * x[0], c(1.0) - x[0]);
+    a * a * 100.0 + b * b
+}
+
+fn hs001(x: &[H], out: &mut [H]) {
+    out[0] = rosenbrock(x);
+}
+
+fn hs004(x: &[H], out: &mut [H]) {
+    let a = x[0] + 1.0;
+    out[0] = a * a * a / 3.0 + x[1];
+}
+
+fn hs005(x: &[H], out: &mut [H]) {
+    let d = x[0] - x[1];
+    out[0] = (x[0] + x[1]).sin() + d * d - x[0] * 1.5 + x[1] * 2.5 + 1.0;
+}
+
+fn hs012(x: &[H], out: &mut [H]) {
+    let (a, b) = (x[0], x[1]);
+    out[0] = a * a * 0.5 + b * b - a * b - a * 7.0 - b * 7.0;
+    out[1] = c(25.0) - a * a * 4.0 - b * b;
+}
+
+fn hs016(x: &[H], out: &mut [H]) {
+    out[0] = rosenbrock(x);
+    out[1] = x[0] + x[1] * x[1];
+    out[2] = x[0] * x[0] + x[1];
+}
+
+fn hs018(x: &[H], out: &mut [H]) {
+    let (a, b) = (x[0], x[1]);
+    out[0] = a * a * 0.01 + b * b;
+    out[1] = a * b - 25.0;
+    out[2] = a * a + b * b - 25.0;
+}
+
+fn hs021(x: &[H], out: &mut [H]) {
+    let (a, b) = (x[0], x[1]);
+    out[0] = a * a * 0.01 + b * b - 100.0;
+    out[1] = a * 10.0 - b - 10.0;
+}
+
+fn hs023(x: &[H], out: &mut [H]) {
+    let (a, b) = (x[0], x[1]);
+    out[0] = a * a + b * b;
+    out[1] = a + b - 1.0;
+    out[2] = a * a + b * b - 1.0;
+    out[3] = a * a * 9.0 + b * b - 9.0;
+    out[4] = a * a - b;
+    out[5] = b * b - a;
+}
+
+fn hs028(x: &[H], out: &mut [H]) {
+    let (p, q) = (x[0] + x[1], x[1] + x[2]);
+    out[0] = p * p + q * q;
+    out[1] = x[0] + x[1] * 2.0 + x[2] * 3.0 - 1.0;
+}
+
+fn hs038(x: &[H], out: &mut [H]) {
+    let (a, b, d, e) = (x[0], x[1], x[2], x[3]);
+    let (r1, r2) = (b - a * a, e - d * d);
+    let (s1, s2, s3) = (c(1.0) - a, c(1.0) - d, (b - 1.0, e - 1.0));
+    out[0] = r1 * r1 * 100.0
+        + s1 * s1
+        + r2 * r2 * 90.0
+        + s2 * s2
+        + (s3.0 * s3.0 + s3.1 * s3.1) * 10.1
+        + s3.0 * s3.1 * 19.8;
+}
+
+fn hs042(x: &[H], out: &mut [H]) {
+    let sq = |v: H, t: f64| (v - t) * (v - t);
+    out[0] = sq(x[0], 1.0) + sq(x[1], 2.0) + sq(x[2], 3.0) + sq(x[3], 4.0);
+    out[1] = x[0] - 2.0;
+    out[2] = x[2] * x[2] + x[3] * x[3] - 2.0;
+}
+
+fn hs065(x: &[H], out: &mut [H]) {
+    let (a, b, d) = (x[0], x[1], x[2]);
+    let (p, q, r) = (a - b, a + b - 10.0, d - 5.0);
+    out[0] = p * p + q * q / 9.0 + r * r;
+    out[1] = c(48.0) - a * a - b * b - d * d;
+}
+
+fn hs066(x: &[H], out: &mut [H]) {
+    out[0] = x[2] * 0.2 - x[0] * 0.8;
+    out[1] = x[1] - x[0].exp();
+    out[2] = x[2] - x[1].exp();
+}
+
 fn pad<const K: usize>(v: &[f64], fill: f64) -> [f64; K] {
     let mut a = [fill; K];
     a[..v.len()].copy_from_slice(v);
@@ -136,6 +231,7 @@ fn problem(
         x0: pad(x0, 0.0),
         optimal_value,
         minimiser: pad(minimiser, 0.0),
+        local_minimum: None,
     }
 }
 
@@ -143,7 +239,7 @@ fn problem(
 /// 6, 7, 10, 14, 35, 39, 40, 43 (Rosen–Suzuki) and 76. Equalities and
 /// inequalities, bounds, and Lagrangian Hessians that are indefinite (7,
 /// 10, 39, 40) or singular (6, 10) along the way. (HS071 is
-/// [`super::Hs071`].)
+/// [`super::Hs071`]; [`more_hock_schittkowski`] has thirteen more.)
 pub fn hock_schittkowski() -> Vec<HsProblem> {
     let free2 = (&[-FREE; 2][..], &[FREE; 2][..]);
     let free4 = (&[-FREE; 4][..], &[FREE; 4][..]);
@@ -237,6 +333,156 @@ pub fn hock_schittkowski() -> Vec<HsProblem> {
             &[3.0 / 11.0, 23.0 / 11.0, 0.0, 6.0 / 11.0],
         ),
     ]
+}
+
+/// Thirteen more problems of Hock & Schittkowski (1981) from their standard
+/// starts: 1, 4, 5, 12, 16, 18, 21, 23, 28, 38 (Colville), 42, 65 and 66.
+/// Unconstrained (1, 38), bound-constrained (4, 5), equalities and
+/// inequalities, starts outside the bounds (16, 21, 65), an exponential
+/// chain (66). HS016's start projected onto its bounds, `(−0.5, 1)`, lies
+/// in the basin of a second minimiser, `(−0.5, 1/√2)` with `f = 2.25 +
+/// 100 (1/√2 − 1/4)²` (the bound on `x₁` and `x₁ + x₂² ≥ 0` active, both
+/// multipliers positive): [`HsProblem::local_minimum`].
+pub fn more_hock_schittkowski() -> Vec<HsProblem> {
+    let free2 = (&[-FREE; 2][..], &[FREE; 2][..]);
+    let free4 = (&[-FREE; 4][..], &[FREE; 4][..]);
+    let none = (&[][..], &[][..]);
+    let pi3 = std::f64::consts::FRAC_PI_3;
+    let r = std::f64::consts::FRAC_1_SQRT_2;
+    let mut set = vec![
+        problem(
+            "hs001",
+            hs001,
+            (&[-FREE, -1.5], &[FREE; 2]),
+            none,
+            &[-2.0, 1.0],
+            0.0,
+            &[1.0, 1.0],
+        ),
+        problem(
+            "hs004",
+            hs004,
+            (&[1.0, 0.0], &[FREE; 2]),
+            none,
+            &[1.125, 0.125],
+            8.0 / 3.0,
+            &[1.0, 0.0],
+        ),
+        problem(
+            "hs005",
+            hs005,
+            (&[-1.5, -3.0], &[4.0, 3.0]),
+            none,
+            &[0.0, 0.0],
+            -(3f64.sqrt()) / 2.0 - pi3,
+            &[0.5 - pi3, -0.5 - pi3],
+        ),
+        problem(
+            "hs012",
+            hs012,
+            free2,
+            (&[0.0], &[FREE]),
+            &[0.0, 0.0],
+            -30.0,
+            &[2.0, 3.0],
+        ),
+        problem(
+            "hs016",
+            hs016,
+            (&[-0.5, -FREE], &[0.5, 1.0]),
+            (&[0.0; 2], &[FREE; 2]),
+            &[-2.0, 1.0],
+            0.25,
+            &[0.5, 0.25],
+        ),
+        problem(
+            "hs018",
+            hs018,
+            (&[2.0, 0.0], &[50.0, 50.0]),
+            (&[0.0; 2], &[FREE; 2]),
+            &[2.0, 2.0],
+            5.0,
+            &[250f64.sqrt(), 2.5f64.sqrt()],
+        ),
+        problem(
+            "hs021",
+            hs021,
+            (&[2.0, -50.0], &[50.0, 50.0]),
+            (&[0.0], &[FREE]),
+            &[-1.0, -1.0],
+            -99.96,
+            &[2.0, 0.0],
+        ),
+        problem(
+            "hs023",
+            hs023,
+            (&[-50.0; 2], &[50.0; 2]),
+            (&[0.0; 5], &[FREE; 5]),
+            &[3.0, 1.0],
+            2.0,
+            &[1.0, 1.0],
+        ),
+        problem(
+            "hs028",
+            hs028,
+            (&[-FREE; 3], &[FREE; 3]),
+            (&[0.0], &[0.0]),
+            &[-4.0, 1.0, 1.0],
+            0.0,
+            &[0.5, -0.5, 0.5],
+        ),
+        problem(
+            "hs038",
+            hs038,
+            (&[-10.0; 4], &[10.0; 4]),
+            none,
+            &[-3.0, -1.0, -3.0, -1.0],
+            0.0,
+            &[1.0; 4],
+        ),
+        problem(
+            "hs042",
+            hs042,
+            free4,
+            (&[0.0; 2], &[0.0; 2]),
+            &[1.0; 4],
+            28.0 - 10.0 * 2f64.sqrt(),
+            &[2.0, 2.0, 0.6 * 2f64.sqrt(), 0.8 * 2f64.sqrt()],
+        ),
+        problem(
+            "hs065",
+            hs065,
+            (&[-4.5, -4.5, -5.0], &[4.5, 4.5, 5.0]),
+            (&[0.0], &[FREE]),
+            &[-5.0, 5.0, 0.0],
+            0.953_528_856_804_783,
+            &[
+                3.650_461_725_213_036,
+                3.650_461_725_213_036,
+                4.620_417_555_320_008,
+            ],
+        ),
+        problem(
+            "hs066",
+            hs066,
+            (&[0.0; 3], &[100.0, 100.0, 10.0]),
+            (&[0.0; 2], &[FREE; 2]),
+            &[0.0, 1.05, 2.9],
+            0.518_163_274_181_541,
+            &[
+                0.184_126_487_922_847_64,
+                1.202_167_873_197_043,
+                3.327_322_322_599_095_5,
+            ],
+        ),
+    ];
+    for p in &mut set {
+        if p.name == "hs016" {
+            let d = r - 0.25;
+            p.local_minimum = Some((2.25 + 100.0 * d * d, pad(&[-0.5, r], 0.0)));
+        }
+    }
+    set
 }
 
 impl HsProblem {
@@ -378,7 +624,10 @@ mod tests {
 
     #[test]
     fn derivatives_match_finite_differences_and_optima_are_feasible() {
-        for mut p in hock_schittkowski() {
+        for mut p in hock_schittkowski()
+            .into_iter()
+            .chain(more_hock_schittkowski())
+        {
             let d = p.dims();
             let z: Vec<f64> = (0..d.n).map(|j| 0.3 + 0.17 * j as f64).collect();
             let lambda: Vec<f64> = (0..d.m).map(|i| 0.5 - 0.4 * i as f64).collect();
@@ -388,6 +637,10 @@ mod tests {
             let x = p.minimiser;
             let f = p.objective(&x[..d.n]).unwrap();
             assert!((f - p.optimal_value).abs() < 1e-12, "{}: f = {f}", p.name);
+            if let Some((value, point)) = p.local_minimum {
+                let f = p.objective(&point[..d.n]).unwrap();
+                assert!((f - value).abs() < 1e-12, "{}: local f = {f}", p.name);
+            }
             let mut g = vec![0.0; d.m];
             p.constraints(&x[..d.n], &mut g).unwrap();
             for (i, gi) in g.iter().enumerate() {
