@@ -8,7 +8,7 @@
 //!
 //! `cargo run --release -p recede-benches --bin hock_schittkowski`.
 
-use recede_argmin::{AugLagSettings, AugLagSolver, InnerMethod};
+use recede_argmin::AugLagSolver;
 use recede_clarabel::SqpSolver;
 use recede_ipopt::IpoptSolver;
 use recede_nlp::examples::{Hs071, hock_schittkowski, more_hock_schittkowski};
@@ -24,12 +24,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("ipopt", Box::new(IpoptSolver::default())),
         ("sqp", Box::new(SqpSolver::default())),
         ("argmin-lbfgs", Box::new(AugLagSolver::default())),
-        (
-            "argmin-lbfgs (PANOC inner)",
-            Box::new(AugLagSolver::new(
-                AugLagSettings::default().inner(InnerMethod::Panoc),
-            )?),
-        ),
     ];
     let mut problems: Vec<Problem> =
         vec![("hs071", Box::new(Hs071::new()), Hs071::OPTIMAL_VALUE, None)];

@@ -29,11 +29,10 @@
 mod box_lbfgs;
 mod memory;
 mod merit;
-mod panoc;
 mod settings;
 mod solver;
 
-pub use settings::{AugLagSettings, InnerMethod, LineSearchMethod};
+pub use settings::{AugLagSettings, LineSearchMethod};
 pub use solver::{AugLagSolver, InnerOutcome, OuterIteration};
 
 /// The backend's name in the facade.

@@ -12,19 +12,6 @@ pub enum LineSearchMethod {
     HagerZhang,
 }
 
-/// The solver of the bound-constrained subproblems.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum InnerMethod {
-    /// L-BFGS on the free variables, binding bounds fixed, argmin's line
-    /// search capped at the first bound (variables join the active set one
-    /// line search at a time).
-    ActiveSetLbfgs,
-    /// PANOC: projected-gradient steps accelerated by L-BFGS on their
-    /// residual, with a line search on the forward–backward envelope (any
-    /// number of bounds change in one step).
-    Panoc,
-}
-
 /// Settings of [`crate::AugLagSolver`].
 ///
 /// `common.max_iterations` bounds the total number of inner L-BFGS
@@ -43,9 +30,7 @@ pub struct AugLagSettings {
     pub common: CommonSettings,
     /// Pairs kept by L-BFGS.
     pub memory: usize,
-    /// Solver of the subproblems.
-    pub inner: InnerMethod,
-    /// Line search of the active-set L-BFGS.
+    /// Inner line search.
     pub line_search: LineSearchMethod,
     /// Limit on multiplier updates.
     pub max_outer_iterations: usize,
@@ -86,7 +71,6 @@ impl Default for AugLagSettings {
         Self {
             common: CommonSettings::default().with_max_iterations(100_000),
             memory: 40,
-            inner: InnerMethod::ActiveSetLbfgs,
             line_search: LineSearchMethod::MoreThuente,
             max_outer_iterations: 50,
             initial_penalty: None,
@@ -110,12 +94,6 @@ impl AugLagSettings {
     /// Sets the L-BFGS memory.
     pub fn memory(mut self, m: usize) -> Self {
         self.memory = m;
-        self
-    }
-
-    /// Sets the subproblem solver.
-    pub fn inner(mut self, method: InnerMethod) -> Self {
-        self.inner = method;
         self
     }
 

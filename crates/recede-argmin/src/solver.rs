@@ -22,10 +22,9 @@ use recede_nlp::{
     Solver, SolverStats, Status, WarmStart,
 };
 
-use crate::box_lbfgs::{BoxLbfgs, InnerState, InnerStop};
+use crate::box_lbfgs::{BoxLbfgs, InnerStop};
 use crate::merit::{AugmentedLagrangian, Failure, MeritProblem};
-use crate::panoc::Panoc;
-use crate::settings::{AugLagSettings, InnerMethod};
+use crate::settings::AugLagSettings;
 
 /// An objective below this at a feasible point means unbounded (Ipopt's).
 const UNBOUNDED_OBJECTIVE: f64 = -1e20;
@@ -131,42 +130,6 @@ impl AugLagSolver {
 enum Stop {
     Panic(String),
     Backend(String),
-    /// The start point of a subproblem could not be evaluated.
-    StartFailed,
-}
-
-/// Why an inner run gave no point.
-enum InnerError {
-    Argmin(argmin::core::Error),
-    Stop(Stop),
-}
-
-/// The point, iteration count and termination reason of an inner run, and
-/// its solver (to reuse).
-fn inner_result<P, S>(
-    result: Result<argmin::core::OptimizationResult<P, S, InnerState>, argmin::core::Error>,
-) -> Result<(InnerRun, S), InnerError> {
-    let mut result = result.map_err(InnerError::Argmin)?;
-    let iterations = result.state.get_iter() as usize;
-    let reason = result.state.get_termination_reason().cloned();
-    let z = result.state.take_param().ok_or_else(|| {
-        InnerError::Stop(Stop::Backend("inner solve returned no point".to_string()))
-    })?;
-    Ok((
-        InnerRun {
-            z,
-            iterations,
-            reason,
-        },
-        result.solver,
-    ))
-}
-
-/// What an inner run returned.
-struct InnerRun {
-    z: Vec<f64>,
-    iterations: usize,
-    reason: Option<TerminationReason>,
 }
 
 /// The state of one solve.
@@ -175,7 +138,6 @@ struct Run<'s, 'a> {
     data: &'a NlpProblemData,
     al: AugmentedLagrangian<'a>,
     inner: Option<BoxLbfgs>,
-    panoc: Option<Panoc>,
     history: &'s mut Vec<OuterIteration>,
     /// Stop at this instant (settings and the caller's limits).
     deadline: Option<Instant>,
@@ -255,75 +217,46 @@ impl Run<'_, '_> {
         tolerance: f64,
         at_max_penalty: bool,
     ) -> Result<(Vec<f64>, usize, usize, InnerOutcome), Stop> {
-        let budget = (self.max_iterations.saturating_sub(self.iterations)) as u64;
-        let deadline = self.deadline();
-        match self.s.inner {
-            InnerMethod::ActiveSetLbfgs => {
-                let mut inner = self.inner.take().unwrap_or_else(|| {
-                    BoxLbfgs::new(
-                        &self.data.zl,
-                        &self.data.zu,
-                        self.s.memory,
-                        self.s.line_search,
-                    )
+        let budget = self.max_iterations.saturating_sub(self.iterations);
+        let mut inner = match self.inner.take() {
+            Some(inner) => inner,
+            None => BoxLbfgs::new(
+                &self.data.zl,
+                &self.data.zu,
+                self.s.memory,
+                self.s.line_search,
+            ),
+        };
+        inner.prepare(tolerance, self.deadline(), at_max_penalty);
+        let searches_before = inner.slope_searches();
+        let result = Executor::new(MeritProblem::new(&mut self.al), inner)
+            .configure(|state| state.param(z).max_iters(budget as u64))
+            .ctrlc(false)
+            .timer(false)
+            .run();
+        let mut result = match result {
+            Ok(r) => r,
+            Err(e) => {
+                // Only `init` can fail (the start point's evaluation).
+                return Err(match self.al.take_failure() {
+                    Some(Failure::Panic(m)) => Stop::Panic(m),
+                    Some(Failure::Eval(_)) => {
+                        return Ok((Vec::new(), 0, 0, InnerOutcome::EvaluationFailed));
+                    }
+                    None => Stop::Backend(e.to_string()),
                 });
-                inner.prepare(tolerance, deadline, at_max_penalty);
-                let before = inner.slope_searches();
-                let result = Executor::new(MeritProblem::new(&mut self.al), inner)
-                    .configure(|state| state.param(z).max_iters(budget))
-                    .ctrlc(false)
-                    .timer(false)
-                    .run();
-                let (out, mut inner) = match inner_result(result) {
-                    Ok(v) => v,
-                    Err(InnerError::Argmin(e)) => return Err(self.start_failure(&e)),
-                    Err(InnerError::Stop(stop)) => return Err(stop),
-                };
-                let stop = inner.stop.take();
-                let searches = inner.slope_searches() - before;
-                self.inner = Some(inner);
-                self.outcome(out, stop, searches)
             }
-            InnerMethod::Panoc => {
-                let mut inner = self
-                    .panoc
-                    .take()
-                    .unwrap_or_else(|| Panoc::new(&self.data.zl, &self.data.zu, self.s.memory));
-                inner.prepare(tolerance, deadline);
-                let result = Executor::new(MeritProblem::new(&mut self.al), inner)
-                    .configure(|state| state.param(z).max_iters(budget))
-                    .ctrlc(false)
-                    .timer(false)
-                    .run();
-                let (out, mut inner) = match inner_result(result) {
-                    Ok(v) => v,
-                    Err(InnerError::Argmin(e)) => return Err(self.start_failure(&e)),
-                    Err(InnerError::Stop(stop)) => return Err(stop),
-                };
-                let stop = inner.stop.take();
-                self.panoc = Some(inner);
-                self.outcome(out, stop, 0)
-            }
-        }
-    }
-
-    /// Why an inner run that returned an error stopped: only `init` can
-    /// fail (the start point's evaluation).
-    fn start_failure(&mut self, e: &argmin::core::Error) -> Stop {
-        match self.al.take_failure() {
-            Some(Failure::Panic(m)) => Stop::Panic(m),
-            Some(Failure::Eval(_)) => Stop::StartFailed,
-            None => Stop::Backend(e.to_string()),
-        }
-    }
-
-    fn outcome(
-        &self,
-        run: InnerRun,
-        stop: Option<InnerStop>,
-        slope_searches: usize,
-    ) -> Result<(Vec<f64>, usize, usize, InnerOutcome), Stop> {
-        let outcome = match (stop, run.reason) {
+        };
+        let iterations = result.state.get_iter() as usize;
+        let reason = result.state.get_termination_reason().cloned();
+        let z = result
+            .state
+            .take_param()
+            .ok_or_else(|| Stop::Backend("inner solve returned no point".to_string()))?;
+        let stop = result.solver.stop.take();
+        let slope_searches = result.solver.slope_searches() - searches_before;
+        self.inner = Some(result.solver);
+        let outcome = match (stop, reason) {
             (Some(InnerStop::Converged), _) => InnerOutcome::Converged,
             (Some(InnerStop::LineSearchFailed), _) => InnerOutcome::LineSearchFailed,
             (Some(InnerStop::NoProgress), _) => InnerOutcome::NoProgress,
@@ -332,7 +265,7 @@ impl Run<'_, '_> {
             (None, Some(TerminationReason::Timeout)) => InnerOutcome::TimeLimit,
             (None, _) => InnerOutcome::IterationLimit,
         };
-        Ok((run.z, run.iterations, slope_searches, outcome))
+        Ok((z, iterations, slope_searches, outcome))
     }
 
     fn iterate(&mut self, mut lambda_bar: Vec<f64>) -> Result<Status, Stop> {
@@ -361,10 +294,10 @@ impl Run<'_, '_> {
         for _ in 0..s.max_outer_iterations {
             self.al.set_merit(&lambda_bar, rho);
             let (z_new, inner_iterations, slope_searches, outcome) =
-                match self.inner_solve(self.z.clone(), tolerance, rho >= CRAWL_PENALTY) {
-                    Err(Stop::StartFailed) => return Ok(Status::EvaluationError),
-                    other => other?,
-                };
+                self.inner_solve(self.z.clone(), tolerance, rho >= CRAWL_PENALTY)?;
+            if outcome == InnerOutcome::EvaluationFailed && z_new.is_empty() {
+                return Ok(Status::EvaluationError);
+            }
             self.z = z_new;
             self.iterations += inner_iterations;
             // The cache holds z unless the inner solve ended on a failed
@@ -497,7 +430,6 @@ impl Solver for AugLagSolver {
             data,
             al: AugmentedLagrangian::new(nlp, data),
             inner: None,
-            panoc: None,
             history: &mut self.history,
             deadline: limits.deadline(&self.settings.common, start),
             max_iterations: limits.max_iterations(&self.settings.common),
@@ -513,12 +445,6 @@ impl Solver for AugLagSolver {
                 return Err(SolveError::CallbackPanicked {
                     backend: crate::NAME,
                     message,
-                });
-            }
-            Err(Stop::StartFailed) => {
-                return Err(SolveError::Backend {
-                    backend: crate::NAME,
-                    message: "start point could not be evaluated".to_string(),
                 });
             }
             Err(Stop::Backend(message)) => {
