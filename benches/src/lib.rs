@@ -50,13 +50,8 @@ impl EvalBuffers {
     /// at each new iterate — alternating points as
     /// [`EvalBuffers::evaluate_all`] does; returns f.
     pub fn evaluate_first_order(&mut self, nlp: &mut dyn Nlp) -> f64 {
-        let z = &self.points[self.next];
-        self.next = 1 - self.next;
-        let f = nlp.objective(z).unwrap_or(f64::NAN);
-        let ok = nlp.gradient(z, &mut self.grad).is_ok()
-            && nlp.constraints(z, &mut self.g).is_ok()
-            && nlp.jacobian_values(z, &mut self.jac).is_ok();
-        if ok { f } else { f64::NAN }
+        let k = self.advance();
+        self.first_order_at(nlp, k).unwrap_or(f64::NAN)
     }
 
     /// One evaluation of f, ∇f, g, J and the Lagrangian Hessian — what a
@@ -64,15 +59,29 @@ impl EvalBuffers {
     /// and, on the next call, at a point next to it: an NLP that keeps what
     /// it evaluated at the last point does not answer from it; returns f.
     pub fn evaluate_all(&mut self, nlp: &mut dyn Nlp) -> f64 {
-        let z = &self.points[self.next];
-        self.next = 1 - self.next;
-        let f = nlp.objective(z).unwrap_or(f64::NAN);
-        let ok = nlp.gradient(z, &mut self.grad).is_ok()
-            && nlp.constraints(z, &mut self.g).is_ok()
-            && nlp.jacobian_values(z, &mut self.jac).is_ok()
-            && nlp
-                .hessian_values(z, 1.0, &self.lambda, &mut self.hess)
-                .is_ok();
-        if ok { f } else { f64::NAN }
+        let k = self.advance();
+        let f = self.first_order_at(nlp, k);
+        let hessian = nlp.hessian_values(&self.points[k], 1.0, &self.lambda, &mut self.hess);
+        match (f, hessian) {
+            (Some(f), Ok(())) => f,
+            _ => f64::NAN,
+        }
+    }
+
+    /// The point of this evaluation; the next one uses the other.
+    fn advance(&mut self) -> usize {
+        let k = self.next;
+        self.next = 1 - k;
+        k
+    }
+
+    /// f, ∇f, g and J at point `k`; f if all succeeded.
+    fn first_order_at(&mut self, nlp: &mut dyn Nlp, k: usize) -> Option<f64> {
+        let z = &self.points[k];
+        let f = nlp.objective(z).ok()?;
+        nlp.gradient(z, &mut self.grad).ok()?;
+        nlp.constraints(z, &mut self.g).ok()?;
+        nlp.jacobian_values(z, &mut self.jac).ok()?;
+        Some(f)
     }
 }

@@ -149,7 +149,9 @@ pub const GROWTH_N: [usize; 5] = [10, 20, 50, 100, 200];
 /// the car from its two cases through multiple shooting; every backend.
 /// Quick: open loop of the full-state unicycle from (1, 1, 0) at N = 20
 /// and the growth study to N = 50 through multiple shooting; closed loop of
-/// the quadratic unicycle from (1, 1, 0) and (2, −1, π); every backend.
+/// the quadratic unicycle from (1, 1, 0) and (2, −1, π) (and, for the
+/// augmented-Lagrangian backend, through single shooting too); every
+/// backend.
 /// Every closed-loop SQP job has a real-time-iteration twin, [`SQP_RTI`];
 /// the car's open loop runs in both terminal-set forms, its closed loop in
 /// the curvature form at δ = T/N over 20 s; the full run adds the car from
@@ -179,6 +181,19 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
                     kind: Kind::ClosedLoop,
                     ..open(Model::UnicycleQuadratic, ms, s, 20, x0)
                 });
+                // The first-order backend's own ground.
+                if s == "argmin-lbfgs" {
+                    jobs.push(Job {
+                        kind: Kind::ClosedLoop,
+                        ..open(
+                            Model::UnicycleQuadratic,
+                            Transcription::SingleShooting,
+                            s,
+                            20,
+                            x0,
+                        )
+                    });
+                }
             }
         }
     } else {
