@@ -59,7 +59,8 @@ fn print_help() {
          --check: render the report in headless Chromium and fail on an image that does not decode\n          \
          --full: also the exhaustive open-loop sweep (every transcription and backend, ~10 min)\n  \
          bench   the bench matrix (models x transcriptions x backends x N x starts, open and\n          \
-         closed loop) into docs/src/results: results.json, results.md, SVG plots\n          \
+         closed loop) into docs/src/results: results.json, results.md, SVG plots; then OpEn\n          \
+         (PANOC + ALM) on the like-for-like closed loop into open-comparison.md\n          \
          --quick: the representative subset (well under a minute)\n          \
          --models, --solvers, --transcriptions: comma-separated filters; --out DIR; --repeat K\n  \
          python-bench  the Python binding from a release build: the per-step overhead of Controller.step\n          \
@@ -276,5 +277,52 @@ fn bench(args: &[String]) -> Result<()> {
         "--",
     ]);
     bench.args(args);
-    run("bench", bench)
+    run("bench", bench)?;
+    open_comparison(args.iter().any(|a| a == "--quick"))
+}
+
+/// OpEn (PANOC + ALM) in the closed loop of the like-for-like rows, on our
+/// single-shooting NLP (`benches/open`, a package outside the workspace):
+/// its table goes to `docs/src/results/open-comparison.md`. A build that
+/// cannot fetch `optimization_engine` skips it with a note.
+fn open_comparison(quick: bool) -> Result<()> {
+    let mut cmd = cargo();
+    cmd.args([
+        "run",
+        "--quiet",
+        "--release",
+        "--manifest-path",
+        "benches/open/Cargo.toml",
+        "--",
+    ]);
+    if quick {
+        cmd.arg("--quick");
+    }
+    eprintln!("xtask: OpEn comparison: {cmd:?}");
+    let output = cmd
+        .output()
+        .context("could not start the OpEn comparison")?;
+    if !output.status.success() {
+        eprintln!(
+            "xtask: OpEn comparison skipped ({}): {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr).trim()
+        );
+        return Ok(());
+    }
+    let commit = Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    let table = String::from_utf8_lossy(&output.stdout);
+    let page = format!(
+        "OpEn measured by `cargo xtask bench{}` right after the rows above, at commit `{commit}`:\n\n{table}",
+        if quick { " --quick" } else { "" }
+    );
+    std::fs::write("docs/src/results/open-comparison.md", &page)
+        .context("could not write docs/src/results/open-comparison.md")?;
+    print!("{table}");
+    Ok(())
 }

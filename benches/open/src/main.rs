@@ -1,0 +1,245 @@
+//! OpEn's ALM + PANOC (`optimization_engine` 0.12) in the closed loop of
+//! the bench's like-for-like rows: the quadratic unicycle, single
+//! shooting, N = 20, δ = 0.1 s, 8 s from (1, 1, 0) and (2, −1, π), each
+//! solve limited to 0.5 δ (and, for reference, without a limit). The NLP is recede's own (`OcpNlp`: cost,
+//! adjoint gradient, terminal rows and their Jacobian), so only the
+//! algorithms differ from recede's `argmin-lbfgs` rows.
+//!
+//! Each step: the previous plan shifted by δ (its last control repeated) and
+//! the previous multipliers warm-start the solve from the measured state;
+//! the plan's first δ is applied to the plant (RK4, 1 ms steps) whatever the
+//! solve's status, as an OpEn user would. Printed per tolerance setting:
+//! median and p95 step time, solves not converged, time to the 0.05 ball
+//! (angles wrapped) and the final ‖x‖, as Markdown table rows.
+//!
+//! OpEn's default tolerances (ε = 1e-6 on the fixed-point residual,
+//! δ = 1e-4 on the infeasibility) and recede's (1e-8, 1e-8); its other
+//! settings are its defaults, with L-BFGS memory 10.
+//!
+//! `cargo run --release --manifest-path benches/open/Cargo.toml [-- --quick]`
+//! (`--quick`: OpEn's default tolerances with the budget only).
+
+use std::cell::RefCell;
+use std::time::{Duration, Instant};
+
+use optimization_engine::SolverError;
+use optimization_engine::alm::{
+    AlmCache, AlmFactory, AlmOptimizer, AlmProblem, NO_JACOBIAN_MAPPING, NO_MAPPING,
+};
+use optimization_engine::constraints::Rectangle;
+use optimization_engine::core::ExitStatus;
+use optimization_engine::panoc::PANOCCache;
+use recede_models::Dynamics;
+use recede_models::integrate::rk4_steps;
+use recede_models::scalar::wrap;
+use recede_nlp::{Nlp, NlpProblemData};
+use recede_ocp::{OcpNlp, Transcription, paper};
+
+const DELTA: f64 = 0.1;
+const DURATION: f64 = 8.0;
+const BALL: f64 = 0.05;
+const MEMORY: usize = 10;
+
+/// One closed-loop run's summary.
+struct Run {
+    step_ms: Vec<f64>,
+    not_converged: usize,
+    ball_at: Option<f64>,
+    final_norm: f64,
+    inner_median: usize,
+}
+
+fn norm(x: &[f64]) -> f64 {
+    (x[0] * x[0] + x[1] * x[1] + wrap(x[2]).powi(2)).sqrt()
+}
+
+fn fail(what: &'static str) -> SolverError {
+    SolverError::Cost(what)
+}
+
+fn run(
+    x0: [f64; 3],
+    epsilon: f64,
+    delta_tol: f64,
+    budget: bool,
+) -> Result<Run, Box<dyn std::error::Error>> {
+    let ocp = paper::unicycle_quadratic(20)?;
+    let nlp = RefCell::new(OcpNlp::new(
+        &ocp,
+        Transcription::SingleShooting,
+        0,
+        0.0,
+        &x0,
+    )?);
+    let data = NlpProblemData::read(&*nlp.borrow())?;
+    let (n, m) = (data.dims.n, data.dims.m);
+    // The terminal rows gl ≤ g ≤ gu as F1(u) ∈ C = [gl, gu].
+    let (gl, gu) = (data.gl.clone(), data.gu.clone());
+    let (zl, zu) = (data.zl.clone(), data.zu.clone());
+    let jac_buf = RefCell::new(vec![0.0; data.dims.nnz_jacobian]);
+    let (rows, cols) = (data.jac_rows.clone(), data.jac_cols.clone());
+
+    let f = |u: &[f64], cost: &mut f64| -> Result<(), SolverError> {
+        *cost = nlp
+            .borrow_mut()
+            .objective(u)
+            .map_err(|_| fail("objective"))?;
+        Ok(())
+    };
+    let df = |u: &[f64], grad: &mut [f64]| -> Result<(), SolverError> {
+        nlp.borrow_mut()
+            .gradient(u, grad)
+            .map_err(|_| fail("gradient"))
+    };
+    let f1 = |u: &[f64], out: &mut [f64]| -> Result<(), SolverError> {
+        nlp.borrow_mut()
+            .constraints(u, out)
+            .map_err(|_| fail("constraints"))
+    };
+    let jf1t = |u: &[f64], d: &[f64], out: &mut [f64]| -> Result<(), SolverError> {
+        let mut jac = jac_buf.borrow_mut();
+        nlp.borrow_mut()
+            .jacobian_values(u, &mut jac)
+            .map_err(|_| fail("jacobian"))?;
+        out.fill(0.0);
+        for ((&r, &c), &v) in rows.iter().zip(&cols).zip(jac.iter()) {
+            out[c] += v * d[r];
+        }
+        Ok(())
+    };
+    let set_c = Rectangle::new(Some(&gl), Some(&gu));
+    let bounds = Rectangle::new(Some(&zl), Some(&zu));
+    let factory = AlmFactory::new(
+        f,
+        df,
+        Some(f1),
+        Some(jf1t),
+        NO_MAPPING,
+        NO_JACOBIAN_MAPPING,
+        Some(set_c),
+        0,
+    );
+    let (y_lo, y_hi) = (vec![-1e12; m], vec![1e12; m]);
+    let set_y = Rectangle::new(Some(&y_lo), Some(&y_hi));
+    let mut cache = AlmCache::new(PANOCCache::new(n, epsilon, MEMORY), m, 0);
+
+    let model = ocp.model();
+    let (nu, h) = (model.nu(), ocp.interval_length());
+    let mut x = x0.to_vec();
+    let mut u = nlp.borrow().current_guess().to_vec();
+    let mut y = vec![0.0; m];
+    let steps = (DURATION / DELTA).round() as usize;
+    let (mut step_ms, mut inner) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
+    let (mut not_converged, mut ball_at) = (0, None);
+    let mut scratch = vec![0.0; 4 * model.nx() + model.nx()];
+    for i in 0..steps {
+        let t = i as f64 * DELTA;
+        if ball_at.is_none() && norm(&x) <= BALL {
+            ball_at = Some(t);
+        }
+        if i > 0 {
+            let mut nlp = nlp.borrow_mut();
+            nlp.set_initial_state(t, &x)?;
+            u = nlp.shifted_guess(&u, DELTA, None)?;
+        }
+        let problem = AlmProblem::new(
+            bounds,
+            Some(set_c),
+            Some(set_y),
+            |u: &[f64], xi: &[f64], cost: &mut f64| factory.psi(u, xi, cost),
+            |u: &[f64], xi: &[f64], grad: &mut [f64]| factory.d_psi(u, xi, grad),
+            Some(f1),
+            NO_MAPPING,
+            m,
+            0,
+        );
+        let start = Instant::now();
+        let mut optimizer = AlmOptimizer::new(&mut cache, problem)
+            .with_epsilon_tolerance(epsilon)
+            .with_delta_tolerance(delta_tol)
+            .with_initial_lagrange_multipliers(&y);
+        // The first step is the controller's initialisation (no budget),
+        // as in recede's runs.
+        if i > 0 && budget {
+            optimizer = optimizer.with_max_duration(Duration::from_secs_f64(0.5 * DELTA));
+        }
+        let status = optimizer.solve(&mut u);
+        step_ms.push(start.elapsed().as_secs_f64() * 1e3);
+        match status {
+            Ok(s) => {
+                if s.exit_status() != ExitStatus::Converged {
+                    not_converged += 1;
+                }
+                inner.push(s.num_inner_iterations());
+                if let Some(l) = s.lagrange_multipliers() {
+                    y.copy_from_slice(l);
+                }
+            }
+            Err(_) => not_converged += 1,
+        }
+        // Apply the plan's first δ: interval by interval, RK4 at 1 ms.
+        let mut elapsed = 0.0;
+        while elapsed < DELTA - 1e-12 {
+            let k = ((elapsed + 1e-12) / h).floor() as usize;
+            let until = ((k + 1) as f64 * h).min(DELTA);
+            let span = until - elapsed;
+            let substeps = (span / 1e-3).ceil().max(1.0) as usize;
+            let uk = &u[k * nu..(k + 1) * nu];
+            rk4_steps(
+                model,
+                t + elapsed,
+                span / substeps as f64,
+                substeps,
+                &mut x,
+                uk,
+                &mut scratch,
+            );
+            elapsed = until;
+        }
+    }
+    inner.sort_unstable();
+    Ok(Run {
+        step_ms,
+        not_converged,
+        ball_at,
+        final_norm: norm(&x),
+        inner_median: inner.get(inner.len() / 2).copied().unwrap_or(0),
+    })
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    println!(
+        "| tool | tolerances (ε, δ) | budget | x0 | median ms | p95 ms | not converged | 0.05 ball at | final ‖x‖ | inner iterations (median) |"
+    );
+    println!("|---|---|---|---|---:|---:|---:|---:|---:|---:|");
+    for (epsilon, delta_tol, budget) in
+        [(1e-6, 1e-4, true), (1e-8, 1e-8, true), (1e-6, 1e-4, false)]
+    {
+        for x0 in [[1.0, 1.0, 0.0], [2.0, -1.0, std::f64::consts::PI]] {
+            let mut r = run(x0, epsilon, delta_tol, budget)?;
+            let (med, p95) = (
+                percentile(&mut r.step_ms, 0.5),
+                percentile(&mut r.step_ms, 0.95),
+            );
+            println!(
+                "| OpEn 0.12 ALM + PANOC | ({epsilon:.0e}, {delta_tol:.0e}) | {} | ({}, {}, {:.2}) | {med:.2} | {p95:.2} | {} / {} | {} | {:.1e} | {} |",
+                if budget { "0.5 δ" } else { "none" },
+                x0[0],
+                x0[1],
+                x0[2],
+                r.not_converged,
+                r.step_ms.len(),
+                r.ball_at
+                    .map_or("never".to_string(), |t| format!("{t:.1} s")),
+                r.final_norm,
+                r.inner_median,
+            );
+        }
+    }
+    Ok(())
+}
