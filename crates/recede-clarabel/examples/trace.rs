@@ -1,6 +1,6 @@
 //! Prints the SQP's iterations on a named test problem:
 //! `cargo run -p recede-clarabel --example trace -- hs010 [bfgs]`
-//! (problem names: see `recede-ocp/tests/support/named_problem.rs`).
+//! (problem names: see `recede_testkit::named`).
 
 use recede_clarabel::{HessianModel, SqpSettings, SqpSolver};
 use recede_nlp::Solver;

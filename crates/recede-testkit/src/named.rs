@@ -5,7 +5,7 @@
 //! `BRANCH=k`, default 0).
 
 use recede_nlp::Nlp;
-use recede_nlp::examples::{Hs071, hock_schittkowski};
+use recede_nlp::examples::{Hs071, hock_schittkowski, more_hock_schittkowski};
 use recede_ocp::{OcpNlp, Transcription, paper};
 
 /// Runs `f` on the problem called `name`.
@@ -38,6 +38,7 @@ pub fn with_named_problem<R>(
         None => {
             let mut p = hock_schittkowski()
                 .into_iter()
+                .chain(more_hock_schittkowski())
                 .find(|p| p.name == name)
                 .ok_or_else(|| format!("unknown problem {name}"))?;
             f(&mut p)

@@ -1,12 +1,26 @@
-//! HS071, statuses, warm starts, options and failures at the FFI boundary.
+//! HS071 and the Hock–Schittkowski sets, statuses, warm starts, options
+//! and failures at the FFI boundary.
 
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::time::Duration;
 
 use recede_ipopt::{HessianMode, IpoptSettings, IpoptSolver, OptionValue};
-use recede_nlp::examples::Hs071;
+use recede_nlp::examples::{Hs071, hock_schittkowski, more_hock_schittkowski};
 use recede_nlp::{CommonSettings, Nlp, NlpProblemData, SolveError, Solver, Status, WarmStart};
+use recede_testkit::backend::assert_hock_schittkowski_solution;
+
+#[test]
+fn hock_schittkowski_sets_reach_the_known_optima() {
+    let mut solver = IpoptSolver::default();
+    for mut p in hock_schittkowski()
+        .into_iter()
+        .chain(more_hock_schittkowski())
+    {
+        let sol = solver.solve(&mut p, None).unwrap();
+        assert_hock_schittkowski_solution(&mut p, &sol, "ipopt", 1e-5);
+    }
+}
 
 #[test]
 fn hs071_reaches_the_known_optimum_with_consistent_multipliers() {
