@@ -34,6 +34,7 @@ use argmin::solver::linesearch::{HagerZhangLineSearch, MoreThuenteLineSearch};
 
 use crate::memory::Memory;
 use crate::merit::{Failure, MeritProblem};
+use crate::precondition::Preconditioner;
 use crate::settings::LineSearchMethod;
 
 /// argmin's state for a `Vec<f64>` gradient method.
@@ -93,6 +94,10 @@ pub(crate) struct BoxLbfgs {
     /// Whether a crawl over a window counts as no progress.
     crawl_is_stall: bool,
     slope_searches: usize,
+    /// The initial matrix with the penalty's curvature, when enabled.
+    precond: Option<Preconditioner>,
+    /// Its rows, a buffer.
+    rows: Vec<usize>,
     /// Set when the solver itself ended the run.
     pub(crate) stop: Option<InnerStop>,
 }
@@ -269,7 +274,15 @@ enum Attempt {
 
 impl BoxLbfgs {
     /// Workspaces for the box `[zl, zu]` and `memory` pairs.
-    pub(crate) fn new(zl: &[f64], zu: &[f64], memory: usize, method: LineSearchMethod) -> Self {
+    /// With `precondition`, the initial matrix carries the penalty's
+    /// curvature ([`Preconditioner`]).
+    pub(crate) fn new(
+        zl: &[f64],
+        zu: &[f64],
+        memory: usize,
+        method: LineSearchMethod,
+        precondition: bool,
+    ) -> Self {
         let n = zl.len();
         Self {
             zl: zl.to_vec(),
@@ -287,6 +300,8 @@ impl BoxLbfgs {
             window: (0, f64::INFINITY, f64::INFINITY),
             crawl_is_stall: false,
             slope_searches: 0,
+            precond: precondition.then(|| Preconditioner::new(n)),
+            rows: Vec::with_capacity(crate::precondition::MAX_ROWS + 1),
             stop: None,
         }
     }
@@ -348,7 +363,9 @@ impl BoxLbfgs {
                 *d = if free { -g } else { 0.0 };
             }
         } else {
-            self.memory.direction(grad, &self.free, &mut self.d);
+            let precond = self.precond.as_mut().filter(|p| p.rows() > 0);
+            self.memory
+                .direction(grad, &self.free, &mut self.d, precond);
         }
         for ((d, &v), (&l, &u)) in self.d.iter_mut().zip(z).zip(self.zl.iter().zip(&self.zu)) {
             if (v <= l && *d < 0.0) || (v >= u && *d > 0.0) {
@@ -600,6 +617,15 @@ impl<'r, 'a> Solver<MeritProblem<'r, 'a>, InnerState> for BoxLbfgs {
         let cost = state.get_cost();
         self.mark_free(&z, &grad);
         let mut steepest = self.memory.len() == 0;
+        if let (Some(p), Some(merit)) = (self.precond.as_mut(), problem.problem.as_ref()) {
+            let (rows, free, memory) = (&mut self.rows, &self.free, &self.memory);
+            merit.with(|al| {
+                al.penalised_rows(rows, crate::precondition::MAX_ROWS);
+                p.build(rows, al.rho(), free, memory.newest(), |r, out| {
+                    al.jacobian_row(r, out)
+                });
+            });
+        }
         loop {
             self.fill_direction(&z, &grad, steepest);
             let slope = dot(&grad, &self.d);

@@ -29,6 +29,7 @@
 mod box_lbfgs;
 mod memory;
 mod merit;
+mod precondition;
 mod settings;
 mod solver;
 

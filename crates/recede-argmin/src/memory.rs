@@ -3,6 +3,8 @@
 //! is used through its free components only and skipped when those have no
 //! positive curvature. Storage is a ring of `m` pairs allocated once.
 
+use crate::precondition::Preconditioner;
+
 /// `m` pairs `(s_k, y_k)`, newest last.
 pub(crate) struct Memory {
     n: usize,
@@ -72,12 +74,31 @@ impl Memory {
         true
     }
 
-    /// `d = −H ∇` on the free set, zero elsewhere; `H` is the identity
-    /// scaled by `sᵀy / yᵀy` of the newest usable pair, updated by every
+    /// The newest pair `(s, y)`.
+    pub(crate) fn newest(&self) -> Option<(&[f64], &[f64])> {
+        let n = self.n;
+        (self.len > 0).then(|| {
+            let slot = self.slot(self.len - 1);
+            (
+                &self.s[slot * n..(slot + 1) * n],
+                &self.y[slot * n..(slot + 1) * n],
+            )
+        })
+    }
+
+    /// `d = −H ∇` on the free set, zero elsewhere; `H` starts from
+    /// `precond`'s `H₀` when given, else from the identity scaled by
+    /// `sᵀy / yᵀy` of the newest usable pair, and is updated by every
     /// usable pair. Dot products run over the free set (a 0/1 mask, so the
     /// loops vectorise); updates run over every entry and the fixed ones
     /// are zeroed at the end.
-    pub(crate) fn direction(&mut self, grad: &[f64], free: &[bool], d: &mut [f64]) {
+    pub(crate) fn direction(
+        &mut self,
+        grad: &[f64],
+        free: &[bool],
+        d: &mut [f64],
+        precond: Option<&mut Preconditioner>,
+    ) {
         let n = self.n;
         for (m, &f) in self.mask.iter_mut().zip(free) {
             *m = if f { 1.0 } else { 0.0 };
@@ -112,8 +133,13 @@ impl Memory {
                 *dj -= a * yj;
             }
         }
-        for dj in d.iter_mut() {
-            *dj *= gamma;
+        match precond {
+            Some(p) => p.apply(d),
+            None => {
+                for dj in d.iter_mut() {
+                    *dj *= gamma;
+                }
+            }
         }
         for k in 0..self.len {
             if self.rho[k] == 0.0 {
@@ -171,7 +197,7 @@ mod tests {
         }
         let grad = [1.0, -2.0, 0.5];
         let mut d = [0.0; 3];
-        mem.direction(&grad, &[true; 3], &mut d);
+        mem.direction(&grad, &[true; 3], &mut d, None);
         let ad = mul(&d);
         for i in 0..3 {
             assert!(
@@ -191,7 +217,7 @@ mod tests {
         let grad = [1.0, 2.0, -3.0];
         let free = [true, false, true];
         let mut d = [9.0; 3];
-        mem.direction(&grad, &free, &mut d);
+        mem.direction(&grad, &free, &mut d, None);
         assert_eq!(d[1], 0.0);
         assert!(d.iter().zip(&grad).map(|(a, b)| a * b).sum::<f64>() < 0.0);
     }
@@ -204,7 +230,7 @@ mod tests {
             for k in 0..5 {
                 let s = [1.0, 0.5 * k as f64, 0.1];
                 mem.push(&s, &[2.0, 1.0 + k as f64, 0.3]);
-                mem.direction(&[1.0, -1.0, 0.5], &[true, k % 2 == 0, true], &mut d);
+                mem.direction(&[1.0, -1.0, 0.5], &[true, k % 2 == 0, true], &mut d, None);
             }
         });
         assert_eq!(n, 0);
@@ -216,7 +242,7 @@ mod tests {
         assert!(!mem.push(&[1.0, 0.0], &[-1.0, 0.0]));
         assert_eq!(mem.len(), 0);
         let mut d = [0.0; 2];
-        mem.direction(&[1.0, -1.0], &[true, true], &mut d);
+        mem.direction(&[1.0, -1.0], &[true, true], &mut d, None);
         assert_eq!(d, [-1.0, 1.0]);
     }
 }

@@ -191,6 +191,40 @@ impl<'a> AugmentedLagrangian<'a> {
             .fold(0.0, f64::max)
     }
 
+    /// The rows the merit function penalises at the cached point (those
+    /// whose shifted value `g + λ̄/ρ` lies outside their bounds), up to
+    /// `limit + 1` of them (so that a caller with room for `limit + 1`
+    /// learns there are too many without an allocation).
+    pub(crate) fn penalised_rows(&self, rows: &mut Vec<usize>, limit: usize) {
+        rows.clear();
+        let d = self.data;
+        for i in 0..self.g.len() {
+            let s = self.g[i] + self.lambda_bar[i] / self.rho;
+            if s > d.gu[i] || s < d.gl[i] {
+                rows.push(i);
+                if rows.len() > limit {
+                    return;
+                }
+            }
+        }
+    }
+
+    /// The penalty in force.
+    pub(crate) fn rho(&self) -> f64 {
+        self.rho
+    }
+
+    /// Row `r` of `J` at the cached point, densely.
+    pub(crate) fn jacobian_row(&self, r: usize, out: &mut [f64]) {
+        out.fill(0.0);
+        let d = self.data;
+        for ((&row, &col), &v) in d.jac_rows.iter().zip(&d.jac_cols).zip(&self.jac) {
+            if row == r {
+                out[col] += v;
+            }
+        }
+    }
+
     /// The cached point.
     pub(crate) fn point(&self) -> &[f64] {
         &self.at

@@ -32,6 +32,9 @@ pub struct AugLagSettings {
     pub memory: usize,
     /// Inner line search.
     pub line_search: LineSearchMethod,
+    /// L-BFGS's initial matrix carries the penalty's curvature `ρ J_Aᵀ J_A`
+    /// of up to 8 penalised rows (else the scaled identity).
+    pub precondition: bool,
     /// Limit on multiplier updates.
     pub max_outer_iterations: usize,
     /// First penalty; `None` chooses it from the starting point as ALGENCAN
@@ -61,7 +64,8 @@ pub struct AugLagSettings {
 impl Default for AugLagSettings {
     /// Common defaults except 100 000 inner iterations (L-BFGS takes many
     /// cheap ones), memory 40 (multiple shooting, unicycle N = 20: 3 713
-    /// iterations against 9 825 with 10), Moré–Thuente, 50 outer
+    /// iterations against 9 825 with 10), Moré–Thuente, the penalty's
+    /// curvature in the initial matrix, 50 outer
     /// iterations, penalty from the start point growing ×10 unless the
     /// violation halves, up to 1e12 (the car from (0, 2, π) by single
     /// shooting leaves its starting plan only at 1.7e10), multipliers
@@ -72,6 +76,7 @@ impl Default for AugLagSettings {
             common: CommonSettings::default().with_max_iterations(100_000),
             memory: 40,
             line_search: LineSearchMethod::MoreThuente,
+            precondition: true,
             max_outer_iterations: 50,
             initial_penalty: None,
             penalty_growth: 10.0,
@@ -100,6 +105,12 @@ impl AugLagSettings {
     /// Sets the line search.
     pub fn line_search(mut self, method: LineSearchMethod) -> Self {
         self.line_search = method;
+        self
+    }
+
+    /// Sets whether the initial matrix carries the penalty's curvature.
+    pub fn precondition(mut self, on: bool) -> Self {
+        self.precondition = on;
         self
     }
 

@@ -225,6 +225,7 @@ impl Run<'_, '_> {
                 &self.data.zu,
                 self.s.memory,
                 self.s.line_search,
+                self.s.precondition,
             ),
         };
         inner.prepare(tolerance, self.deadline(), at_max_penalty);

@@ -53,6 +53,18 @@ fn hock_schittkowski_set_reaches_the_known_optima() {
             assert_hock_schittkowski_solution(&mut p, &sol, &format!("{method:?}"), 1e-4);
         }
     }
+    // Without the penalty's curvature in L-BFGS's initial matrix too.
+    for mut p in hock_schittkowski()
+        .into_iter()
+        .chain(more_hock_schittkowski())
+    {
+        let settings = AugLagSettings::default().precondition(false);
+        let sol = AugLagSolver::new(settings)
+            .unwrap()
+            .solve(&mut p, None)
+            .unwrap();
+        assert_hock_schittkowski_solution(&mut p, &sol, "without preconditioning", 1e-4);
+    }
 }
 
 #[test]
