@@ -166,35 +166,10 @@ impl Preconditioner {
 mod tests {
     use super::*;
 
-    /// Solves the dense `n × n` system `m x = b` by Gaussian elimination.
-    fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
-        let n = b.len();
-        for c in 0..n {
-            let p = (c..n)
-                .max_by(|&i, &j| m[i][c].abs().total_cmp(&m[j][c].abs()))
-                .unwrap_or(c);
-            m.swap(c, p);
-            b.swap(c, p);
-            let pivot = m[c].clone();
-            for r in c + 1..n {
-                let f = m[r][c] / pivot[c];
-                for (v, &p) in m[r][c..].iter_mut().zip(&pivot[c..]) {
-                    *v -= f * p;
-                }
-                b[r] -= f * b[c];
-            }
-        }
-        let mut x = vec![0.0; n];
-        for r in (0..n).rev() {
-            let s: f64 = (r + 1..n).map(|k| m[r][k] * x[k]).sum();
-            x[r] = (b[r] - s) / m[r][r];
-        }
-        x
-    }
-
-    /// `H₀ q` against `(a I + ρ J_Aᵀ J_A)⁻¹ q` formed densely on the free
-    /// variables, with `a` from a pair of a quadratic with Hessian
-    /// `c I + ρ J_Aᵀ J_A`: the pair's penalty part is taken out, so `a = c`.
+    /// `H₀ = (a I + ρ J_Aᵀ J_A)⁻¹` on the free variables, with `a` from a
+    /// pair of a quadratic with Hessian `c I + ρ J_Aᵀ J_A`: the pair's
+    /// penalty part is taken out, so `a = c`, and multiplying `H₀ q` by the
+    /// Hessian gives `q` back.
     #[test]
     fn applies_the_inverse_of_the_penalised_curvature() {
         let n = 5;
@@ -227,26 +202,14 @@ mod tests {
         let q = [1.0, -0.5, 0.0, 2.0, 0.3];
         let mut h = q;
         p.apply(&mut h);
-        let idx: Vec<usize> = (0..n).filter(|&i| free[i]).collect();
-        let m: Vec<Vec<f64>> = idx
-            .iter()
-            .map(|&i| {
-                idx.iter()
-                    .map(|&j| {
-                        let pen: f64 = rows.iter().map(|&r| rho * jac[r][i] * jac[r][j]).sum();
-                        pen + if i == j { c } else { 0.0 }
-                    })
-                    .collect()
-            })
-            .collect();
-        let x = solve(m, idx.iter().map(|&i| q[i]).collect());
-        for (k, &i) in idx.iter().enumerate() {
-            assert!(
-                (h[i] - x[k]).abs() < 1e-12,
-                "component {i}: {} vs {}",
-                h[i],
-                x[k]
-            );
+        // (c I + ρ J_Aᵀ J_A) H₀ q = q on the free variables.
+        for i in (0..n).filter(|&i| free[i]) {
+            let mut v = c * h[i];
+            for &r in &rows {
+                let jh: f64 = (0..n).filter(|&k| free[k]).map(|k| jac[r][k] * h[k]).sum();
+                v += rho * jac[r][i] * jh;
+            }
+            assert!((v - q[i]).abs() < 1e-12, "component {i}: {v} vs {}", q[i]);
         }
     }
 
