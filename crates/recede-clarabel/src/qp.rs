@@ -273,7 +273,26 @@ impl Qp {
 
     /// Solves with the data set; on the first call (or when Clarabel
     /// refuses an update) the solver is built, later calls update values.
+    /// An updated solver keeps the equilibration of the data it was built
+    /// with; when it fails on data of another scale (seen: HS038, whose
+    /// Hessian and gradient shrink by 10 and 300 from the first QP to the
+    /// eighth: `InsufficientProgress` in 6 iterations), it is built again
+    /// for the data at hand and the QP solved once more.
     pub fn solve(&mut self) -> Result<QpStatus, SolveError> {
+        let (status, updated) = self.solve_once()?;
+        if status == QpStatus::Failed && updated {
+            self.solver = None;
+            let first = self.iterations;
+            let (again, _) = self.solve_once()?;
+            self.iterations += first;
+            return Ok(again);
+        }
+        Ok(status)
+    }
+
+    /// One solve (see [`Self::solve`]), and whether the solver was updated
+    /// rather than built.
+    fn solve_once(&mut self) -> Result<(QpStatus, bool), SolveError> {
         let updated = match self.solver.as_mut() {
             Some(s) => s
                 .update_P(&self.p.nzval)
@@ -298,13 +317,13 @@ impl Qp {
             })?);
         }
         let Some(solver) = self.solver.as_mut() else {
-            return Ok(QpStatus::Failed);
+            return Ok((QpStatus::Failed, updated));
         };
         // Clarabel is Rust, but a panic inside it must not end the solve
         // without a status; the solver is rebuilt next time.
         if catch_unwind(AssertUnwindSafe(|| solver.solve())).is_err() {
             self.solver = None;
-            return Ok(QpStatus::Failed);
+            return Ok((QpStatus::Failed, updated));
         }
         let sol = &solver.solution;
         self.iterations = sol.iterations;
@@ -317,12 +336,12 @@ impl Qp {
         };
         if status == QpStatus::Solved {
             if sol.x.iter().chain(&sol.z).any(|v| !v.is_finite()) {
-                return Ok(QpStatus::Failed);
+                return Ok((QpStatus::Failed, updated));
             }
             self.x.copy_from_slice(&sol.x);
             self.y.copy_from_slice(&sol.z);
         }
-        Ok(status)
+        Ok((status, updated))
     }
 
     /// Drops the Clarabel solver: the next solve builds it again, with an
