@@ -217,9 +217,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "| tool | tolerances (ε, δ) | budget | x0 | median ms | p95 ms | not converged | 0.05 ball at | final ‖x‖ | inner iterations (median) |"
     );
     println!("|---|---|---|---|---:|---:|---:|---:|---:|---:|");
-    for (epsilon, delta_tol, budget) in
-        [(1e-6, 1e-4, true), (1e-8, 1e-8, true), (1e-6, 1e-4, false)]
-    {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let settings: &[(f64, f64, bool)] = if quick {
+        &[(1e-6, 1e-4, true)]
+    } else {
+        &[(1e-6, 1e-4, true), (1e-8, 1e-8, true), (1e-6, 1e-4, false)]
+    };
+    for &(epsilon, delta_tol, budget) in settings {
         for x0 in [[1.0, 1.0, 0.0], [2.0, -1.0, std::f64::consts::PI]] {
             let mut r = run(x0, epsilon, delta_tol, budget)?;
             let (med, p95) = (
