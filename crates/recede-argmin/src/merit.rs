@@ -136,19 +136,16 @@ impl<'a> AugmentedLagrangian<'a> {
     pub(crate) fn value(&mut self, z: &[f64]) -> Result<f64, Failure> {
         self.values(z)?;
         if !self.have_merit {
-            let (rho, d) = (self.rho, self.data);
+            let rho = self.rho;
             let mut value = self.f;
             for i in 0..self.g.len() {
                 let (g, lb) = (self.g[i], self.lambda_bar[i]);
-                let s = g + lb / rho;
-                let (term, lambda) = if s > d.gu[i] {
-                    let r = g - d.gu[i];
-                    (lb * r + 0.5 * rho * r * r, lb + rho * r)
-                } else if s < d.gl[i] {
-                    let r = g - d.gl[i];
-                    (lb * r + 0.5 * rho * r * r, lb + rho * r)
-                } else {
-                    (-0.5 * lb * lb / rho, 0.0)
+                let (term, lambda) = match self.penalised_bound(i) {
+                    Some(bound) => {
+                        let r = g - bound;
+                        (lb * r + 0.5 * rho * r * r, lb + rho * r)
+                    }
+                    None => (-0.5 * lb * lb / rho, 0.0),
                 };
                 value += term;
                 self.lambda_hat[i] = lambda;
@@ -197,15 +194,26 @@ impl<'a> AugmentedLagrangian<'a> {
     /// learns there are too many without an allocation).
     pub(crate) fn penalised_rows(&self, rows: &mut Vec<usize>, limit: usize) {
         rows.clear();
-        let d = self.data;
         for i in 0..self.g.len() {
-            let s = self.g[i] + self.lambda_bar[i] / self.rho;
-            if s > d.gu[i] || s < d.gl[i] {
+            if self.penalised_bound(i).is_some() {
                 rows.push(i);
                 if rows.len() > limit {
                     return;
                 }
             }
+        }
+    }
+
+    /// The bound row `i`'s shifted value `g + λ̄/ρ` lies beyond (the row
+    /// is then penalised against it), if any.
+    fn penalised_bound(&self, i: usize) -> Option<f64> {
+        let (d, s) = (self.data, self.g[i] + self.lambda_bar[i] / self.rho);
+        if s > d.gu[i] {
+            Some(d.gu[i])
+        } else if s < d.gl[i] {
+            Some(d.gl[i])
+        } else {
+            None
         }
     }
 

@@ -35,7 +35,7 @@ impl Preconditioner {
         }
     }
 
-    /// Whether the last [`Self::build`] succeeded.
+    /// Rows in `H₀` (zero when the last [`Self::build`] declined).
     pub(crate) fn rows(&self) -> usize {
         self.rows
     }
