@@ -43,6 +43,16 @@ pub enum QpError {
         /// The upper bound.
         upper: f64,
     },
+    /// A soft row's penalty that is NaN or not positive.
+    #[error("penalty of stage {stage}, row {index} = {value}: must be > 0 (+inf for a hard row)")]
+    InvalidPenalty {
+        /// The stage.
+        stage: usize,
+        /// The row of `C`.
+        index: usize,
+        /// The value found.
+        value: f64,
+    },
     /// A setting out of its range.
     #[error("setting {name} = {value}: {reason}")]
     InvalidSetting {

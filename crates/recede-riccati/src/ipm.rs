@@ -23,6 +23,13 @@
 //! grew from 8 at the end to 4800 at stage 0 while the step length fell to
 //! 1e-11.)
 //!
+//! A soft row (`ρ < ∞`) has a second slack `s ≥ 0`, its violation, with
+//! multiplier `μ` and stationarity `ρ − λ − μ = 0`: `σ a_iᵀ v − d_i + s_i = t_i`.
+//! Its `Δs` and `Δμ` are eliminated as well, which leaves the row in the
+//! condensed system with the weight `W Z/(W + Z)` (`W = λ/t`, `Z = μ/s`)
+//! in place of `λ/t`: the recursion keeps its shape and its cost (HPIPM's
+//! soft constraints in the same form).
+//!
 //! Memory is sized once from the dimensions ([`RiccatiSolver::new`]); a
 //! solve allocates nothing.
 
@@ -103,6 +110,8 @@ struct Norms {
     complementarity: f64,
     /// Largest multiplier `|π|`, `λ`.
     dual: f64,
+    /// Largest `|ρ − λ − μ| / max(1, ρ)` of a soft row.
+    soft: f64,
 }
 
 /// Sizes of the data the tolerances are relative to.
@@ -130,6 +139,8 @@ impl RiccatiSolver {
                     lam_ub: vec![0.0; nv],
                     lam_lg: vec![0.0; ng],
                     lam_ug: vec![0.0; ng],
+                    slack_lg: vec![0.0; ng],
+                    slack_ug: vec![0.0; ng],
                 }
             })
             .collect();
@@ -215,7 +226,8 @@ impl RiccatiSolver {
                 && norms.equality.is_finite()
                 && norms.inequality.is_finite()
                 && norms.mu.is_finite()
-                && norms.complementarity.is_finite();
+                && norms.complementarity.is_finite()
+                && norms.soft.is_finite();
             if !finite {
                 status = QpStatus::NumericalError;
                 break;
@@ -249,6 +261,11 @@ impl RiccatiSolver {
                 for i in 0..w.rows.ni {
                     w.rm[i] = w.lam[i] * w.t[i];
                 }
+                if w.rows.soft > 0 {
+                    for i in w.rows.nb..w.rows.ni {
+                        w.rms[i] = w.mu[i] * w.s[i];
+                    }
+                }
             }
             let mut ratio = self.direction(qp);
             let alpha_aff = ratio.min(1.0);
@@ -258,6 +275,14 @@ impl RiccatiSolver {
                     for i in 0..w.rows.ni {
                         mu_aff +=
                             (w.lam[i] + alpha_aff * w.dlam[i]) * (w.t[i] + alpha_aff * w.dt[i]);
+                    }
+                    if w.rows.soft > 0 {
+                        for i in w.rows.nb..w.rows.ni {
+                            if w.rows.is_soft(i) {
+                                mu_aff += (w.mu[i] + alpha_aff * w.dmu[i])
+                                    * (w.s[i] + alpha_aff * w.ds[i]);
+                            }
+                        }
                     }
                 }
                 mu_aff /= scales.rows as f64;
@@ -273,6 +298,15 @@ impl RiccatiSolver {
                     for i in 0..w.rows.ni {
                         w.rm[i] = w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu;
                     }
+                    if w.rows.soft > 0 {
+                        std::mem::swap(&mut w.ds, &mut w.ds_aff);
+                        std::mem::swap(&mut w.dmu, &mut w.dmu_aff);
+                        for i in w.rows.nb..w.rows.ni {
+                            if w.rows.is_soft(i) {
+                                w.rms[i] = w.mu[i] * w.s[i] + w.dmu_aff[i] * w.ds_aff[i] - sigma_mu;
+                            }
+                        }
+                    }
                 }
                 ratio = self.direction(qp);
             }
@@ -287,6 +321,14 @@ impl RiccatiSolver {
                 let ni = w.rows.ni;
                 axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
                 axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
+                if w.rows.soft > 0 {
+                    for i in w.rows.nb..ni {
+                        if w.rows.is_soft(i) {
+                            w.s[i] += alpha * w.ds[i];
+                            w.mu[i] += alpha * w.dmu[i];
+                        }
+                    }
+                }
             }
         }
         self.info.iterations = iterations;
@@ -311,7 +353,7 @@ impl RiccatiSolver {
             w.rows.build(s);
             let ni = w.rows.ni;
             scales.bounds = scales.bounds.max(inf_norm(&w.rows.bound[..ni]));
-            scales.rows += ni;
+            scales.rows += ni + w.rows.soft;
             if start == Start::Warm {
                 w.v.copy_from_slice(&self.solution[k].v);
                 if k > 0 {
@@ -346,14 +388,30 @@ impl RiccatiSolver {
             w.constraint_values(s);
             for r in 0..w.rows.ni {
                 let c = w.rd[r];
-                match start {
-                    Start::Cold => {
+                let soft = w.rows.is_soft(r);
+                match (start, soft) {
+                    (Start::Cold, false) => {
                         w.t[r] = c.max(1.0);
                         w.lam[r] = 1.0;
                     }
-                    Start::Warm => {
+                    // `t − s = c`: the row's residual starts at 0.
+                    (Start::Cold, true) => {
+                        w.t[r] = 1.0 + c.max(0.0);
+                        w.s[r] = 1.0 + (-c).max(0.0);
+                        w.lam[r] = 1.0;
+                        w.mu[r] = 1.0;
+                    }
+                    (Start::Warm, false) => {
                         w.t[r] = c.max(WARM_FLOOR);
                         w.lam[r] = previous_multiplier(&self.solution[k], w, r).max(WARM_FLOOR);
+                    }
+                    (Start::Warm, true) => {
+                        let rho = w.rows.rho[r];
+                        let lam = previous_multiplier(&self.solution[k], w, r);
+                        w.s[r] = previous_slack(&self.solution[k], w, r).max(WARM_FLOOR);
+                        w.t[r] = (c + w.s[r]).max(WARM_FLOOR);
+                        w.lam[r] = lam.clamp(WARM_FLOOR, (rho - WARM_FLOOR).max(WARM_FLOOR));
+                        w.mu[r] = (rho - w.lam[r]).max(WARM_FLOOR);
                     }
                 }
             }
@@ -366,6 +424,7 @@ impl RiccatiSolver {
             && n.equality <= tol * s.dynamics.max(1.0)
             && n.inequality <= tol * s.bounds.max(1.0)
             && n.complementarity <= tol
+            && n.soft <= tol
     }
 
     /// The residuals of the KKT conditions at the current iterate.
@@ -390,7 +449,23 @@ impl RiccatiSolver {
                 comp += product;
                 norms.complementarity = norms.complementarity.max(product.abs());
             }
-            rows += ni;
+            if w.rows.soft > 0 {
+                for r in w.rows.nb..ni {
+                    if w.rows.is_soft(r) {
+                        let product = w.mu[r] * w.s[r];
+                        comp += product;
+                        norms.complementarity = norms.complementarity.max(product.abs());
+                        let scaled = w.rs[r].abs() / w.rows.rho[r].max(1.0);
+                        // NaN propagates to the stop test through `mu`.
+                        norms.soft = if scaled.is_nan() {
+                            f64::NAN
+                        } else {
+                            norms.soft.max(scaled)
+                        };
+                    }
+                }
+            }
+            rows += ni + w.rows.soft;
         }
         norms.mu = if rows > 0 { comp / rows as f64 } else { 0.0 };
         norms
@@ -399,7 +474,7 @@ impl RiccatiSolver {
     /// Whether the current multipliers prove the constraints inconsistent:
     /// `y = (π, λ)`, `λ >= 0`, with `‖Eᵀπ + Dᵀλ‖∞ <= tol · c` and
     /// `c = eᵀπ + dᵀλ > 0` (Farkas). No point with `‖v‖₁ < 1/tol` is then
-    /// feasible.
+    /// feasible. Soft rows take no part (they can always be met).
     fn farkas_certificate(&mut self, qp: &OcpQp, tol: f64) -> bool {
         let n = self.dims.horizon();
         let mut c = 0.0;
@@ -439,10 +514,12 @@ impl RiccatiSolver {
                 }
             }
             let rows = &w.rows;
-            rows.add_transposed(Dynamic(nv), w.ng, &s.d, 1.0, &w.lam, &mut w.gg, &mut w.tmp);
+            let hard = &mut w.wni[..rows.ni];
             for r in 0..rows.ni {
-                c += rows.bound[r] * w.lam[r];
+                hard[r] = if rows.is_soft(r) { 0.0 } else { w.lam[r] };
+                c += rows.bound[r] * hard[r];
             }
+            rows.add_transposed(Dynamic(nv), w.ng, &s.d, 1.0, hard, &mut w.gg, &mut w.tmp);
             residual = residual.max(inf_norm(&w.gg));
         }
         c > 0.0 && residual <= tol * c
@@ -458,6 +535,16 @@ impl RiccatiSolver {
         for w in &mut self.stages {
             for i in 0..w.rows.ni {
                 w.tinv[i] = 1.0 / w.t[i];
+                w.weight[i] = w.lam[i] * w.tinv[i];
+            }
+            if w.rows.soft > 0 {
+                for i in w.rows.nb..w.rows.ni {
+                    if w.rows.is_soft(i) {
+                        w.sinv[i] = 1.0 / w.s[i];
+                        let (big_w, big_z) = (w.weight[i], w.mu[i] * w.sinv[i]);
+                        w.weight[i] = big_w * big_z / (big_w + big_z);
+                    }
+                }
             }
         }
         if self.backward(qp, 0.0) {
@@ -553,6 +640,8 @@ impl RiccatiSolver {
                 &mut sol.lam_ub,
                 &mut sol.lam_lg,
                 &mut sol.lam_ug,
+                &mut sol.slack_lg,
+                &mut sol.slack_ug,
             ] {
                 v.fill(0.0);
             }
@@ -565,9 +654,27 @@ impl RiccatiSolver {
                     (false, false) => &mut sol.lam_ug,
                 };
                 target[i] = w.lam[r];
+                if w.rows.is_soft(r) {
+                    let slack = if w.rows.sign[r] > 0.0 {
+                        &mut sol.slack_lg
+                    } else {
+                        &mut sol.slack_ug
+                    };
+                    slack[i] = w.s[r];
+                }
             }
         }
         self.has_solution = true;
+    }
+}
+
+/// The violation of soft row `r` in a stored solution.
+fn previous_slack(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
+    let i = w.rows.index[r];
+    if w.rows.sign[r] > 0.0 {
+        sol.slack_lg[i]
+    } else {
+        sol.slack_ug[i]
     }
 }
 

@@ -8,6 +8,10 @@
 //!            lb_k ≤ v_k ≤ ub_k,   lg_k ≤ C_k v_k ≤ ug_k,
 //! ```
 //!
+//! with any row of `C_k` optionally soft (an l1 penalty on its violation,
+//! [`StageData::penalty`]), so that a QP whose linearised constraints
+//! are inconsistent still has a solution — what an SQP's elastic mode needs.
+//!
 //! whose Newton systems are solved by a Riccati recursion over the stages
 //! (the algorithm family of HPIPM, Frison & Diehl 2020): Mehrotra's
 //! predictor–corrector, one factorisation and two solves per iteration, cost

@@ -23,6 +23,11 @@ pub struct StageData {
     pub lg: Vec<f64>,
     /// Upper bounds of `C_k v` (`+∞` allowed).
     pub ug: Vec<f64>,
+    /// Per row of `C_k`: the weight `ρ` of an l1 penalty on its violation
+    /// (`lg − s_l ≤ C_k v ≤ ug + s_u`, `s ≥ 0`, cost `ρ (s_l + s_u)`);
+    /// `+∞`, the default, keeps the row hard. A soft row cannot make the
+    /// QP infeasible, and its multipliers stay within `[0, ρ]`.
+    pub penalty: Vec<f64>,
     /// Lower bounds of `v` (`-∞` allowed).
     pub lb: Vec<f64>,
     /// Upper bounds of `v` (`+∞` allowed).
@@ -48,6 +53,8 @@ pub struct StageMut<'a> {
     pub lg: &'a mut [f64],
     /// See [`StageData::ug`].
     pub ug: &'a mut [f64],
+    /// See [`StageData::penalty`].
+    pub penalty: &'a mut [f64],
     /// See [`StageData::lb`].
     pub lb: &'a mut [f64],
     /// See [`StageData::ub`].
@@ -95,6 +102,7 @@ impl OcpQp {
                     d: vec![0.0; ng * nv],
                     lg: vec![f64::NEG_INFINITY; ng],
                     ug: vec![f64::INFINITY; ng],
+                    penalty: vec![f64::INFINITY; ng],
                     lb: vec![f64::NEG_INFINITY; nv],
                     ub: vec![f64::INFINITY; nv],
                 }
@@ -125,13 +133,15 @@ impl OcpQp {
             d: &mut s.d,
             lg: &mut s.lg,
             ug: &mut s.ug,
+            penalty: &mut s.penalty,
             lb: &mut s.lb,
             ub: &mut s.ub,
         }
     }
 
     /// Checks every value: matrices and vectors finite, bounds not NaN and
-    /// not empty (`lower <= upper`, neither `+∞` below nor `−∞` above).
+    /// not empty (`lower <= upper`, neither `+∞` below nor `−∞` above),
+    /// penalties positive (`+∞` allowed).
     pub fn validate(&self) -> Result<(), QpError> {
         for (k, s) in self.stages.iter().enumerate() {
             let finite = [
@@ -151,6 +161,13 @@ impl OcpQp {
                         value: v[index],
                     });
                 }
+            }
+            if let Some(index) = s.penalty.iter().position(|&p| p.is_nan() || p <= 0.0) {
+                return Err(QpError::InvalidPenalty {
+                    stage: k,
+                    index,
+                    value: s.penalty[index],
+                });
             }
             for (what, lo, hi) in [
                 ("box bounds", &s.lb, &s.ub),

@@ -67,4 +67,8 @@ pub struct StageSolution {
     pub lam_lg: Vec<f64>,
     /// Multipliers of `C v <= ug`.
     pub lam_ug: Vec<f64>,
+    /// A soft row's violation of `C v >= lg` (`s_l`; 0 for a hard row).
+    pub slack_lg: Vec<f64>,
+    /// A soft row's violation of `C v <= ug` (`s_u`).
+    pub slack_ug: Vec<f64>,
 }

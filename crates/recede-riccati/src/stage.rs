@@ -32,6 +32,10 @@ pub(crate) struct Rows {
     pub sign: Vec<f64>,
     /// Per row: the `d_r` of `σ_r a_rᵀ v ≥ d_r`.
     pub bound: Vec<f64>,
+    /// Per row: the l1 penalty `ρ_r` of a soft row, `+∞` for a hard one.
+    pub rho: Vec<f64>,
+    /// Soft rows among them.
+    pub soft: usize,
 }
 
 impl Rows {
@@ -42,30 +46,47 @@ impl Rows {
             index: vec![0; capacity],
             sign: vec![0.0; capacity],
             bound: vec![0.0; capacity],
+            rho: vec![f64::INFINITY; capacity],
+            soft: 0,
         }
     }
 
     /// Lays out the rows of the finite bounds of `s`.
     pub fn build(&mut self, s: &StageData) {
-        let r = self.push(0, &s.lb, &s.ub);
+        let r = self.push(0, &s.lb, &s.ub, None);
         self.nb = r;
-        self.ni = self.push(r, &s.lg, &s.ug);
+        self.ni = self.push(r, &s.lg, &s.ug, Some(&s.penalty));
+        self.soft = self.rho[..self.ni].iter().filter(|p| p.is_finite()).count();
     }
 
     /// Appends a row for each finite entry of `lower` and `upper` from row
-    /// `r` on; returns the next free row.
-    fn push(&mut self, mut r: usize, lower: &[f64], upper: &[f64]) -> usize {
+    /// `r` on, with the rows' penalties (`None`: hard); returns the next
+    /// free row.
+    fn push(
+        &mut self,
+        mut r: usize,
+        lower: &[f64],
+        upper: &[f64],
+        penalty: Option<&[f64]>,
+    ) -> usize {
         for (i, (&l, &u)) in lower.iter().zip(upper).enumerate() {
             for (bound, sign) in [(l, 1.0), (-u, -1.0)] {
                 if bound.is_finite() {
                     self.index[r] = i;
                     self.sign[r] = sign;
                     self.bound[r] = bound;
+                    self.rho[r] = penalty.map_or(f64::INFINITY, |p| p[i]);
                     r += 1;
                 }
             }
         }
         r
+    }
+
+    /// Whether row `r` is soft.
+    #[inline(always)]
+    pub fn is_soft(&self, r: usize) -> bool {
+        self.rho[r].is_finite()
     }
 
     /// Whether row `r` is a box row of a lower bound, a box row of an
@@ -126,11 +147,16 @@ pub(crate) struct StageWork {
     pub pi: Vec<f64>,
     pub t: Vec<f64>,
     pub lam: Vec<f64>,
+    /// A soft row's violation `s ≥ 0` and its multiplier `μ ≥ 0`.
+    pub s: Vec<f64>,
+    pub mu: Vec<f64>,
     // Residuals.
     pub rv: Vec<f64>,
     pub rb: Vec<f64>,
     pub rd: Vec<f64>,
     pub cv: Vec<f64>,
+    /// A soft row's `ρ − λ − μ`.
+    pub rs: Vec<f64>,
     // Directions.
     pub dv: Vec<f64>,
     pub dpi: Vec<f64>,
@@ -139,6 +165,12 @@ pub(crate) struct StageWork {
     pub dt_aff: Vec<f64>,
     pub dlam_aff: Vec<f64>,
     pub rm: Vec<f64>,
+    pub ds: Vec<f64>,
+    pub dmu: Vec<f64>,
+    pub ds_aff: Vec<f64>,
+    pub dmu_aff: Vec<f64>,
+    /// A soft row's complementarity target residual (`μ s − target`).
+    pub rms: Vec<f64>,
     // Riccati.
     hh: Vec<f64>,
     pub gg: Vec<f64>,
@@ -154,9 +186,15 @@ pub(crate) struct StageWork {
     /// `L₀` of `P₀` when `x_0` is free.
     pub l0: Vec<f64>,
     /// Scratch of one value per inequality row.
-    wni: Vec<f64>,
+    pub wni: Vec<f64>,
     /// `1 / t`, computed once per iteration.
     pub tinv: Vec<f64>,
+    /// A soft row's `1 / s`, computed once per iteration.
+    pub sinv: Vec<f64>,
+    /// Each row's weight in the condensed Hessian: `λ/t` for a hard row,
+    /// `W Z / (W + Z)` with `W = λ/t`, `Z = μ/s` for a soft one (its two
+    /// barriers in series).
+    pub weight: Vec<f64>,
 }
 
 impl StageWork {
@@ -180,10 +218,13 @@ impl StageWork {
             pi: z(nx),
             t: z(ni),
             lam: z(ni),
+            s: z(ni),
+            mu: z(ni),
             rv: z(nv),
             rb: z(nx1),
             rd: z(ni),
             cv: z(ng),
+            rs: z(ni),
             dv: z(nv),
             dpi: z(nx),
             dt: z(ni),
@@ -191,6 +232,11 @@ impl StageWork {
             dt_aff: z(ni),
             dlam_aff: z(ni),
             rm: z(ni),
+            ds: z(ni),
+            dmu: z(ni),
+            ds_aff: z(ni),
+            dmu_aff: z(ni),
+            rms: z(ni),
             hh: z(nv * nv),
             gg: z(nv),
             p: z(nx * nx),
@@ -205,6 +251,8 @@ impl StageWork {
             l0: if k == 0 { z(nx * nx) } else { Vec::new() },
             wni: z(ni),
             tinv: z(ni),
+            sinv: z(ni),
+            weight: z(ni),
         }
     }
 
@@ -238,7 +286,8 @@ pub(crate) fn rollout<S: Shape>(sh: S, w: &StageWork, s: &StageData, x1: &mut [f
 }
 
 /// The stage's residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
-/// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i`.
+/// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i (+ s_i)`,
+/// and a soft row's `r_s = ρ_i − λ_i − μ_i`.
 /// `has_pi`: the stage's states have a dynamics multiplier (`k > 0`).
 #[inline(never)]
 pub(crate) fn residuals<S: Shape>(
@@ -284,10 +333,18 @@ pub(crate) fn residuals<S: Shape>(
     {
         *rd -= b + t;
     }
+    if w.rows.soft > 0 {
+        for r in w.rows.nb..ni {
+            if w.rows.is_soft(r) {
+                w.rd[r] += w.s[r];
+                w.rs[r] = w.rows.rho[r] - w.lam[r] - w.mu[r];
+            }
+        }
+    }
 }
 
 /// The stage's step of the backward recursion on the matrices:
-/// `Ĥ = H + δ I + Dᵀ(Λ/T)D`, `R̃ = R + BᵀP_{k+1}B = L Lᵀ`, `Y = L⁻¹ S̃`,
+/// `Ĥ = H + δ I + Dᵀ W D` (`W` the rows' weights), `R̃ = R + BᵀP_{k+1}B = L Lᵀ`, `Y = L⁻¹ S̃`,
 /// `P = Q̃ − YᵀY`; with `first`, also `P₀ = L₀ L₀ᵀ` for a free `x_0`.
 /// `false` when `R̃` (or `P₀`) is not positive definite.
 #[inline(never)]
@@ -308,16 +365,16 @@ pub(crate) fn factor<S: Shape>(
     }
     let rows = &w.rows;
     let (ni, nb) = (rows.ni, rows.nb);
-    let (lam, tinv) = (&w.lam[..ni], &w.tinv[..ni]);
-    for ((&i, l), t) in rows.index[..nb].iter().zip(lam).zip(tinv) {
-        hh[i * nv + i] += l * t;
+    let weight = &w.weight[..ni];
+    for (&i, wr) in rows.index[..nb].iter().zip(weight) {
+        hh[i * nv + i] += wr;
     }
     if ni > nb {
-        // Λ/T of the general rows, per row of C, into cv (free here).
+        // The general rows' weights, per row of C, into cv (free here).
         let cv = &mut w.cv[..ng];
         cv.fill(0.0);
         for r in nb..ni {
-            cv[rows.index[r]] += lam[r] * tinv[r];
+            cv[rows.index[r]] += weight[r];
         }
         for j in 0..ng {
             let wj = cv[j];
@@ -376,7 +433,8 @@ pub(crate) fn factor<S: Shape>(
 }
 
 /// The stage's step of the backward sweep of a Newton direction for the
-/// complementarity target in `rm`: `ĝ = r_v + Dᵀ((λ r_d + r_m)/t)`, then
+/// complementarity target in `rm`: `ĝ = r_v + Dᵀq` with `q = (λ r_d + r_m)/t`
+/// for a hard row (a soft row's `q` also eliminates its `Δs`, `Δμ`), then
 /// `y = L⁻¹(r̃ + Bᵀ m)` and `p = q̃ + Aᵀ m − Yᵀ y` with
 /// `m = p_{k+1} − P_{k+1} r_b`.
 #[inline(never)]
@@ -397,6 +455,17 @@ pub(crate) fn sweep_backward<S: Shape>(
         .zip(&w.tinv[..ni])
     {
         *c = (l * d + m) * t;
+    }
+    if w.rows.soft > 0 {
+        // A soft row: q' = (q Z − W (r_s + r_ms/s)) / (W + Z).
+        for r in w.rows.nb..ni {
+            if w.rows.is_soft(r) {
+                let big_w = w.lam[r] * w.tinv[r];
+                let big_z = w.mu[r] * w.sinv[r];
+                let e = w.rs[r] + w.rms[r] * w.sinv[r];
+                wni[r] = (wni[r] * big_z - big_w * e) / (big_w + big_z);
+            }
+        }
     }
     let gg = &mut w.gg[..nv];
     copy(v, &w.rv, gg);
@@ -421,7 +490,8 @@ pub(crate) fn sweep_backward<S: Shape>(
 /// The stage's step of the forward sweep, its `Δx` already set:
 /// `Δu = −L⁻ᵀ(Y Δx + y)`, then the next stage's `Δx_{k+1} = A Δx + B Δu − r_b`
 /// and `Δπ_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}`, and this stage's
-/// `Δt = D Δv + r_d`, `Δλ = −(r_m + λ Δt)/t`. Returns the largest `α`
+/// `Δt = D Δv + r_d (+ Δs)`, `Δλ = −(r_m + λ Δt)/t` (a soft row's `Δs`,
+/// `Δμ` first). Returns the largest `α`
 /// that keeps `t + α Δt` and `λ + α Δλ` nonnegative (infinite if every
 /// step length does).
 #[inline(never)]
@@ -461,6 +531,27 @@ pub(crate) fn sweep_forward<S: Shape>(
     let (dt, dlam) = (&mut w.dt[..ni], &mut w.dlam[..ni]);
     w.rows.times(dv, &w.cv, dt);
     let mut alpha = f64::INFINITY;
+    if w.rows.soft > 0 {
+        // A soft row's violation first: from r_s's equation,
+        // Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z), then Δμ.
+        for r in w.rows.nb..ni {
+            if w.rows.is_soft(r) {
+                let big_w = w.lam[r] * w.tinv[r];
+                let big_z = w.mu[r] * w.sinv[r];
+                let q = (w.rm[r] + w.lam[r] * w.rd[r]) * w.tinv[r];
+                let ds = -(w.rs[r] + q + w.rms[r] * w.sinv[r] + big_w * dt[r]) / (big_w + big_z);
+                w.ds[r] = ds;
+                w.dmu[r] = -(w.rms[r] + w.mu[r] * ds) * w.sinv[r];
+                dt[r] += ds;
+                if ds < 0.0 {
+                    alpha = alpha.min(-w.s[r] / ds);
+                }
+                if w.dmu[r] < 0.0 {
+                    alpha = alpha.min(-w.mu[r] / w.dmu[r]);
+                }
+            }
+        }
+    }
     for r in 0..ni {
         dt[r] += w.rd[r];
         dlam[r] = -(w.rm[r] + w.lam[r] * dt[r]) * w.tinv[r];

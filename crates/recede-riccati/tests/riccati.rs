@@ -440,3 +440,224 @@ fn bad_input_is_an_error_naming_the_value() {
     .expect_err("τ = 1");
     assert!(e.to_string().contains("fraction_to_boundary = 1"), "{e}");
 }
+
+/// The soft rows of a solution: `(stage, row, s_l, s_u, λ_l, λ_u, ρ)`.
+fn soft_rows(qp: &OcpQp, s: &RiccatiSolver) -> Vec<(usize, usize, [f64; 5])> {
+    let mut rows = vec![];
+    for k in 0..=qp.dims().horizon() {
+        let (st, sol) = (qp.stage(k), s.solution(k));
+        for (j, &rho) in st.penalty.iter().enumerate() {
+            if rho.is_finite() {
+                let e = [
+                    sol.slack_lg[j],
+                    sol.slack_ug[j],
+                    sol.lam_lg[j],
+                    sol.lam_ug[j],
+                    rho,
+                ];
+                rows.push((k, j, e));
+            }
+        }
+    }
+    rows
+}
+
+/// Random QPs with about half of their general rows soft and those rows'
+/// bounds moved by up to ±2 (out of reach of the boxes for many): the
+/// solution, the violations and the objective with its penalty equal
+/// Clarabel's on the QP with the violations as variables.
+#[test]
+fn soft_rows_match_clarabel_on_the_relaxed_qp() {
+    let (mut violated, mut satisfied, mut at_penalty) = (0, 0, 0);
+    for seed in 0..60u64 {
+        let n = 1 + (seed as usize * 5) % 18;
+        let nx = 1 + (seed as usize) % 4;
+        let nu = 1 + (seed as usize / 4) % 3;
+        let ng = 1 + (seed as usize / 2) % 3;
+        let mut qp = random_qp(500 + seed, n, nx, nu, ng);
+        let mut rng = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let mut next = || {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..=n {
+            let st = qp.stage_mut(k);
+            for j in 0..ng {
+                if next() < 0.5 {
+                    st.penalty[j] = 0.2 + 3.0 * next();
+                    let shift = 4.0 * next() - 2.0;
+                    st.lg[j] += shift;
+                    st.ug[j] += shift;
+                }
+            }
+        }
+        let reference = clarabel_reference(&qp);
+        assert_eq!(
+            reference.status,
+            clarabel::solver::SolverStatus::Solved,
+            "seed {seed}"
+        );
+        // Solved to 1e-11 and compared to 1e-6: the suite has a weakly
+        // active row (seed 36: a hard row with multiplier 1e-5 at distance
+        // 1e-6 from its bound), around which the solution moves with the
+        // tolerance — 3e-6 from Clarabel's at the default 1e-10, 3e-7 at
+        // 1e-11. (At 1e-12 the barrier weights reach 1e13 and the Cholesky
+        // pivots' relative floor shifts seed 5's Newton systems.)
+        let mut s = RiccatiSolver::new(qp.dims(), RiccatiSettings::default().tolerance(1e-11))
+            .expect("solver");
+        let status = s.solve(&qp).expect("valid QP");
+        assert_eq!(status, QpStatus::Solved, "seed {seed}: {:?}", s.info());
+        let err = stacked(&s)
+            .iter()
+            .zip(&reference.x)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err < 1e-6, "seed {seed}: max |v − v_clarabel| = {err:e}");
+        let rows = soft_rows(&qp, &s);
+        assert_eq!(rows.len(), reference.slacks.len());
+        let mut penalty = 0.0;
+        for ((k, j, [sl, su, ll, lu, rho]), &(rk, rj, cl, cu)) in rows.iter().zip(&reference.slacks)
+        {
+            assert_eq!((*k, *j), (rk, rj));
+            assert!(
+                (sl - cl).abs() < 1e-6 && (su - cu).abs() < 1e-6,
+                "seed {seed}, stage {k}, row {j}: slacks ({sl}, {su}) vs Clarabel's ({cl}, {cu})"
+            );
+            assert!(*sl >= 0.0 && *su >= 0.0);
+            for l in [ll, lu] {
+                assert!(
+                    (0.0..=rho + 1e-9).contains(l),
+                    "seed {seed}: multiplier {l} outside [0, ρ = {rho}]"
+                );
+            }
+            penalty += rho * (sl + su);
+            if sl.max(*su) > 1e-6 {
+                violated += 1;
+                // A violated row's multiplier is its penalty.
+                if (ll.max(*lu) - rho).abs() < 1e-6 {
+                    at_penalty += 1;
+                }
+            } else {
+                satisfied += 1;
+            }
+        }
+        let f = objective(&qp, &per_stage(&s)) + penalty;
+        assert!(
+            (f - reference.objective).abs() < 1e-9 * (1.0 + f.abs()),
+            "seed {seed}: {f} vs Clarabel's {}",
+            reference.objective
+        );
+    }
+    // The suite must exercise both: rows the penalty gives up and rows
+    // it keeps.
+    assert!(violated > 30, "only {violated} violated soft rows");
+    assert_eq!(at_penalty, violated);
+    assert!(satisfied > 30, "only {satisfied} satisfied soft rows");
+}
+
+/// An l1 penalty above a row's multiplier is exact: the soft QP has the
+/// hard QP's solution, every violation 0.
+#[test]
+fn a_penalty_above_the_multipliers_gives_the_hard_solution() {
+    for seed in 0..10u64 {
+        let mut qp = random_qp(900 + seed, 12, 3, 2, 2);
+        let (status, hard) = solve(&qp);
+        assert_eq!(status, QpStatus::Solved);
+        let largest = (0..=12)
+            .flat_map(|k| {
+                let sol = hard.solution(k);
+                sol.lam_lg
+                    .iter()
+                    .chain(&sol.lam_ug)
+                    .copied()
+                    .collect::<Vec<_>>()
+            })
+            .fold(0.0_f64, f64::max);
+        for k in 0..=12 {
+            qp.stage_mut(k).penalty.fill(2.0 * largest + 1.0);
+        }
+        let (status, soft) = solve(&qp);
+        assert_eq!(status, QpStatus::Solved, "seed {seed}: {:?}", soft.info());
+        let err = stacked(&soft)
+            .iter()
+            .zip(&stacked(&hard))
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err < 1e-8, "seed {seed}: {err:e}");
+        for (_, _, [sl, su, ..]) in soft_rows(&qp, &soft) {
+            assert!(sl < 1e-9 && su < 1e-9, "seed {seed}: violation {sl}, {su}");
+        }
+    }
+}
+
+/// The infeasible QPs of the certificate test, their contradicting row
+/// made soft: solved, the row violated by what the box leaves out, and a
+/// warm start from the solution returns it.
+#[test]
+fn a_soft_row_makes_an_infeasible_qp_solvable_and_warm_starts() {
+    let mut solvable = 0;
+    for seed in 0..20u64 {
+        let mut qp = random_qp(1000 + seed, 6, 2, 2, 1);
+        let k = 3;
+        let nv = qp.dims().nv(k);
+        let (lb, ub) = (qp.stage(k).lb.clone(), qp.stage(k).ub.clone());
+        let st = qp.stage_mut(k);
+        for i in 0..nv {
+            st.lb[i] = lb[i].clamp(-1.0, 0.0);
+            st.ub[i] = ub[i].clamp(0.0, 1.0);
+            st.d[i] = 1.0;
+        }
+        let top: f64 = (0..nv).map(|i| st.ub[i]).sum();
+        st.lg[0] = top + 1.0;
+        st.ug[0] = f64::INFINITY;
+        st.penalty[0] = 10.0;
+        let reference = clarabel_reference(&qp);
+        let (status, mut s) = solve(&qp);
+        if reference.status != clarabel::solver::SolverStatus::Solved {
+            // The clamped box contradicts the dynamics: the hard rows alone
+            // are inconsistent, and the certificate ignores the soft row.
+            assert_eq!(status, QpStatus::Infeasible, "seed {seed}: {:?}", s.info());
+            continue;
+        }
+        solvable += 1;
+        assert_eq!(status, QpStatus::Solved, "seed {seed}: {:?}", s.info());
+        let cv: f64 = s.solution(k).v.iter().sum();
+        let slack = s.solution(k).slack_lg[0];
+        assert!(slack >= 1.0 - 1e-8, "seed {seed}: violation {slack}");
+        assert!((cv + slack - (top + 1.0)).abs() < 1e-8, "seed {seed}");
+        assert!((reference.slacks[0].2 - slack).abs() < 1e-7, "seed {seed}");
+        let (cold, first) = (s.info().iterations, stacked(&s));
+        assert_eq!(s.solve_warm(&qp).expect("valid"), QpStatus::Solved);
+        let err = stacked(&s)
+            .iter()
+            .zip(&first)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err < 1e-8, "seed {seed}: warm start moved {err:e}");
+        assert!(s.info().iterations <= cold, "seed {seed}");
+    }
+    assert!(solvable >= 10, "only {solvable} of 20 solvable");
+}
+
+#[test]
+fn a_penalty_must_be_positive() {
+    let mut s = RiccatiSolver::new(random_qp(2, 4, 2, 1, 1).dims(), RiccatiSettings::default())
+        .expect("solver");
+    for bad in [0.0, -1.0, f64::NAN] {
+        let mut qp = random_qp(2, 4, 2, 1, 1);
+        qp.stage_mut(2).penalty[0] = bad;
+        let e = s.solve(&qp).expect_err("bad penalty");
+        assert!(
+            matches!(
+                e,
+                QpError::InvalidPenalty {
+                    stage: 2,
+                    index: 0,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
+}

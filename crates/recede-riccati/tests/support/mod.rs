@@ -93,7 +93,10 @@ pub fn offsets(dims: &OcpQpDims) -> Vec<usize> {
 /// What Clarabel finds for the stacked QP.
 pub struct Reference {
     pub status: SolverStatus,
+    /// The stages' variables, stacked.
     pub x: Vec<f64>,
+    /// The soft rows' violations `(stage, row, s_l, s_u)`, in stage order.
+    pub slacks: Vec<(usize, usize, f64, f64)>,
     pub objective: f64,
 }
 
@@ -116,12 +119,28 @@ fn csc(nrows: usize, ncols: usize, dense: &[Vec<f64>], upper: bool) -> CscMatrix
 /// Solves `qp` with Clarabel (dynamics in the zero cone, finite bounds in
 /// the nonnegative cone), to 1e-13: at 1e-11 its solution of a QP with a
 /// nearly active bound (seed 116) is 1.6e-7 off the optimum it reaches at
-/// 1e-13.
+/// 1e-13. A soft row's violations are two more variables `s_l, s_u ≥ 0`
+/// with cost `ρ (s_l + s_u)`, after the stages' variables.
 pub fn clarabel_reference(qp: &OcpQp) -> Reference {
     let dims = qp.dims();
     let n = dims.horizon();
     let off = offsets(dims);
-    let nvar = off[n + 1];
+    let nstage = off[n + 1];
+    let mut soft = vec![];
+    for k in 0..=n {
+        for (j, p) in qp.stage(k).penalty.iter().enumerate() {
+            if p.is_finite() {
+                soft.push((k, j));
+            }
+        }
+    }
+    let nvar = nstage + 2 * soft.len();
+    // Column of (stage, row)'s s_l (s_u follows it).
+    let slack_col = |k: usize, j: usize| {
+        soft.iter()
+            .position(|&e| e == (k, j))
+            .map(|i| nstage + 2 * i)
+    };
     let mut p = vec![vec![0.0; nvar]; nvar];
     let mut q = vec![0.0; nvar];
     let mut eq_rows: Vec<(Vec<f64>, f64)> = vec![];
@@ -165,11 +184,29 @@ pub fn clarabel_reference(qp: &OcpQp) -> Reference {
             for l in 0..nv {
                 row[off[k] + l] = s.d[j * nv + l];
             }
+            let col = slack_col(k, j);
             if s.ug[j].is_finite() {
-                ineq_rows.push((row.clone(), s.ug[j]));
+                let mut upper = row.clone();
+                if let Some(c) = col {
+                    upper[c + 1] = -1.0;
+                }
+                ineq_rows.push((upper, s.ug[j]));
             }
             if s.lg[j].is_finite() {
-                ineq_rows.push((row.iter().map(|v| -v).collect(), -s.lg[j]));
+                let mut lower: Vec<f64> = row.iter().map(|v| -v).collect();
+                if let Some(c) = col {
+                    lower[c] = -1.0;
+                }
+                ineq_rows.push((lower, -s.lg[j]));
+            }
+            if let Some(c) = col {
+                q[c] = s.penalty[j];
+                q[c + 1] = s.penalty[j];
+                for side in [c, c + 1] {
+                    let mut nonneg = vec![0.0; nvar];
+                    nonneg[side] = -1.0;
+                    ineq_rows.push((nonneg, 0.0));
+                }
             }
         }
     }
@@ -201,9 +238,15 @@ pub fn clarabel_reference(qp: &OcpQp) -> Reference {
     solver.solve();
     let x = solver.solution.x.clone();
     let objective = solver.solution.obj_val;
+    let slacks = soft
+        .iter()
+        .enumerate()
+        .map(|(i, &(k, j))| (k, j, x[nstage + 2 * i], x[nstage + 2 * i + 1]))
+        .collect();
     Reference {
         status: solver.solution.status,
-        x,
+        x: x[..nstage].to_vec(),
+        slacks,
         objective,
     }
 }
