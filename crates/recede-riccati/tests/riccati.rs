@@ -287,6 +287,29 @@ fn a_qp_not_convex_on_the_null_space_is_solved_through_shifted_newton_systems() 
     );
 }
 
+/// The stage whose general row [`contradicting_row_qp`] sets.
+const CONTRADICTING_STAGE: usize = 3;
+
+/// A random QP made infeasible by a general constraint contradicting a
+/// box: at stage 3, `Σ v ≥ top + 1` with `top` the box's largest `Σ v`
+/// (returned).
+fn contradicting_row_qp(seed: u64) -> (OcpQp, f64) {
+    let mut qp = random_qp(1000 + seed, 6, 2, 2, 1);
+    let k = CONTRADICTING_STAGE;
+    let nv = qp.dims().nv(k);
+    let (lb, ub) = (qp.stage(k).lb.clone(), qp.stage(k).ub.clone());
+    let st = qp.stage_mut(k);
+    for i in 0..nv {
+        st.lb[i] = lb[i].clamp(-1.0, 0.0);
+        st.ub[i] = ub[i].clamp(0.0, 1.0);
+        st.d[i] = 1.0;
+    }
+    let top: f64 = (0..nv).map(|i| st.ub[i]).sum();
+    st.lg[0] = top + 1.0;
+    st.ug[0] = f64::INFINITY;
+    (qp, top)
+}
+
 #[test]
 fn infeasible_qps_are_detected_with_a_certificate() {
     // x_{k+1} = x_k + u_k from 0 with |u| ≤ 0.1: x_5 ≥ 1 is out of reach.
@@ -313,19 +336,7 @@ fn infeasible_qps_are_detected_with_a_certificate() {
     // Random QPs made infeasible by a general constraint contradicting a
     // box: C v ≥ max over the box of C v + 1.
     for seed in 0..20u64 {
-        let mut qp = random_qp(1000 + seed, 6, 2, 2, 1);
-        let k = 3;
-        let nv = qp.dims().nv(k);
-        let (lb, ub) = (qp.stage(k).lb.clone(), qp.stage(k).ub.clone());
-        let st = qp.stage_mut(k);
-        for i in 0..nv {
-            st.lb[i] = lb[i].clamp(-1.0, 0.0);
-            st.ub[i] = ub[i].clamp(0.0, 1.0);
-            st.d[i] = 1.0;
-        }
-        let top: f64 = (0..nv).map(|i| st.ub[i]).sum();
-        st.lg[0] = top + 1.0;
-        st.ug[0] = f64::INFINITY;
+        let (qp, _) = contradicting_row_qp(seed);
         let (status, s) = solve(&qp);
         assert_eq!(status, QpStatus::Infeasible, "seed {seed}: {:?}", s.info());
         assert_ne!(
@@ -599,20 +610,9 @@ fn a_penalty_above_the_multipliers_gives_the_hard_solution() {
 fn a_soft_row_makes_an_infeasible_qp_solvable_and_warm_starts() {
     let mut solvable = 0;
     for seed in 0..20u64 {
-        let mut qp = random_qp(1000 + seed, 6, 2, 2, 1);
-        let k = 3;
-        let nv = qp.dims().nv(k);
-        let (lb, ub) = (qp.stage(k).lb.clone(), qp.stage(k).ub.clone());
-        let st = qp.stage_mut(k);
-        for i in 0..nv {
-            st.lb[i] = lb[i].clamp(-1.0, 0.0);
-            st.ub[i] = ub[i].clamp(0.0, 1.0);
-            st.d[i] = 1.0;
-        }
-        let top: f64 = (0..nv).map(|i| st.ub[i]).sum();
-        st.lg[0] = top + 1.0;
-        st.ug[0] = f64::INFINITY;
-        st.penalty[0] = 10.0;
+        let (mut qp, top) = contradicting_row_qp(seed);
+        let k = CONTRADICTING_STAGE;
+        qp.stage_mut(k).penalty[0] = 10.0;
         let reference = clarabel_reference(&qp);
         let (status, mut s) = solve(&qp);
         if reference.status != clarabel::solver::SolverStatus::Solved {
