@@ -262,7 +262,7 @@ impl RiccatiSolver {
                     w.rm[i] = w.lam[i] * w.t[i];
                 }
                 if w.rows.soft > 0 {
-                    for i in w.rows.nb..w.rows.ni {
+                    for i in w.rows.soft_rows() {
                         w.rms[i] = w.mu[i] * w.s[i];
                     }
                 }
@@ -277,11 +277,9 @@ impl RiccatiSolver {
                             (w.lam[i] + alpha_aff * w.dlam[i]) * (w.t[i] + alpha_aff * w.dt[i]);
                     }
                     if w.rows.soft > 0 {
-                        for i in w.rows.nb..w.rows.ni {
-                            if w.rows.is_soft(i) {
-                                mu_aff += (w.mu[i] + alpha_aff * w.dmu[i])
-                                    * (w.s[i] + alpha_aff * w.ds[i]);
-                            }
+                        for i in w.rows.soft_rows() {
+                            mu_aff +=
+                                (w.mu[i] + alpha_aff * w.dmu[i]) * (w.s[i] + alpha_aff * w.ds[i]);
                         }
                     }
                 }
@@ -301,10 +299,8 @@ impl RiccatiSolver {
                     if w.rows.soft > 0 {
                         std::mem::swap(&mut w.ds, &mut w.ds_aff);
                         std::mem::swap(&mut w.dmu, &mut w.dmu_aff);
-                        for i in w.rows.nb..w.rows.ni {
-                            if w.rows.is_soft(i) {
-                                w.rms[i] = w.mu[i] * w.s[i] + w.dmu_aff[i] * w.ds_aff[i] - sigma_mu;
-                            }
+                        for i in w.rows.soft_rows() {
+                            w.rms[i] = w.mu[i] * w.s[i] + w.dmu_aff[i] * w.ds_aff[i] - sigma_mu;
                         }
                     }
                 }
@@ -322,11 +318,9 @@ impl RiccatiSolver {
                 axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
                 axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
                 if w.rows.soft > 0 {
-                    for i in w.rows.nb..ni {
-                        if w.rows.is_soft(i) {
-                            w.s[i] += alpha * w.ds[i];
-                            w.mu[i] += alpha * w.dmu[i];
-                        }
+                    for i in w.rows.soft_rows() {
+                        w.s[i] += alpha * w.ds[i];
+                        w.mu[i] += alpha * w.dmu[i];
                     }
                 }
             }
@@ -450,19 +444,17 @@ impl RiccatiSolver {
                 norms.complementarity = norms.complementarity.max(product.abs());
             }
             if w.rows.soft > 0 {
-                for r in w.rows.nb..ni {
-                    if w.rows.is_soft(r) {
-                        let product = w.mu[r] * w.s[r];
-                        comp += product;
-                        norms.complementarity = norms.complementarity.max(product.abs());
-                        let scaled = w.rs[r].abs() / w.rows.rho[r].max(1.0);
-                        // NaN propagates to the stop test through `mu`.
-                        norms.soft = if scaled.is_nan() {
-                            f64::NAN
-                        } else {
-                            norms.soft.max(scaled)
-                        };
-                    }
+                for r in w.rows.soft_rows() {
+                    let product = w.mu[r] * w.s[r];
+                    comp += product;
+                    norms.complementarity = norms.complementarity.max(product.abs());
+                    let scaled = w.rs[r].abs() / w.rows.rho[r].max(1.0);
+                    // NaN propagates to the stop test through `mu`.
+                    norms.soft = if scaled.is_nan() {
+                        f64::NAN
+                    } else {
+                        norms.soft.max(scaled)
+                    };
                 }
             }
             rows += ni + w.rows.soft;
@@ -538,12 +530,10 @@ impl RiccatiSolver {
                 w.weight[i] = w.lam[i] * w.tinv[i];
             }
             if w.rows.soft > 0 {
-                for i in w.rows.nb..w.rows.ni {
-                    if w.rows.is_soft(i) {
-                        w.sinv[i] = 1.0 / w.s[i];
-                        let (big_w, big_z) = (w.weight[i], w.mu[i] * w.sinv[i]);
-                        w.weight[i] = big_w * big_z / (big_w + big_z);
-                    }
+                for i in w.rows.soft_rows() {
+                    w.sinv[i] = 1.0 / w.s[i];
+                    let (big_w, big_z) = (w.weight[i], w.mu[i] * w.sinv[i]);
+                    w.weight[i] = big_w * big_z / (big_w + big_z);
                 }
             }
         }

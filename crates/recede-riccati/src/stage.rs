@@ -89,6 +89,17 @@ impl Rows {
         self.rho[r].is_finite()
     }
 
+    /// The soft rows (none, at the cost of one comparison, on a stage
+    /// without any).
+    #[inline(always)]
+    pub fn soft_rows(&self) -> SoftRows<'_> {
+        let end = if self.soft > 0 { self.ni } else { self.nb };
+        SoftRows {
+            rho: &self.rho[..end],
+            next: self.nb,
+        }
+    }
+
     /// Whether row `r` is a box row of a lower bound, a box row of an
     /// upper one, a general row's lower bound or its upper one.
     pub fn kind(&self, r: usize) -> (bool, bool) {
@@ -130,6 +141,28 @@ impl Rows {
             }
             gemv_t_acc(Dynamic(ng), v, alpha, d, &tmp[..ng], out);
         }
+    }
+}
+
+/// The indices of a stage's soft rows, from [`Rows::soft_rows`].
+pub(crate) struct SoftRows<'a> {
+    rho: &'a [f64],
+    next: usize,
+}
+
+impl Iterator for SoftRows<'_> {
+    type Item = usize;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<usize> {
+        while self.next < self.rho.len() {
+            let r = self.next;
+            self.next += 1;
+            if self.rho[r].is_finite() {
+                return Some(r);
+            }
+        }
+        None
     }
 }
 
@@ -334,11 +367,9 @@ pub(crate) fn residuals<S: Shape>(
         *rd -= b + t;
     }
     if w.rows.soft > 0 {
-        for r in w.rows.nb..ni {
-            if w.rows.is_soft(r) {
-                w.rd[r] += w.s[r];
-                w.rs[r] = w.rows.rho[r] - w.lam[r] - w.mu[r];
-            }
+        for r in w.rows.soft_rows() {
+            w.rd[r] += w.s[r];
+            w.rs[r] = w.rows.rho[r] - w.lam[r] - w.mu[r];
         }
     }
 }
@@ -458,13 +489,11 @@ pub(crate) fn sweep_backward<S: Shape>(
     }
     if w.rows.soft > 0 {
         // A soft row: q' = (q Z − W (r_s + r_ms/s)) / (W + Z).
-        for r in w.rows.nb..ni {
-            if w.rows.is_soft(r) {
-                let big_w = w.lam[r] * w.tinv[r];
-                let big_z = w.mu[r] * w.sinv[r];
-                let e = w.rs[r] + w.rms[r] * w.sinv[r];
-                wni[r] = (wni[r] * big_z - big_w * e) / (big_w + big_z);
-            }
+        for r in w.rows.soft_rows() {
+            let big_w = w.lam[r] * w.tinv[r];
+            let big_z = w.mu[r] * w.sinv[r];
+            let e = w.rs[r] + w.rms[r] * w.sinv[r];
+            wni[r] = (wni[r] * big_z - big_w * e) / (big_w + big_z);
         }
     }
     let gg = &mut w.gg[..nv];
@@ -534,21 +563,19 @@ pub(crate) fn sweep_forward<S: Shape>(
     if w.rows.soft > 0 {
         // A soft row's violation first: from r_s's equation,
         // Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z), then Δμ.
-        for r in w.rows.nb..ni {
-            if w.rows.is_soft(r) {
-                let big_w = w.lam[r] * w.tinv[r];
-                let big_z = w.mu[r] * w.sinv[r];
-                let q = (w.rm[r] + w.lam[r] * w.rd[r]) * w.tinv[r];
-                let ds = -(w.rs[r] + q + w.rms[r] * w.sinv[r] + big_w * dt[r]) / (big_w + big_z);
-                w.ds[r] = ds;
-                w.dmu[r] = -(w.rms[r] + w.mu[r] * ds) * w.sinv[r];
-                dt[r] += ds;
-                if ds < 0.0 {
-                    alpha = alpha.min(-w.s[r] / ds);
-                }
-                if w.dmu[r] < 0.0 {
-                    alpha = alpha.min(-w.mu[r] / w.dmu[r]);
-                }
+        for r in w.rows.soft_rows() {
+            let big_w = w.lam[r] * w.tinv[r];
+            let big_z = w.mu[r] * w.sinv[r];
+            let q = (w.rm[r] + w.lam[r] * w.rd[r]) * w.tinv[r];
+            let ds = -(w.rs[r] + q + w.rms[r] * w.sinv[r] + big_w * dt[r]) / (big_w + big_z);
+            w.ds[r] = ds;
+            w.dmu[r] = -(w.rms[r] + w.mu[r] * ds) * w.sinv[r];
+            dt[r] += ds;
+            if ds < 0.0 {
+                alpha = alpha.min(-w.s[r] / ds);
+            }
+            if w.dmu[r] < 0.0 {
+                alpha = alpha.min(-w.mu[r] / w.dmu[r]);
             }
         }
     }
