@@ -21,6 +21,13 @@ fn stacked(s: &RiccatiSolver) -> Vec<f64> {
         .collect()
 }
 
+/// `max_i |a_i − b_i|`.
+fn max_gap(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()))
+}
+
 fn per_stage(s: &RiccatiSolver) -> Vec<Vec<f64>> {
     (0..=s.dims().horizon())
         .map(|k| s.solution(k).v.clone())
@@ -146,10 +153,7 @@ fn random_constrained_qps_match_clarabel() {
             s.info()
         );
         let v = stacked(&s);
-        let err = v
-            .iter()
-            .zip(&reference.x)
-            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let err = max_gap(&v, &reference.x);
         assert!(err < 1e-7, "seed {seed}: max |v − v_clarabel| = {err:e}");
         let f = objective(&qp, &per_stage(&s));
         assert!(
@@ -267,10 +271,7 @@ fn an_indefinite_hessian_with_a_positive_definite_reduced_hessian_keeps_its_newt
     assert_eq!(s.info().max_regularisation, 0.0);
     let reference = equality_qp_solution(&qp);
     let v = stacked(&s);
-    let err = v
-        .iter()
-        .zip(&reference)
-        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    let err = max_gap(&v, &reference);
     assert!(err < 1e-8, "max |v − v_kkt| = {err:e}");
 }
 
@@ -353,10 +354,7 @@ fn a_warm_start_from_the_solution_converges_to_it() {
     let cold = s.info().iterations;
     let first = stacked(&s);
     assert_eq!(s.solve_warm(&qp).expect("valid"), QpStatus::Solved);
-    let err = stacked(&s)
-        .iter()
-        .zip(&first)
-        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    let err = max_gap(&stacked(&s), &first);
     assert!(err < 1e-8);
     assert!(
         s.info().iterations <= cold,
@@ -409,10 +407,7 @@ fn the_solver_matches_clarabel_on_a_free_initial_state() {
     let reference = clarabel_reference(&free);
     let (status, s) = solve(&free);
     assert_eq!(status, QpStatus::Solved, "{:?}", s.info());
-    let err = stacked(&s)
-        .iter()
-        .zip(&reference.x)
-        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    let err = max_gap(&stacked(&s), &reference.x);
     assert!(err < 1e-7, "max |v − v_clarabel| = {err:e}");
     assert_eq!(offsets(free.dims())[6], stacked(&s).len());
 }
@@ -522,10 +517,7 @@ fn soft_rows_match_clarabel_on_the_relaxed_qp() {
             .expect("solver");
         let status = s.solve(&qp).expect("valid QP");
         assert_eq!(status, QpStatus::Solved, "seed {seed}: {:?}", s.info());
-        let err = stacked(&s)
-            .iter()
-            .zip(&reference.x)
-            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let err = max_gap(&stacked(&s), &reference.x);
         assert!(err < 1e-6, "seed {seed}: max |v − v_clarabel| = {err:e}");
         let rows = soft_rows(&qp, &s);
         assert_eq!(rows.len(), reference.slacks.len());
@@ -592,10 +584,7 @@ fn a_penalty_above_the_multipliers_gives_the_hard_solution() {
         }
         let (status, soft) = solve(&qp);
         assert_eq!(status, QpStatus::Solved, "seed {seed}: {:?}", soft.info());
-        let err = stacked(&soft)
-            .iter()
-            .zip(&stacked(&hard))
-            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let err = max_gap(&stacked(&soft), &stacked(&hard));
         assert!(err < 1e-8, "seed {seed}: {err:e}");
         for (_, _, [sl, su, ..]) in soft_rows(&qp, &soft) {
             assert!(sl < 1e-9 && su < 1e-9, "seed {seed}: violation {sl}, {su}");
@@ -630,10 +619,7 @@ fn a_soft_row_makes_an_infeasible_qp_solvable_and_warm_starts() {
         assert!((reference.slacks[0].2 - slack).abs() < 1e-7, "seed {seed}");
         let (cold, first) = (s.info().iterations, stacked(&s));
         assert_eq!(s.solve_warm(&qp).expect("valid"), QpStatus::Solved);
-        let err = stacked(&s)
-            .iter()
-            .zip(&first)
-            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let err = max_gap(&stacked(&s), &first);
         assert!(err < 1e-8, "seed {seed}: warm start moved {err:e}");
         assert!(s.info().iterations <= cold, "seed {seed}");
     }
