@@ -84,12 +84,15 @@ fn cargo() -> Command {
 
 fn run(step: &str, mut cmd: Command) -> Result<()> {
     eprintln!("xtask: {step}: {cmd:?}");
+    let start = std::time::Instant::now();
     let status = cmd
         .status()
         .with_context(|| format!("could not start {step}"))?;
+    let seconds = start.elapsed().as_secs_f64();
     if !status.success() {
-        bail!("{step} failed ({status})");
+        bail!("{step} failed ({status}) after {seconds:.0} s");
     }
+    eprintln!("xtask: {step}: done in {seconds:.0} s");
     Ok(())
 }
 
