@@ -11,17 +11,25 @@
 //! weighted Hessian one sweep of second-order vector duals
 //! (`Dual2SVec64`): the function's own work — its `sin`, `cos`, `atan` —
 //! is done once, not once per direction or pair of directions. Wider
-//! functions take the scalar sweeps (`n_in` for the Jacobian,
-//! `n_in (n_in + 1) / 2` hyper-dual ones for the Hessian).
+//! functions (a single-shooting rollout of the whole horizon) split their
+//! inputs into blocks of [`BLOCK_INPUTS`]: one vector-dual sweep per block
+//! for the Jacobian, one sweep of vector hyper-duals
+//! (`HyperDualSVec64`, a block of first directions against a block of
+//! second ones) per pair of blocks for the Hessian, `c (c + 1) / 2` sweeps
+//! for `c` blocks instead of `n_in (n_in + 1) / 2` scalar ones.
 
 use crate::dynamics::Dynamics;
 use crate::integrate::rk4::{rk4_scratch_len, rk4_steps};
 use crate::scalar::{Dual64, HyperDual64, Scalar};
-use num_dual::{Dual2SVec64, DualSVec64};
+use num_dual::{Dual2SVec64, DualSVec64, HyperDualSVec64};
 
 /// Functions with at most this many inputs are differentiated by vector
 /// duals, all directions in one sweep.
 pub const MAX_VECTOR_INPUTS: usize = 8;
+
+/// The inputs of a wider function are differentiated in blocks of this
+/// many directions.
+pub const BLOCK_INPUTS: usize = 8;
 
 /// Input, output and scratch buffers of one scalar type.
 #[derive(Debug, Clone)]
@@ -174,6 +182,94 @@ fn hessian_sweep<const N: usize, F: AdFunction>(
     }
 }
 
+/// Buffers of the block sweeps for functions wider than
+/// [`MAX_VECTOR_INPUTS`].
+#[derive(Debug, Clone, Default)]
+struct BlockBuffers {
+    first: Buffers<DualSVec64<BLOCK_INPUTS>>,
+    second: Buffers<HyperDualSVec64<BLOCK_INPUTS, BLOCK_INPUTS>>,
+}
+
+impl BlockBuffers {
+    fn fit<F: AdFunction>(&mut self, f: &F) {
+        if f.n_in() > MAX_VECTOR_INPUTS {
+            self.first.fit(f);
+            self.second.fit(f);
+        }
+    }
+
+    /// `out = F(z)` and the Jacobian (row-major `n_out × n_in`), one sweep
+    /// per block of [`BLOCK_INPUTS`] directions.
+    fn jacobian<F: AdFunction>(&mut self, f: &F, z: &[f64], out: &mut [f64], jac: &mut [f64]) {
+        let b = &mut self.first;
+        b.fit(f);
+        let n = f.n_in();
+        for start in (0..n).step_by(BLOCK_INPUTS) {
+            let block = start..(start + BLOCK_INPUTS).min(n);
+            for (j, (zd, &zv)) in b.z.iter_mut().zip(z).enumerate() {
+                *zd = DualSVec64::from_re(zv);
+                if block.contains(&j) {
+                    *zd = zd.derivative(j - start);
+                }
+            }
+            f.eval(&b.z, &mut b.out, &mut b.scr);
+            for (i, d) in b.out.iter().enumerate() {
+                let row = &mut jac[i * n + block.start..i * n + block.end];
+                match &d.eps.0 {
+                    Some(eps) => {
+                        for (a, r) in row.iter_mut().enumerate() {
+                            *r = eps[a];
+                        }
+                    }
+                    None => row.fill(0.0),
+                }
+            }
+        }
+        for (o, d) in out.iter_mut().zip(&b.out) {
+            *o = d.re;
+        }
+    }
+
+    /// The lower triangle of `Σ_k w_k ∇²F_k(z)`, packed row by row: one
+    /// sweep per pair of blocks `(I, J)`, `J <= I`, with the first
+    /// directions on block `I` and the second on block `J`, whose mixed
+    /// part is the Hessian's block `(I, J)`.
+    fn weighted_hessian<F: AdFunction>(&mut self, f: &F, z: &[f64], w: &[f64], hess: &mut [f64]) {
+        let b = &mut self.second;
+        b.fit(f);
+        let n = f.n_in();
+        hess[..n * (n + 1) / 2].fill(0.0);
+        for first in (0..n).step_by(BLOCK_INPUTS) {
+            let rows = first..(first + BLOCK_INPUTS).min(n);
+            for second in (0..=first).step_by(BLOCK_INPUTS) {
+                let cols = second..(second + BLOCK_INPUTS).min(n);
+                for (j, (zh, &zv)) in b.z.iter_mut().zip(z).enumerate() {
+                    *zh = HyperDualSVec64::from_re(zv);
+                    if rows.contains(&j) {
+                        *zh = zh.derivative1(j - first);
+                    }
+                    if cols.contains(&j) {
+                        *zh = zh.derivative2(j - second);
+                    }
+                }
+                f.eval(&b.z, &mut b.out, &mut b.scr);
+                for (o, &wk) in b.out.iter().zip(w) {
+                    let Some(h) = &o.eps1eps2.0 else { continue };
+                    if wk == 0.0 {
+                        continue;
+                    }
+                    for i in rows.clone() {
+                        // Only the lower triangle of a diagonal block.
+                        for j in cols.start..cols.end.min(i + 1) {
+                            hess[i * (i + 1) / 2 + j] += wk * h[(i - first, j - second)];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// A vector function `F: R^n_in → R^n_out`, generic over the scalar.
 pub trait AdFunction {
     /// Input dimension.
@@ -202,6 +298,7 @@ pub struct AdWorkspace {
     out_h: Vec<HyperDual64>,
     scr_h: Vec<HyperDual64>,
     vector: VectorBuffers,
+    blocks: BlockBuffers,
 }
 
 fn fit<T: Scalar>(v: &mut Vec<T>, n: usize) {
@@ -230,6 +327,7 @@ impl AdWorkspace {
         fit(&mut self.out_h, m);
         fit(&mut self.scr_h, s);
         self.vector.fit(f);
+        self.blocks.fit(f);
     }
 
     /// `out = F(z)`.
@@ -239,8 +337,8 @@ impl AdWorkspace {
     }
 
     /// `out = F(z)` and `jac = ∂F/∂z`, row-major `n_out × n_in`: one sweep
-    /// of vector duals for up to [`MAX_VECTOR_INPUTS`] inputs, else `n_in`
-    /// forward sweeps ([`AdWorkspace::jacobian_by_sweeps`]).
+    /// of vector duals for up to [`MAX_VECTOR_INPUTS`] inputs, else one
+    /// per block of [`BLOCK_INPUTS`] inputs.
     ///
     /// ```
     /// use recede_models::ad::{AdWorkspace, DynamicsFn};
@@ -255,7 +353,7 @@ impl AdWorkspace {
     /// ```
     pub fn jacobian<F: AdFunction>(&mut self, f: &F, z: &[f64], out: &mut [f64], jac: &mut [f64]) {
         if !self.vector.jacobian(f, z, out, jac) {
-            self.jacobian_by_sweeps(f, z, out, jac);
+            self.blocks.jacobian(f, z, out, jac);
         }
     }
 
@@ -309,7 +407,8 @@ impl AdWorkspace {
     /// The lower triangle of `Σ_k w_k ∇²F_k(z)`, packed row by row:
     /// entry `(i, j)`, `j <= i`, at `i (i + 1) / 2 + j`: one sweep of
     /// second-order vector duals for up to [`MAX_VECTOR_INPUTS`] inputs,
-    /// else [`AdWorkspace::weighted_hessian_by_sweeps`].
+    /// else one sweep of vector hyper-duals per pair of blocks of
+    /// [`BLOCK_INPUTS`] inputs.
     pub fn weighted_hessian<F: AdFunction>(
         &mut self,
         f: &F,
@@ -318,7 +417,7 @@ impl AdWorkspace {
         hess: &mut [f64],
     ) {
         if !self.vector.weighted_hessian(f, z, w, hess) {
-            self.weighted_hessian_by_sweeps(f, z, w, hess);
+            self.blocks.weighted_hessian(f, z, w, hess);
         }
     }
 

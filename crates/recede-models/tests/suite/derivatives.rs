@@ -96,34 +96,46 @@ fn assert_sweeps_agree<F: AdFunction>(
     }
 }
 
-/// `z ↦ (Σ_i sin(z_i) z_{i+1}, Π_i (1 + z_i²/10))` on ten inputs: wider
-/// than the vector sweeps, so the scalar ones serve it.
-struct Wide;
+/// `z ↦ (Σ_i sin(z_i) z_{i+1}, Π_i (1 + z_i²/10), atan(z_0 z_{n-1}))` on
+/// `n` inputs, cyclically: every input couples to its neighbours and the
+/// product to all, so every block of the Hessian is non-zero.
+struct Wide(usize);
 
 impl AdFunction for Wide {
     fn n_in(&self) -> usize {
-        10
+        self.0
     }
     fn n_out(&self) -> usize {
-        2
+        3
     }
     fn eval<S: Scalar>(&self, z: &[S], out: &mut [S], _scratch: &mut [S]) {
+        let n = self.0;
         let mut sum = S::cst(0.0);
         let mut product = S::cst(1.0);
-        for i in 0..10 {
-            sum += z[i].sin() * z[(i + 1) % 10];
+        for i in 0..n {
+            sum += z[i].sin() * z[(i + 1) % n];
             product *= S::cst(1.0) + z[i] * z[i] * 0.1;
         }
         out[0] = sum;
         out[1] = product;
+        out[2] = (z[0] * z[n - 1]).atan();
     }
 }
 
+/// Wider than the vector sweeps: one block and a remainder, whole blocks,
+/// three blocks and a remainder of one.
 #[test]
 fn a_function_wider_than_the_vector_sweeps_has_exact_derivatives() {
-    let z: Vec<f64> = (0..10).map(|i| 0.3 * i as f64 - 1.2).collect();
-    assert!(Wide.n_in() > recede_models::ad::MAX_VECTOR_INPUTS);
-    assert_derivatives(&Wide, &z, &[0.7, -1.3]);
+    use recede_models::ad::{BLOCK_INPUTS, MAX_VECTOR_INPUTS};
+    for n in [
+        MAX_VECTOR_INPUTS + 2,
+        2 * BLOCK_INPUTS,
+        3 * BLOCK_INPUTS + 1,
+    ] {
+        assert!(n > MAX_VECTOR_INPUTS);
+        let z: Vec<f64> = (0..n).map(|i| 0.3 * i as f64 - 1.2).collect();
+        assert_derivatives(&Wide(n), &z, &[0.7, -1.3, 0.4]);
+    }
 }
 
 /// A point `(x, u)` with `x` in `[-3, 3]^nx` and `u` inside the input box.
