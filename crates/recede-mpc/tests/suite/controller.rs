@@ -32,6 +32,11 @@ fn norm(x: &[f64]) -> f64 {
 
 /// Runs `ocp` from `x0` with every solve failing from the step after the
 /// state first enters the ball; returns the run and the step it entered.
+/// The solves fail to start (`Fault::Skip`): the step then falls back as
+/// it does after a solver that runs and reports an error (the fault suite
+/// checks that path through every backend), without running the solves
+/// of the candidate and of every manoeuvre guess, whose results would be
+/// thrown away.
 fn failing_after_the_ball<D: Design>(
     ocp: &Ocp<D>,
     solver: Box<dyn Solver>,
@@ -43,7 +48,7 @@ fn failing_after_the_ball<D: Design>(
     let mut mpc = Mpc::new(ocp, solver, settings)
         .unwrap()
         .with_fault_injector(Box::new(move |_, _| {
-            flag.load(Ordering::Relaxed).then_some(Fault::Error)
+            flag.load(Ordering::Relaxed).then_some(Fault::Skip)
         }));
     let run = mpc
         .run_observed(x0, |r| {
