@@ -447,6 +447,7 @@ impl Run<'_> {
             };
             stats = IterationStats::default();
 
+            self.filter.start_iteration();
             // The step: the staged QP's exact one, else the augmented (or
             // plain) model's, then, each time a full step is refused, the
             // next model's.
@@ -770,7 +771,7 @@ impl Run<'_> {
             } else {
                 Verdict::Rejected
             };
-            if !line_search || (within_noise && !blown_up) || verdict != Verdict::Rejected {
+            if !line_search || (within_noise && !blown_up) || verdict.is_accepted() {
                 if use_filter && verdict == Verdict::Violation {
                     self.filter.add(violation, f0);
                 }
