@@ -20,12 +20,16 @@ pub enum QpSolverChoice {
 /// The curvature model in the QP subproblems.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HessianModel {
-    /// The exact Hessian of the Lagrangian, made positive definite block by
-    /// block: each dense block (a connected component of the Hessian's
-    /// sparsity graph) is eigen-decomposed with faer and its eigenvalues
-    /// replaced by `max(|λ|, min_curvature)`. Blocks that are already
-    /// positive definite are used unchanged, so convex problems see their
-    /// true Hessian.
+    /// The exact Hessian of the Lagrangian `W`, used as it is when
+    /// positive definite (convex problems see their true Hessian); else
+    /// augmented to `W + ρ J_Aᵀ J_A` over the constraints and bounds
+    /// estimated active (which leaves the step unchanged while that active
+    /// set holds), with a shift `δ I` if no `ρ` suffices; only then, or when
+    /// the augmented step is refused, is each dense block (a connected
+    /// component of the Hessian's sparsity graph) eigen-decomposed with
+    /// faer and its eigenvalues replaced by `max(|λ|, floor)`. On the
+    /// Riccati QP the stage recursion takes `W` itself where its reduced
+    /// Hessian is positive definite.
     Exact,
     /// Damped (Powell) BFGS per block, started from the identity. Needs no
     /// second derivatives.
