@@ -101,8 +101,8 @@ pub struct SqpSettings {
 
 impl Default for SqpSettings {
     /// Common defaults, exact Hessian, filter line search with
-    /// second-order correction, no RTI, acceptable tolerance 1e-6, penalty up to 1e8, QPs
-    /// to 1e-12 in at most 200 iterations (looser QPs leave
+    /// second-order correction, no RTI, acceptable tolerance 1e-6, penalty
+    /// up to 1e8, QPs to 1e-12 in at most 200 iterations (looser QPs leave
     /// linearisation errors near a solution that the merit function sees
     /// as violation, and the line search stalls: seen on HS010 with BFGS at
     /// 1e-10).

@@ -89,7 +89,7 @@ macro_rules! vector_buffers {
                 jac: &mut [f64],
             ) -> bool {
                 match f.n_in() {
-                    $($n => jacobian_sweep::<$n, F>(&mut self.$d, f, z, out, jac),)*
+                    $($n => jacobian_sweep::<$n, F>(&mut self.$d, f, z, 0, out, jac),)*
                     _ => return false,
                 }
                 true
@@ -125,27 +125,34 @@ vector_buffers!(
     (8, d8, h8),
 );
 
-/// One forward sweep of `N`-vector duals: `out = F(z)`, `jac = ∂F/∂z`
-/// (row-major `n_out × N`).
+/// One forward sweep of `N`-vector duals with the directions on inputs
+/// `start..start + N` (those below `n_in`): `out = F(z)` and those
+/// columns of `jac = ∂F/∂z` (row-major `n_out × n_in`).
 fn jacobian_sweep<const N: usize, F: AdFunction>(
     b: &mut Buffers<DualSVec64<N>>,
     f: &F,
     z: &[f64],
+    start: usize,
     out: &mut [f64],
     jac: &mut [f64],
 ) {
     b.fit(f);
+    let n = f.n_in();
+    let block = start..(start + N).min(n);
     for (j, (zd, &zv)) in b.z.iter_mut().zip(z).enumerate() {
-        *zd = DualSVec64::from_re(zv).derivative(j);
+        *zd = DualSVec64::from_re(zv);
+        if block.contains(&j) {
+            *zd = zd.derivative(j - start);
+        }
     }
     f.eval(&b.z, &mut b.out, &mut b.scr);
     for (i, (o, d)) in out.iter_mut().zip(&b.out).enumerate() {
         *o = d.re;
-        let row = &mut jac[i * N..(i + 1) * N];
+        let row = &mut jac[i * n + block.start..i * n + block.end];
         match &d.eps.0 {
             Some(eps) => {
-                for (j, r) in row.iter_mut().enumerate() {
-                    *r = eps[j];
+                for (a, r) in row.iter_mut().enumerate() {
+                    *r = eps[a];
                 }
             }
             None => row.fill(0.0),
@@ -201,32 +208,8 @@ impl BlockBuffers {
     /// `out = F(z)` and the Jacobian (row-major `n_out × n_in`), one sweep
     /// per block of [`BLOCK_INPUTS`] directions.
     fn jacobian<F: AdFunction>(&mut self, f: &F, z: &[f64], out: &mut [f64], jac: &mut [f64]) {
-        let b = &mut self.first;
-        b.fit(f);
-        let n = f.n_in();
-        for start in (0..n).step_by(BLOCK_INPUTS) {
-            let block = start..(start + BLOCK_INPUTS).min(n);
-            for (j, (zd, &zv)) in b.z.iter_mut().zip(z).enumerate() {
-                *zd = DualSVec64::from_re(zv);
-                if block.contains(&j) {
-                    *zd = zd.derivative(j - start);
-                }
-            }
-            f.eval(&b.z, &mut b.out, &mut b.scr);
-            for (i, d) in b.out.iter().enumerate() {
-                let row = &mut jac[i * n + block.start..i * n + block.end];
-                match &d.eps.0 {
-                    Some(eps) => {
-                        for (a, r) in row.iter_mut().enumerate() {
-                            *r = eps[a];
-                        }
-                    }
-                    None => row.fill(0.0),
-                }
-            }
-        }
-        for (o, d) in out.iter_mut().zip(&b.out) {
-            *o = d.re;
+        for start in (0..f.n_in()).step_by(BLOCK_INPUTS) {
+            jacobian_sweep(&mut self.first, f, z, start, out, jac);
         }
     }
 
