@@ -203,7 +203,52 @@ impl RiccatiSolver {
         self.run(qp, start)
     }
 
-    fn run(&mut self, qp: &OcpQp, start: Start) -> Result<QpStatus, QpError> {
+    /// The smallest shift `δ ≥ 0` in Ipopt's inertia-correction sequence
+    /// that makes `qp` strictly convex on the null space of its dynamics
+    /// (every `R̃_k` of the recursion on `H_k + δ I` alone, without the
+    /// inequalities, positive definite): 0 when it already is; otherwise
+    /// the search starts at a third of `previous` (×8) or, when `previous`
+    /// is 0, at the settings' `regularisation` (×100). `None` when no `δ`
+    /// up to 1e40 does. A QP with `H_k + δ I` has one minimiser, which an
+    /// SQP uses when the exact Hessian's QP has a far-away local one.
+    ///
+    /// ```
+    /// use recede_riccati::{OcpQp, OcpQpDims, RiccatiSettings, RiccatiSolver};
+    /// // One stage, one control, h = −1: concave; δ = 1e-4 · 100^k until h + δ > 0.
+    /// let dims = OcpQpDims::new(vec![0], vec![1], vec![0]).unwrap();
+    /// let mut qp = OcpQp::new(dims.clone());
+    /// qp.stage_mut(0).h[0] = -1.0;
+    /// let mut solver = RiccatiSolver::new(&dims, RiccatiSettings::default()).unwrap();
+    /// let shift = solver.convexity_shift(&qp, 0.0).unwrap().unwrap();
+    /// assert!((shift - 100.0).abs() < 1e-9);
+    /// qp.stage_mut(0).h[0] = 1.0;
+    /// assert_eq!(solver.convexity_shift(&qp, 0.0).unwrap(), Some(0.0));
+    /// ```
+    pub fn convexity_shift(&mut self, qp: &OcpQp, previous: f64) -> Result<Option<f64>, QpError> {
+        self.check(qp)?;
+        for (k, w) in self.stages.iter_mut().enumerate() {
+            w.rows.build(qp.stage(k));
+            w.weight.fill(0.0);
+        }
+        if self.backward(qp, 0.0) {
+            return Ok(Some(0.0));
+        }
+        let (mut delta, growth) = if previous > 0.0 {
+            ((previous / 3.0).max(1e-20), 8.0)
+        } else {
+            (self.settings.regularisation, 100.0)
+        };
+        while delta <= 1e40 {
+            if self.backward(qp, delta) {
+                return Ok(Some(delta));
+            }
+            delta *= growth;
+        }
+        Ok(None)
+    }
+
+    /// `qp` fits this solver and its data are valid.
+    fn check(&self, qp: &OcpQp) -> Result<(), QpError> {
         if qp.dims() != &self.dims {
             return Err(QpError::WrongDimensions(format!(
                 "QP horizon {}, solver horizon {}",
@@ -211,7 +256,11 @@ impl RiccatiSolver {
                 self.dims.horizon()
             )));
         }
-        qp.validate()?;
+        qp.validate()
+    }
+
+    fn run(&mut self, qp: &OcpQp, start: Start) -> Result<QpStatus, QpError> {
+        self.check(qp)?;
         let scales = self.initialise(qp, start);
         self.info = QpInfo::default();
         self.delta = 0.0;

@@ -7,7 +7,10 @@
 mod support;
 
 use recede_riccati::{OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver};
-use support::{clarabel_reference, equality_qp_solution, objective, offsets, random_qp};
+use support::{
+    clarabel_reference, equality_qp_solution, objective, offsets, positive_definite, random_qp,
+    reduced_hessian,
+};
 
 fn solve(qp: &OcpQp) -> (QpStatus, RiccatiSolver) {
     let mut s = RiccatiSolver::new(qp.dims(), RiccatiSettings::default()).expect("solver");
@@ -286,6 +289,67 @@ fn a_qp_not_convex_on_the_null_space_is_solved_through_shifted_newton_systems() 
         "{status:?} {:?}",
         s.info()
     );
+}
+
+#[test]
+fn the_convexity_shift_is_the_first_of_ipopts_sequence_that_makes_the_reduced_hessian_definite() {
+    let settings = RiccatiSettings::default();
+    let mut shifted = 0;
+    for seed in 0..40 {
+        let (n, nx, nu) = (
+            2 + (seed % 5) as usize,
+            1 + (seed % 3) as usize,
+            1 + (seed % 2) as usize,
+        );
+        let mut qp = random_qp(500 + seed, n, nx, nu, 0);
+        // H_k = M Mᵀ + 0.1 I, then minus c I: convex for small c, not for
+        // large ones (on the null space, and then the first shift tried
+        // may or may not be enough).
+        let c = [0.0, 0.05, 0.5, 2.0, 20.0][(seed % 5) as usize];
+        for k in 0..=n {
+            let nv = qp.dims().nv(k);
+            let s = qp.stage_mut(k);
+            for i in 0..nv {
+                s.h[i * nv + i] -= c;
+            }
+        }
+        let mut solver = RiccatiSolver::new(qp.dims(), settings.clone()).expect("solver");
+        for previous in [0.0, 0.3] {
+            let delta = solver
+                .convexity_shift(&qp, previous)
+                .expect("valid QP")
+                .expect("a shift exists");
+            assert!(
+                positive_definite(&reduced_hessian(&qp, delta)),
+                "seed {seed}: not definite at δ = {delta:e}"
+            );
+            if delta == 0.0 {
+                continue;
+            }
+            shifted += 1;
+            // The sequence: from the setting ×100, or from previous/3 ×8.
+            let (first, growth): (f64, f64) = if previous == 0.0 {
+                (settings.regularisation, 100.0)
+            } else {
+                (previous / 3.0, 8.0)
+            };
+            let steps = (delta / first).ln() / growth.ln();
+            assert!(
+                (steps - steps.round()).abs() < 1e-9,
+                "seed {seed}: δ = {delta:e} is not {first:e} × {growth}^k"
+            );
+            let below = if steps.round() == 0.0 {
+                0.0
+            } else {
+                delta / growth
+            };
+            assert!(
+                !positive_definite(&reduced_hessian(&qp, below)),
+                "seed {seed}: δ = {below:e} was already enough"
+            );
+        }
+    }
+    assert!(shifted >= 20, "only {shifted} QPs needed a shift");
 }
 
 /// The stage whose general row [`contradicting_row_qp`] sets.

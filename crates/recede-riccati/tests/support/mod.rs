@@ -334,3 +334,83 @@ pub fn equality_qp_solution(qp: &OcpQp) -> Vec<f64> {
     }
     dense_solve(m, rhs)[..nvar].to_vec()
 }
+
+/// The Hessian of `qp` plus `delta I`, reduced to the null space of its
+/// dynamics: `Zᵀ (H + δ I) Z` with `Z` the stacked `(u, x)` response to
+/// each free variable (every control, and `x_0` when it is a variable).
+pub fn reduced_hessian(qp: &OcpQp, delta: f64) -> Vec<Vec<f64>> {
+    let dims = qp.dims();
+    let n = dims.horizon();
+    let off = offsets(dims);
+    let nvar = off[n + 1];
+    let mut free = vec![];
+    for k in 0..=n {
+        free.extend((0..dims.nu(k)).map(|i| (k, i)));
+        if k == 0 {
+            free.extend((0..dims.nx(0)).map(|i| (0, dims.nu(0) + i)));
+        }
+    }
+    let columns: Vec<Vec<f64>> = free
+        .iter()
+        .map(|&(k0, i0)| {
+            let mut z = vec![0.0; nvar];
+            z[off[k0] + i0] = 1.0;
+            for k in k0..n {
+                let s = qp.stage(k);
+                let (nu, nx) = (dims.nu(k), dims.nx(k));
+                for r in 0..dims.nx(k + 1) {
+                    let mut x = 0.0;
+                    for j in 0..nx {
+                        x += s.a[r * nx + j] * z[off[k] + nu + j];
+                    }
+                    for j in 0..nu {
+                        x += s.b[r * nu + j] * z[off[k] + j];
+                    }
+                    z[off[k + 1] + dims.nu(k + 1) + r] = x;
+                }
+            }
+            z
+        })
+        .collect();
+    let hz: Vec<Vec<f64>> = columns
+        .iter()
+        .map(|z| {
+            let mut out = vec![0.0; nvar];
+            for k in 0..=n {
+                let (h, nv) = (&qp.stage(k).h, dims.nv(k));
+                for a in 0..nv {
+                    out[off[k] + a] = delta * z[off[k] + a]
+                        + (0..nv).map(|b| h[a * nv + b] * z[off[k] + b]).sum::<f64>();
+                }
+            }
+            out
+        })
+        .collect();
+    columns
+        .iter()
+        .map(|zi| {
+            hz.iter()
+                .map(|hzj| zi.iter().zip(hzj).map(|(a, b)| a * b).sum())
+                .collect()
+        })
+        .collect()
+}
+
+/// Whether the symmetric matrix `m` is positive definite (a dense Cholesky
+/// factorisation with pivots above `1e-10` times the largest diagonal).
+pub fn positive_definite(m: &[Vec<f64>]) -> bool {
+    let n = m.len();
+    let scale = (0..n).fold(0.0_f64, |s, i| s.max(m[i][i].abs())).max(1.0);
+    let mut l = vec![vec![0.0; n]; n];
+    for j in 0..n {
+        let d = m[j][j] - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d <= 1e-10 * scale {
+            return false;
+        }
+        l[j][j] = d.sqrt();
+        for i in j + 1..n {
+            l[i][j] = (m[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / l[j][j];
+        }
+    }
+    true
+}
