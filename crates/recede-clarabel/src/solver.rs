@@ -515,6 +515,8 @@ impl Run<'_> {
         if self.w.staged.is_some() {
             stats.qp_fallback = true;
         }
+        // This step is Clarabel's: so is its second-order correction.
+        self.w.last_staged = false;
         let mirror = model == Model::Mirrored;
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
