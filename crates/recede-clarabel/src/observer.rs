@@ -32,7 +32,8 @@ pub struct IterationStats {
     /// convex without changing its step (0 if none was needed).
     pub augmentation: f64,
     /// The `δ` of `δ I` added as well when `ρ` alone did not make the QP
-    /// convex.
+    /// convex; on the staged QP, the shift that made it convex after a
+    /// refused exact step.
     pub hessian_shift: f64,
     /// BFGS blocks whose update was damped.
     pub damped_blocks: usize,

@@ -29,7 +29,9 @@ pub enum HessianModel {
     /// component of the Hessian's sparsity graph) eigen-decomposed with
     /// faer and its eigenvalues replaced by `max(|λ|, floor)`. On the
     /// Riccati QP the stage recursion takes `W` itself where its reduced
-    /// Hessian is positive definite.
+    /// Hessian is positive definite; when that step is refused,
+    /// `W + δ I` with the least `δ` (Ipopt's sequence) that makes the QP
+    /// convex comes next, then Clarabel's models.
     Exact,
     /// Damped (Powell) BFGS per block, started from the identity. Needs no
     /// second derivatives.
@@ -95,7 +97,9 @@ pub struct SqpSettings {
     /// positive definite reduced Hessian at its solution gives the exact
     /// step; otherwise the SQP mirrors the negative eigenvalues of the
     /// Hessian blocks and solves again (the step of a convex model, far
-    /// from a solution).
+    /// from a solution). An exact step the line search refuses is followed
+    /// by the QP shifted to convexity (`regularisation` is the first shift
+    /// tried).
     pub riccati: RiccatiSettings,
 }
 

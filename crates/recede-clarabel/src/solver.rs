@@ -501,14 +501,23 @@ impl Run<'_> {
         stats: &mut IterationStats,
         model: Model,
     ) -> Result<Option<Step>, Stop> {
-        // The staged QP first; after a refused exact step, Clarabel's
-        // models (measured: the paper's car from (0, 2, π), whose S2 branch
-        // has no LICQ at the origin, in 11 iterations, where mirrored blocks
-        // through the recursion converge only linearly; the quadratic
-        // unicycle from (0.105, 0.079, −0.117) in 22, where Clarabel's
-        // mirrored model straight after the exact one takes 99).
+        // The staged QP first; after a refused exact step the staged QP
+        // made convex by the least uniform shift (near the quadratic
+        // unicycle's origin the exact QP's minimiser is often a far-away
+        // one, across the control boxes, and the shifted QP's unique one is
+        // the step: a tenth of the cost of Clarabel's); after that,
+        // Clarabel's models (measured: the paper's car from (0, 2, π), whose
+        // S2 branch has no LICQ at the origin, in 11 iterations, where
+        // mirrored blocks through the recursion converge only linearly; the
+        // quadratic unicycle from (0.105, 0.079, −0.117) in 22, where
+        // Clarabel's mirrored model straight after the exact one takes 99).
         if model == Model::Staged
             && let Some(step) = self.staged_subproblem(stats, false)
+        {
+            return Ok(Some(step));
+        }
+        if model == Model::StagedShifted
+            && let Some(step) = self.staged_subproblem(stats, true)
         {
             return Ok(Some(step));
         }
@@ -643,10 +652,10 @@ impl Run<'_> {
     }
 
     /// The step from the stage-form QP (Riccati), with the exact Hessian
-    /// blocks unchanged (`mirror`: their negative eigenvalues mirrored);
-    /// `None` when there is no staged QP or it did not solve this one
-    /// (Clarabel takes it then).
-    fn staged_subproblem(&mut self, stats: &mut IterationStats, mirror: bool) -> Option<Step> {
+    /// blocks unchanged (`shifted`: plus the least `δ I` that makes the QP
+    /// convex on the dynamics' null space); `None` when there is no staged
+    /// QP or it did not solve this one (Clarabel takes it then).
+    fn staged_subproblem(&mut self, stats: &mut IterationStats, shifted: bool) -> Option<Step> {
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
         w.last_staged = false;
@@ -655,21 +664,22 @@ impl Run<'_> {
         let exact = s.hessian == HessianModel::Exact;
         if exact {
             w.blocks.load(&v.hess);
-            if mirror {
-                stats.modified_eigenvalues =
-                    w.blocks.convexify(s.min_curvature).modified_eigenvalues;
-            }
         }
-        let mut attempt = |blocks: &BlockHessian, stats: &mut IterationStats| {
+        let mut shift = 0.0;
+        let mut attempt = |blocks: &BlockHessian, stats: &mut IterationStats, convexify: bool| {
             if !qp.set_matrices(blocks, &v.grad, &v.jac) {
                 return None;
             }
             qp.set_rhs(data, &v.z, &v.g);
+            if convexify {
+                shift = qp.convexify()?;
+                stats.hessian_shift = shift;
+            }
             let status = qp.solve().ok();
             stats.qp_iterations += qp.iterations;
             status.map(|st| (st, qp.regularisation()))
         };
-        let mut status = attempt(&w.blocks, stats);
+        let mut status = attempt(&w.blocks, stats, shifted);
         // Not a strict local minimum of the QP (its last Newton system
         // needed a shift), or not solved for want of curvature: the blocks'
         // negative eigenvalues mirrored, as the Clarabel path does last, and
@@ -679,11 +689,11 @@ impl Run<'_> {
             Some((StagedStatus::Infeasible, _)) | None => false,
             Some(_) => true,
         };
-        let unmodified = exact && !mirror && !retry;
-        if retry && exact && !mirror {
+        let unmodified = exact && !shifted && !retry;
+        if retry && exact && !shifted {
             let c = w.blocks.convexify(s.min_curvature);
             stats.modified_eigenvalues = c.modified_eigenvalues;
-            status = attempt(&w.blocks, stats);
+            status = attempt(&w.blocks, stats, false);
         }
         if !status.is_some_and(|(st, shift)| st.is_success() && shift == 0.0) {
             stats.qp_fallback = true;
@@ -697,7 +707,7 @@ impl Run<'_> {
         let slope = dot(&v.grad, &v.d);
         // The model's curvature counts only when positive (Nocedal & Wright,
         // 18.36): the exact Hessian may be indefinite off the null space.
-        let curvature = w.blocks.quadratic_form(&v.d).max(0.0);
+        let curvature = (w.blocks.quadratic_form(&v.d) + shift * dot(&v.d, &v.d)).max(0.0);
         let model_penalty = if violation > 1e-14 {
             (slope + 0.5 * curvature) / (0.9 * violation)
         } else {
@@ -711,10 +721,11 @@ impl Run<'_> {
             linear_violation: 0.0,
             slope,
             // An exact-Hessian step whose full length the line search refuses
-            // is tried again on mirrored blocks before it is cut (far from
-            // a solution, or where the multipliers are not unique, the
-            // mirrored model's step is often the better one).
-            augmented: unmodified,
+            // is tried again on the shifted QP, then on Clarabel's models,
+            // before it is cut (far from a solution, or where the
+            // multipliers are not unique, a convex model's step is often the
+            // better one).
+            augmented: unmodified || shifted,
         })
     }
 
@@ -950,6 +961,8 @@ impl Stiffening {
 enum Model {
     /// The staged QP with the exact Hessian blocks (Riccati).
     Staged,
+    /// The staged QP with the least `δ I` that makes it convex (Riccati).
+    StagedShifted,
     /// Clarabel's QP with `W`, augmented or shifted as `QpHessian` finds.
     Convexified,
     /// Clarabel's QP with the blocks' negative eigenvalues mirrored.
@@ -959,7 +972,8 @@ enum Model {
 impl Model {
     fn next(self) -> Self {
         match self {
-            Model::Staged => Model::Convexified,
+            Model::Staged => Model::StagedShifted,
+            Model::StagedShifted => Model::Convexified,
             Model::Convexified | Model::Mirrored => Model::Mirrored,
         }
     }

@@ -57,6 +57,8 @@ pub struct StagedQp {
     coupling_entry: Vec<usize>,
     /// Per block member pair: (stage, a, b, block slot).
     hessian: Vec<(usize, usize, usize, usize)>,
+    /// The last nonzero convexity shift (the next search starts below it).
+    last_shift: f64,
     /// Riccati iterations of the last solve.
     pub iterations: u32,
 }
@@ -137,6 +139,7 @@ impl StagedQp {
             coupling: vec![1.0; m],
             coupling_entry,
             hessian,
+            last_shift: 0.0,
             iterations: 0,
         })
     }
@@ -216,6 +219,30 @@ impl StagedQp {
                 }
             }
         }
+    }
+
+    /// Adds to every stage's Hessian the smallest `δ I` (Ipopt's sequence,
+    /// from a third of the last nonzero one) that makes the QP strictly
+    /// convex on the dynamics' null space, and returns `δ`; `None` when
+    /// none does or the data are invalid.
+    pub fn convexify(&mut self) -> Option<f64> {
+        let delta = self
+            .solver
+            .convexity_shift(&self.qp, self.last_shift)
+            .ok()
+            .flatten()?;
+        if delta > 0.0 {
+            self.last_shift = delta;
+            let n = self.qp.dims().horizon();
+            for k in 0..=n {
+                let nv = self.qp.dims().nv(k);
+                let s = self.qp.stage_mut(k);
+                for i in 0..nv {
+                    s.h[i * nv + i] += delta;
+                }
+            }
+        }
+        Some(delta)
     }
 
     /// Solves the QP with the data set.

@@ -70,6 +70,42 @@ fn the_paper_unicycle_reaches_ipopts_optima() {
 }
 
 #[test]
+fn near_the_origin_refused_exact_steps_are_taken_on_the_shifted_staged_qp() {
+    // From here the exact QP's minimiser is, at most iterations, one across
+    // the control boxes that the filter refuses; the QP shifted to
+    // convexity gives the steps, through the recursion (a QP to Clarabel
+    // costs ten times as much).
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let x0 = [-0.0851, 0.0682, 0.0616];
+    let t = Transcription::MultipleShooting;
+    let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
+    let reference = IpoptSolver::default().solve(&mut nlp, None).unwrap();
+    let mut sqp = riccati();
+    let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
+    let sol = sqp.solve(&mut nlp, None).unwrap();
+    let h = sqp.history();
+    let shifted = h
+        .iter()
+        .filter(|s| s.hessian_shift > 0.0 && !s.qp_fallback)
+        .count();
+    let clarabel = h.iter().filter(|s| s.qp_fallback).count();
+    println!(
+        "quadratic unicycle from {x0:?}: {:.10} {:?} in {} it ({shifted} shifted, {clarabel} to Clarabel); Ipopt {:.10}",
+        sol.objective, sol.status, sol.stats.iterations, reference.objective
+    );
+    assert_eq!(reference.status, Status::Solved);
+    assert_eq!(sol.status, Status::Solved);
+    // Ipopt's interior point ends O(μ) inside the active control bounds:
+    // absolute 1e-6 below an objective of 1, as `agree` compares.
+    assert!((sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.max(1.0));
+    assert!(sol.max_violation <= 1e-8);
+    assert!(
+        shifted > 0 && 10 * clarabel <= shifted,
+        "{shifted} shifted, {clarabel} to Clarabel"
+    );
+}
+
+#[test]
 fn the_car_in_the_curvature_form_reaches_ipopts_optima() {
     let ocp = paper::car_curvature(20).unwrap();
     for x0 in [[0.0, 0.5, PI], [2.0, 3.0, PI]] {
