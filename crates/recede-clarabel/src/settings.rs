@@ -82,6 +82,13 @@ pub struct SqpSettings {
     pub real_time_iteration: bool,
     /// KKT tolerance under which a stalled solve reports `AlmostSolved`.
     pub acceptable_tolerance: f64,
+    /// Stop with `AlmostSolved` after this many successive iterates within
+    /// `acceptable_tolerance` (Ipopt's `acceptable_iter`, default 15, the
+    /// rule the Ipopt backend runs with); 0 never stops early. A linear
+    /// tail (a nearly singular reduced Hessian, the mirrored or BFGS
+    /// model) can otherwise take hundreds of iterations for the last
+    /// digits.
+    pub acceptable_iterations: usize,
     /// Largest l1 penalty (merit and elastic mode) before a persistently
     /// inconsistent linearisation is declared infeasible.
     pub max_penalty: f64,
@@ -105,7 +112,8 @@ pub struct SqpSettings {
 
 impl Default for SqpSettings {
     /// Common defaults, exact Hessian, filter line search with
-    /// second-order correction, no RTI, acceptable tolerance 1e-6, penalty
+    /// second-order correction, no RTI, acceptable tolerance 1e-6 (a solve
+    /// ends there after 15 successive iterates within it), penalty
     /// up to 1e8, QPs to 1e-12 in at most 200 iterations (looser QPs leave
     /// linearisation errors near a solution that the merit function sees
     /// as violation, and the line search stalls: seen on HS010 with BFGS at
@@ -119,6 +127,7 @@ impl Default for SqpSettings {
             second_order_correction: true,
             real_time_iteration: false,
             acceptable_tolerance: 1e-6,
+            acceptable_iterations: 15,
             max_penalty: 1e8,
             qp_max_iterations: 200,
             qp_tolerance: 1e-12,
@@ -168,6 +177,12 @@ impl SqpSettings {
     /// Sets the acceptable KKT tolerance.
     pub fn acceptable_tolerance(mut self, v: f64) -> Self {
         self.acceptable_tolerance = v;
+        self
+    }
+
+    /// Sets how many successive acceptable iterates end a solve (0: never).
+    pub fn acceptable_iterations(mut self, n: usize) -> Self {
+        self.acceptable_iterations = n;
         self
     }
 

@@ -418,6 +418,7 @@ impl Run<'_> {
         let common: &CommonSettings = &s.common;
         self.start(warm)?;
         let mut stats = IterationStats::default();
+        let mut acceptable_run = 0;
         loop {
             let res = self.residuals();
             stats.iteration = self.iterations;
@@ -440,6 +441,10 @@ impl Run<'_> {
             }
             let acceptable = res.dual() <= s.acceptable_tolerance
                 && res.feasibility <= s.acceptable_tolerance.max(common.constraint_tolerance);
+            acceptable_run = if acceptable { acceptable_run + 1 } else { 0 };
+            if s.acceptable_iterations > 0 && acceptable_run >= s.acceptable_iterations {
+                return Ok(Status::AlmostSolved);
+            }
             let failed = if acceptable {
                 Status::AlmostSolved
             } else {

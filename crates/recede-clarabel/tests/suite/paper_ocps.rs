@@ -88,7 +88,9 @@ fn unicycle_from_0_1_0_has_two_local_minima_and_each_backend_accepts_both() {
 #[test]
 fn car_ocp_reaches_ipopts_optimum_through_every_transcription() {
     let ocp = paper::car(20).unwrap();
-    let mut sqp = SqpSolver::default();
+    // To the full tolerance (single shooting's branch 1 converges linearly
+    // and gets there).
+    let mut sqp = SqpSolver::new(SqpSettings::default().acceptable_iterations(0)).unwrap();
     let known = [
         (Transcription::SingleShooting, 0),
         (Transcription::SingleShooting, 2),
@@ -119,14 +121,32 @@ fn car_ocp_reaches_ipopts_optimum_through_every_transcription() {
 #[test]
 fn damped_bfgs_reaches_the_same_optimum_through_multiple_shooting() {
     let ocp = paper::unicycle(20).unwrap();
-    let mut sqp = SqpSolver::new(SqpSettings::default().hessian(HessianModel::DampedBfgs)).unwrap();
+    let bfgs = SqpSettings::default().hessian(HessianModel::DampedBfgs);
     let mut ipopt = IpoptSolver::default();
     let x0 = [1.0, 1.0, 0.0];
     let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
     let reference = ipopt.solve(&mut nlp, None).unwrap();
+    // To the full tolerance: BFGS converges linearly, and gets there.
+    let mut sqp = SqpSolver::new(bfgs.clone().acceptable_iterations(0)).unwrap();
     let sol = sqp.solve(&mut nlp, None).unwrap();
     println!("BFGS: {} in {} it", sol.objective, sol.stats.iterations);
     assert_eq!(sol.status, Status::Solved);
     assert_eq!(sol.stats.evaluations.hessian, 0);
     assert!((sol.objective - reference.objective).abs() <= 1e-6 * reference.objective);
+    // By default (Ipopt's rule) the linear tail ends after 15 successive
+    // acceptable iterates, at the same optimum.
+    let mut sqp = SqpSolver::new(bfgs).unwrap();
+    let early = sqp.solve(&mut nlp, None).unwrap();
+    println!(
+        "BFGS, acceptable stop: {} in {} it",
+        early.objective, early.stats.iterations
+    );
+    assert_eq!(early.status, Status::AlmostSolved);
+    assert!(early.stats.iterations < sol.stats.iterations);
+    assert!((early.objective - reference.objective).abs() <= 1e-6 * reference.objective);
+    let tail = &sqp.history()[sqp.history().len() - 15..];
+    assert!(
+        tail.iter()
+            .all(|s| s.stationarity.max(s.complementarity) <= 1e-6 && s.infeasibility <= 1e-6)
+    );
 }
