@@ -214,9 +214,11 @@ impl RiccatiSolver {
     ///
     /// ```
     /// use recede_riccati::{OcpQp, OcpQpDims, RiccatiSettings, RiccatiSolver};
-    /// // One stage, one control, h = −1: concave; δ = 1e-4 · 100^k until h + δ > 0.
-    /// let dims = OcpQpDims::new(vec![0], vec![1], vec![0]).unwrap();
+    /// // N = 1: a control u_0 with h = −1 (concave), x_1 = 1 whatever u_0:
+    /// // δ = 1e-4 · 100^k until h + δ > 0.
+    /// let dims = OcpQpDims::new(vec![0, 1], vec![1, 0], vec![0, 0]).unwrap();
     /// let mut qp = OcpQp::new(dims.clone());
+    /// qp.stage_mut(0).c[0] = 1.0;
     /// qp.stage_mut(0).h[0] = -1.0;
     /// let mut solver = RiccatiSolver::new(&dims, RiccatiSettings::default()).unwrap();
     /// let shift = solver.convexity_shift(&qp, 0.0).unwrap().unwrap();
