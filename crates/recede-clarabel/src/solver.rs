@@ -510,7 +510,7 @@ impl Run<'_> {
         // made convex by the least uniform shift (near the quadratic
         // unicycle's origin the exact QP's minimiser is often a far-away
         // one, across the control boxes, and the shifted QP's unique one is
-        // the step: a tenth of the cost of Clarabel's); after that,
+        // the step, at a tenth of the cost of Clarabel's QP); after that,
         // Clarabel's models (measured: the paper's car from (0, 2, π), whose
         // S2 branch has no LICQ at the origin, in 11 iterations, where
         // mirrored blocks through the recursion converge only linearly; the
