@@ -309,8 +309,9 @@ impl RiccatiSolver {
             }
             // Predictor: the affine-scaling direction.
             for w in &mut self.stages {
-                for i in 0..w.rows.ni {
-                    w.rm[i] = w.lam[i] * w.t[i];
+                let ni = w.rows.ni;
+                for ((rm, l), t) in w.rm[..ni].iter_mut().zip(&w.lam[..ni]).zip(&w.t[..ni]) {
+                    *rm = l * t;
                 }
                 if w.rows.soft > 0 {
                     for i in w.rows.soft_rows() {
@@ -323,9 +324,11 @@ impl RiccatiSolver {
             if scales.rows > 0 {
                 let mut mu_aff = 0.0;
                 for w in &self.stages {
-                    for i in 0..w.rows.ni {
-                        mu_aff +=
-                            (w.lam[i] + alpha_aff * w.dlam[i]) * (w.t[i] + alpha_aff * w.dt[i]);
+                    let ni = w.rows.ni;
+                    let (lam, dlam) = (&w.lam[..ni], &w.dlam[..ni]);
+                    let (t, dt) = (&w.t[..ni], &w.dt[..ni]);
+                    for i in 0..ni {
+                        mu_aff += (lam[i] + alpha_aff * dlam[i]) * (t[i] + alpha_aff * dt[i]);
                     }
                     if w.rows.soft > 0 {
                         for i in w.rows.soft_rows() {
@@ -344,8 +347,11 @@ impl RiccatiSolver {
                 for w in &mut self.stages {
                     std::mem::swap(&mut w.dt, &mut w.dt_aff);
                     std::mem::swap(&mut w.dlam, &mut w.dlam_aff);
-                    for i in 0..w.rows.ni {
-                        w.rm[i] = w.lam[i] * w.t[i] + w.dlam_aff[i] * w.dt_aff[i] - sigma_mu;
+                    let ni = w.rows.ni;
+                    let (lam, dlam) = (&w.lam[..ni], &w.dlam_aff[..ni]);
+                    let (t, dt, rm) = (&w.t[..ni], &w.dt_aff[..ni], &mut w.rm[..ni]);
+                    for i in 0..ni {
+                        rm[i] = lam[i] * t[i] + dlam[i] * dt[i] - sigma_mu;
                     }
                     if w.rows.soft > 0 {
                         std::mem::swap(&mut w.ds, &mut w.ds_aff);
@@ -489,8 +495,8 @@ impl RiccatiSolver {
             norms.equality = norms.equality.max(inf_norm(&w.rb));
             norms.inequality = norms.inequality.max(inf_norm(&w.rd[..ni]));
             norms.dual = norms.dual.max(inf_norm(&w.pi)).max(inf_norm(&w.lam[..ni]));
-            for r in 0..ni {
-                let product = w.lam[r] * w.t[r];
+            for (l, t) in w.lam[..ni].iter().zip(&w.t[..ni]) {
+                let product = l * t;
                 comp += product;
                 norms.complementarity = norms.complementarity.max(product.abs());
             }
@@ -576,9 +582,14 @@ impl RiccatiSolver {
     /// regularisation is off, or no `δ` up to 1e40 helps.
     fn factorise(&mut self, qp: &OcpQp) -> bool {
         for w in &mut self.stages {
-            for i in 0..w.rows.ni {
-                w.tinv[i] = 1.0 / w.t[i];
-                w.weight[i] = w.lam[i] * w.tinv[i];
+            let ni = w.rows.ni;
+            let (t, lam) = (&w.t[..ni], &w.lam[..ni]);
+            let (tinv, laminv) = (&mut w.tinv[..ni], &mut w.laminv[..ni]);
+            let weight = &mut w.weight[..ni];
+            for i in 0..ni {
+                tinv[i] = 1.0 / t[i];
+                laminv[i] = 1.0 / lam[i];
+                weight[i] = lam[i] * tinv[i];
             }
             if w.rows.soft > 0 {
                 for i in w.rows.soft_rows() {
@@ -739,13 +750,11 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 /// `max |v_i|`, NaN if an entry is NaN (the iteration stops on a
 /// non-finite residual).
 fn inf_norm(v: &[f64]) -> f64 {
-    let (mut m, mut nan) = (0.0, false);
+    let (mut m, mut nan) = (0.0f64, false);
     for x in v {
         let a = x.abs();
         nan |= a.is_nan();
-        if a > m {
-            m = a;
-        }
+        m = m.max(a);
     }
     if nan { f64::NAN } else { m }
 }

@@ -222,6 +222,8 @@ pub(crate) struct StageWork {
     pub wni: Vec<f64>,
     /// `1 / t`, computed once per iteration.
     pub tinv: Vec<f64>,
+    /// `1 / λ`, computed once per iteration.
+    pub laminv: Vec<f64>,
     /// A soft row's `1 / s`, computed once per iteration.
     pub sinv: Vec<f64>,
     /// Each row's weight in the condensed Hessian: `λ/t` for a hard row,
@@ -284,6 +286,7 @@ impl StageWork {
             l0: if k == 0 { z(nx * nx) } else { Vec::new() },
             wni: z(ni),
             tinv: z(ni),
+            laminv: z(ni),
             sinv: z(ni),
             weight: z(ni),
         }
@@ -579,15 +582,23 @@ pub(crate) fn sweep_forward<S: Shape>(
             }
         }
     }
+    // The largest relative decrease `−Δt/t`, `−Δλ/λ` of a hard row's slack
+    // or multiplier bounds the step at its inverse: multiplications by the
+    // stored inverses and no branch (the signs are data, mispredicted half
+    // the time).
+    let mut fastest = 0.0f64;
+    let (rd, rm, lam) = (&w.rd[..ni], &w.rm[..ni], &w.lam[..ni]);
+    let (tinv, laminv) = (&w.tinv[..ni], &w.laminv[..ni]);
     for r in 0..ni {
-        dt[r] += w.rd[r];
-        dlam[r] = -(w.rm[r] + w.lam[r] * dt[r]) * w.tinv[r];
-        if dt[r] < 0.0 {
-            alpha = alpha.min(-w.t[r] / dt[r]);
-        }
-        if dlam[r] < 0.0 {
-            alpha = alpha.min(-w.lam[r] / dlam[r]);
-        }
+        let dtr = dt[r] + rd[r];
+        dt[r] = dtr;
+        let dl = -(rm[r] + lam[r] * dtr) * tinv[r];
+        dlam[r] = dl;
+        let decrease = (-dtr * tinv[r]).max(-dl * laminv[r]);
+        fastest = fastest.max(decrease);
+    }
+    if fastest > 0.0 {
+        alpha = alpha.min(1.0 / fastest);
     }
     alpha
 }
