@@ -33,9 +33,27 @@ pub enum HessianModel {
     /// `W + δ I` with the least `δ` (Ipopt's sequence) that makes the QP
     /// convex comes next, then Clarabel's models.
     Exact,
+    /// The objective's Hessian `∇²f` alone, the constraints' curvature
+    /// (in an OCP, the dynamics' second derivatives weighted by the
+    /// costates) left out: for a least-squares objective such as the
+    /// quadratic designs' `xᵀQx + uᵀRu` it is the Gauss–Newton matrix, and
+    /// positive semidefinite whenever the objective is convex, so the QP
+    /// needs no convexification and has one minimiser. Convergence is
+    /// linear, at a rate set by the curvature left out, which vanishes with
+    /// the multipliers (near a regulator's origin) and on linear
+    /// constraints (then it is Newton's method). Otherwise handled as
+    /// [`HessianModel::Exact`].
+    GaussNewton,
     /// Damped (Powell) BFGS per block, started from the identity. Needs no
     /// second derivatives.
     DampedBfgs,
+}
+
+impl HessianModel {
+    /// The model is built from evaluated second derivatives.
+    pub(crate) fn is_evaluated(self) -> bool {
+        matches!(self, Self::Exact | Self::GaussNewton)
+    }
 }
 
 /// How a step is accepted.

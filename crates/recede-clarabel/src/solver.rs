@@ -144,6 +144,8 @@ struct Vectors {
     lower: Vec<f64>,
     upper: Vec<f64>,
     lambda_qp: Vec<f64>,
+    /// Zero multipliers: the Gauss–Newton model's weights.
+    no_multipliers: Vec<f64>,
     lower_qp: Vec<f64>,
     upper_qp: Vec<f64>,
     s: Vec<f64>,
@@ -170,6 +172,7 @@ impl Vectors {
             lower: vec![0.0; n],
             upper: vec![0.0; n],
             lambda_qp: vec![0.0; m],
+            no_multipliers: vec![0.0; m],
             lower_qp: vec![0.0; n],
             upper_qp: vec![0.0; n],
             s: vec![0.0; n],
@@ -391,6 +394,9 @@ impl Run<'_> {
         required(self.nlp.jacobian(&v.z, &mut v.jac))?;
         match self.s.hessian {
             HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
+            HessianModel::GaussNewton => {
+                required(self.nlp.hessian(&v.z, &v.no_multipliers, &mut v.hess))?
+            }
             HessianModel::DampedBfgs => self.w.blocks.set_identity(1.0),
         }
         self.filter.reset(l1_violation(data, &self.w.v.g));
@@ -537,7 +543,7 @@ impl Run<'_> {
         let v = &mut w.v;
         let mut augmentation = 0.0;
         match s.hessian {
-            HessianModel::Exact => {
+            HessianModel::Exact | HessianModel::GaussNewton => {
                 w.blocks.load(&v.hess);
                 w.hessian
                     .estimate_active_set(data, &v.lambda, &v.lower, &v.upper);
@@ -666,7 +672,7 @@ impl Run<'_> {
         w.last_staged = false;
         let qp = w.staged.as_mut()?;
         let v = &mut w.v;
-        let exact = s.hessian == HessianModel::Exact;
+        let exact = s.hessian.is_evaluated();
         if exact {
             w.blocks.load(&v.hess);
         }
@@ -863,6 +869,9 @@ impl Run<'_> {
         required(self.nlp.jacobian(&v.z, &mut v.jac_new))?;
         match s.hessian {
             HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
+            HessianModel::GaussNewton => {
+                required(self.nlp.hessian(&v.z, &v.no_multipliers, &mut v.hess))?
+            }
             HessianModel::DampedBfgs => {
                 lagrangian_gradient(data, &v.grad_new, &v.jac_new, &v.lambda, &mut v.y);
                 lagrangian_gradient(data, &v.grad, &v.jac, &v.lambda, &mut v.work);

@@ -7,14 +7,24 @@
 
 use recede_testkit::lq;
 
-use recede_clarabel::{SqpSettings, SqpSolver};
+use recede_clarabel::{HessianModel, SqpSettings, SqpSolver};
 use recede_nlp::CommonSettings;
 
 #[test]
 fn lq_ocp_is_solved_in_one_iteration_and_matches_riccati() {
-    let settings = SqpSettings::default().common(CommonSettings::default().with_tolerance(1e-10));
-    let mut solver = SqpSolver::new(settings).unwrap();
-    lq::assert_matches_riccati(&mut solver, 1e-8, 1e-7, |t, sol, sqp| {
+    // With linear dynamics the constraints have no curvature: the
+    // Gauss–Newton model is the exact Hessian, and as fast.
+    for model in [HessianModel::Exact, HessianModel::GaussNewton] {
+        let settings = SqpSettings::default()
+            .hessian(model)
+            .common(CommonSettings::default().with_tolerance(1e-10));
+        let mut solver = SqpSolver::new(settings).unwrap();
+        lq_in_one_iteration(&mut solver);
+    }
+}
+
+fn lq_in_one_iteration(solver: &mut SqpSolver) {
+    lq::assert_matches_riccati(solver, 1e-8, 1e-7, |t, sol, sqp| {
         assert_eq!(sol.stats.iterations, 1, "{}", t.name());
         // The Hessian is positive semidefinite: used as it is.
         let h = &sqp.history()[1];

@@ -150,3 +150,37 @@ fn damped_bfgs_reaches_the_same_optimum_through_multiple_shooting() {
             .all(|s| s.stationarity.max(s.complementarity) <= 1e-6 && s.infeasibility <= 1e-6)
     );
 }
+
+/// The Gauss–Newton model (the objective's Hessian alone) reaches the exact
+/// model's optimum, in more iterations: the dynamics' curvature it leaves
+/// out makes its rate linear. (Were the multipliers' terms kept, it would
+/// take the exact model's iterations.)
+#[test]
+fn gauss_newton_reaches_the_exact_models_optimum_in_more_iterations() {
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let x0 = [1.0, 1.0, 0.0];
+    let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
+    let mut exact = SqpSolver::new(SqpSettings::default()).unwrap();
+    let reference = exact.solve(&mut nlp, None).unwrap();
+    assert!(reference.status.is_success(), "{:?}", reference.status);
+    let gn = SqpSettings::default().hessian(HessianModel::GaussNewton);
+    let mut sqp = SqpSolver::new(gn).unwrap();
+    let sol = sqp.solve(&mut nlp, None).unwrap();
+    println!(
+        "exact: {} in {} it; Gauss-Newton: {} in {} it",
+        reference.objective, reference.stats.iterations, sol.objective, sol.stats.iterations
+    );
+    assert!(sol.status.is_success(), "{:?}", sol.status);
+    assert!(sol.stats.evaluations.hessian > 0);
+    assert!((sol.objective - reference.objective).abs() <= 1e-6 * reference.objective);
+    for (a, b) in sol.z.iter().zip(&reference.z) {
+        assert!((a - b).abs() <= 1e-3, "{a} vs {b}");
+    }
+    assert!(sol.stats.iterations > 2 * reference.stats.iterations);
+    // Positive semidefinite throughout: the staged QP took every step as
+    // it was, without a shift or a fallback.
+    for h in &sqp.history()[1..] {
+        assert_eq!((h.modified_eigenvalues, h.hessian_shift), (0, 0.0));
+        assert!(!h.qp_fallback, "{h:?}");
+    }
+}
