@@ -39,10 +39,10 @@ pub enum HessianModel {
     /// quadratic designs' `xᵀQx + uᵀRu` it is the Gauss–Newton matrix, and
     /// positive semidefinite whenever the objective is convex, so the QP
     /// needs no convexification and has one minimiser. Convergence is
-    /// linear, at a rate set by the curvature left out, which vanishes with
-    /// the multipliers (near a regulator's origin) and on linear
-    /// constraints (then it is Newton's method). Otherwise handled as
-    /// [`HessianModel::Exact`].
+    /// linear, at a rate set by the curvature left out against the
+    /// objective's (none on linear constraints: Newton's method; slow on
+    /// the quadratic unicycle, whose cost has no control term). Otherwise
+    /// handled as [`HessianModel::Exact`].
     GaussNewton,
     /// Damped (Powell) BFGS per block, started from the identity. Needs no
     /// second derivatives.
