@@ -392,10 +392,16 @@ impl Run<'_> {
         required(self.nlp.constraints(&v.z, &mut v.g))?;
         required(self.nlp.gradient(&v.z, &mut v.grad))?;
         required(self.nlp.jacobian(&v.z, &mut v.jac))?;
-        match self.s.hessian {
-            HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
-            HessianModel::GaussNewton => {
-                required(self.nlp.hessian(&v.z, &v.no_multipliers, &mut v.hess))?
+        let model = self.s.hessian;
+        match model {
+            HessianModel::Exact | HessianModel::GaussNewton => {
+                // Gauss–Newton weighs the constraints' curvature by zero.
+                let weights = if model == HessianModel::GaussNewton {
+                    &v.no_multipliers
+                } else {
+                    &v.lambda
+                };
+                required(self.nlp.hessian(&v.z, weights, &mut v.hess))?
             }
             HessianModel::DampedBfgs => self.w.blocks.set_identity(1.0),
         }
@@ -867,10 +873,16 @@ impl Run<'_> {
         v.upper.copy_from_slice(&v.upper_qp);
         required(self.nlp.gradient(&v.z, &mut v.grad_new))?;
         required(self.nlp.jacobian(&v.z, &mut v.jac_new))?;
-        match s.hessian {
-            HessianModel::Exact => required(self.nlp.hessian(&v.z, &v.lambda, &mut v.hess))?,
-            HessianModel::GaussNewton => {
-                required(self.nlp.hessian(&v.z, &v.no_multipliers, &mut v.hess))?
+        let model = s.hessian;
+        match model {
+            HessianModel::Exact | HessianModel::GaussNewton => {
+                // Gauss–Newton weighs the constraints' curvature by zero.
+                let weights = if model == HessianModel::GaussNewton {
+                    &v.no_multipliers
+                } else {
+                    &v.lambda
+                };
+                required(self.nlp.hessian(&v.z, weights, &mut v.hess))?
             }
             HessianModel::DampedBfgs => {
                 lagrangian_gradient(data, &v.grad_new, &v.jac_new, &v.lambda, &mut v.y);
