@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use recede_nlp::{
-    CommonSettings, Nlp, NlpDims, NlpError, NlpProblemData, ProblemDataCache, Solution, SolveError,
-    SolveLimits, Solver, SolverStats, StageError, StageStructure, Status, WarmStart,
+    CommonSettings, EvalCounts, Nlp, NlpDims, NlpError, NlpProblemData, ProblemDataCache, Solution,
+    SolveError, SolveLimits, Solver, SolverStats, StageError, StageStructure, Status, WarmStart,
 };
 
 use recede_nlp::guard::{CallbackPanic, Guard, Guarded};
@@ -34,6 +34,24 @@ const MIN_STEP: f64 = 1e-12;
 /// assert!(sol.status.is_success());
 /// assert!((sol.objective - Hs071::OPTIMAL_VALUE).abs() < 1e-6);
 /// ```
+///
+/// A real-time iteration in two phases: the Hessian at the predicted plan
+/// before the measurement, one QP from the measured state after it.
+///
+/// ```
+/// use recede_clarabel::SqpSolver;
+/// use recede_nlp::{Solver, Status, WarmStart};
+/// use recede_ocp::{OcpNlp, Transcription, paper};
+/// let ocp = paper::unicycle_quadratic(20).unwrap();
+/// let predicted = [1.0, 1.0, 0.0];
+/// let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &predicted).unwrap();
+/// let warm = WarmStart { z: nlp.default_guess().unwrap(), ..WarmStart::default() };
+/// let mut sqp = SqpSolver::default();
+/// sqp.prepare(&mut nlp, &warm).unwrap();
+/// nlp.set_initial_state(0.0, &[1.02, 0.99, 0.01]).unwrap(); // the measurement
+/// let sol = sqp.feedback(&mut nlp).unwrap();
+/// assert_eq!((sol.status, sol.stats.iterations), (Status::MaxIterations, 1));
+/// ```
 #[derive(Default)]
 pub struct SqpSolver {
     settings: SqpSettings,
@@ -42,6 +60,17 @@ pub struct SqpSolver {
     work: Option<Workspace>,
     /// The NLP's static data, kept between solves.
     data: ProblemDataCache,
+    /// What the last [`Solver::prepare`] left for [`Solver::feedback`].
+    prepared: Option<Preparation>,
+}
+
+/// The outcome of a preparation.
+#[derive(Debug, Clone, Copy)]
+enum Preparation {
+    /// Derivatives evaluated at the point, whose objective this is.
+    Ready { objective: f64 },
+    /// A callback refused at the point: the feedback reports this status.
+    Failed(Status),
 }
 
 impl SqpSolver {
@@ -297,6 +326,9 @@ struct Run<'a> {
     deadline: Option<Instant>,
     /// Iteration limit (settings and the caller's limits).
     max_iterations: usize,
+    /// Take the QP's full step, whatever the globalisation (a prepared
+    /// real-time iteration's feedback).
+    full_step: bool,
     objective: f64,
     iterations: usize,
     /// The l1 merit's penalty `ν`.
@@ -755,7 +787,8 @@ impl Run<'_> {
         model: Model,
     ) -> Result<Search, Stop> {
         let s = self.s;
-        let line_search = s.globalisation != Globalisation::FullStep && !s.real_time_iteration;
+        let line_search =
+            s.globalisation != Globalisation::FullStep && !s.real_time_iteration && !self.full_step;
         let mut use_filter = s.globalisation == Globalisation::Filter;
         let (f0, violation, gd) = (self.objective, step.violation, step.slope);
         let merit = f0 + self.penalty * violation;
@@ -859,18 +892,8 @@ impl Run<'_> {
         before: Residuals,
     ) -> Result<(), Stop> {
         let (s, data) = (self.s, self.data);
+        self.take_step(objective);
         let v = &mut self.w.v;
-        for ((s, t), z) in v.s.iter_mut().zip(&v.trial).zip(&v.z) {
-            *s = t - z;
-        }
-        std::mem::swap(&mut v.z, &mut v.trial);
-        std::mem::swap(&mut v.g, &mut v.g_trial);
-        self.objective = objective;
-        // The QP's multipliers are the new estimates whatever the primal
-        // step length (a short step must not stall the duals).
-        v.lambda.copy_from_slice(&v.lambda_qp);
-        v.lower.copy_from_slice(&v.lower_qp);
-        v.upper.copy_from_slice(&v.upper_qp);
         required(self.nlp.gradient(&v.z, &mut v.grad_new))?;
         required(self.nlp.jacobian(&v.z, &mut v.jac_new))?;
         let model = s.hessian;
@@ -909,6 +932,61 @@ impl Run<'_> {
             stats.bfgs_reset = true;
         }
         Ok(())
+    }
+
+    /// Moves the primal point and the multipliers to the accepted trial
+    /// (the step taken is left in `s`), without evaluating anything there.
+    fn take_step(&mut self, objective: f64) {
+        let v = &mut self.w.v;
+        for ((s, t), z) in v.s.iter_mut().zip(&v.trial).zip(&v.z) {
+            *s = t - z;
+        }
+        std::mem::swap(&mut v.z, &mut v.trial);
+        std::mem::swap(&mut v.g, &mut v.g_trial);
+        self.objective = objective;
+        // The QP's multipliers are the new estimates whatever the primal
+        // step length (a short step must not stall the duals).
+        v.lambda.copy_from_slice(&v.lambda_qp);
+        v.lower.copy_from_slice(&v.lower_qp);
+        v.upper.copy_from_slice(&v.upper_qp);
+    }
+
+    /// The feedback phase of a prepared real-time iteration: the
+    /// constraints, their Jacobian and the gradient at the prepared point
+    /// with the NLP as it is now, one QP with the prepared Hessian, its
+    /// full step.
+    fn feedback_step(&mut self) -> Result<Status, Stop> {
+        {
+            let v = &mut self.w.v;
+            required(self.nlp.constraints(&v.z, &mut v.g))?;
+            required(self.nlp.gradient(&v.z, &mut v.grad))?;
+            required(self.nlp.jacobian(&v.z, &mut v.jac))?;
+        }
+        self.filter.reset(l1_violation(self.data, &self.w.v.g));
+        self.filter.start_iteration();
+        let mut stats = IterationStats::default();
+        let model = if self.w.staged.is_some() {
+            Model::Staged
+        } else {
+            Model::Convexified
+        };
+        let Some(step) = self.subproblem(&mut stats, model)? else {
+            self.record(stats);
+            return Ok(Status::NumericalError);
+        };
+        let Search::Accepted { objective, alpha } = self.line_search(&step, &mut stats, model)?
+        else {
+            self.record(stats);
+            return Ok(Status::NumericalError);
+        };
+        self.take_step(objective);
+        stats.objective = objective;
+        stats.step_norm = inf_norm(&self.w.v.s);
+        stats.step_length = alpha;
+        stats.penalty = self.penalty;
+        self.iterations = 1;
+        self.record(stats);
+        Ok(Status::MaxIterations)
     }
 
     /// Solves the last QP again with `g(z + d) − J d` in place of `g`, and
@@ -1040,6 +1118,7 @@ impl Solver for SqpSolver {
             history: Vec::new(),
             work: None,
             data: ProblemDataCache::default(),
+            prepared: None,
         }))
     }
 
@@ -1050,38 +1129,15 @@ impl Solver for SqpSolver {
         limits: SolveLimits,
     ) -> Result<Solution, SolveError> {
         let start = Instant::now();
-        self.settings.validate()?;
-        let data = self.data.refresh(nlp)?;
-        if let Some(ws) = warm_start {
-            ws.validate(data.dims)?;
-        }
-        let choice = self.settings.qp_solver;
-        let wants_stages = choice != QpSolverChoice::Clarabel;
-        if self
-            .work
-            .as_ref()
-            .is_none_or(|w| !w.key.matches(data) || w.choice != choice)
-        {
-            self.work = None;
-            let key = StructureKey::of(data);
-            let stages = if wants_stages { nlp.stages() } else { None };
-            self.work = Some(Workspace::new(data, key, &self.settings, stages.as_ref())?);
-        }
-        let Some(work) = self.work.as_mut() else {
-            return Err(SolveError::Backend {
-                backend: crate::NAME,
-                message: "workspace missing".to_string(),
-            });
-        };
+        self.prepared = None;
+        let (data, work) = set_up(
+            &self.settings,
+            &mut self.data,
+            &mut self.work,
+            nlp,
+            warm_start,
+        )?;
         self.history.clear();
-        // Each solve starts from the same state: the QPs are built afresh
-        // (one symbolic factorisation per solve; the iterations update
-        // values in place) and the convexification forgets its warm starts.
-        work.normal.reset();
-        if let Some(e) = work.elastic.as_mut() {
-            e.reset();
-        }
-        work.hessian.reset();
         let mut run = Run {
             s: &self.settings,
             data,
@@ -1091,6 +1147,7 @@ impl Solver for SqpSolver {
             observer: self.observer.as_mut(),
             deadline: limits.deadline(&self.settings.common, start),
             max_iterations: limits.max_iterations(&self.settings.common),
+            full_step: false,
             objective: f64::NAN,
             iterations: 0,
             penalty: 0.0,
@@ -1099,24 +1156,134 @@ impl Solver for SqpSolver {
         };
         let outcome = run.iterate(warm_start);
         let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
-        let status = match outcome {
-            Ok(status) => status,
-            Err(Stop::Eval) => Status::EvaluationError,
-            Err(Stop::Backend(e)) => {
-                self.work = None;
-                return Err(e);
-            }
-            Err(Stop::Panic(message)) => {
-                // The workspace may be mid-update: rebuild it next time.
-                self.work = None;
-                return Err(SolveError::CallbackPanicked {
-                    backend: crate::NAME,
-                    message,
-                });
+        let status = self.status_of(outcome)?;
+        self.solution(status, objective, iterations, counts, start)
+    }
+
+    fn splits_real_time_iteration(&self) -> bool {
+        true
+    }
+
+    /// Evaluates `f`, `g`, `∇f`, the Jacobian and the Hessian model at
+    /// `warm_start` (clamped into the bounds), as the first iteration of a
+    /// solve does.
+    fn prepare(&mut self, nlp: &mut dyn Nlp, warm_start: &WarmStart) -> Result<(), SolveError> {
+        self.prepared = None;
+        let (data, work) = set_up(
+            &self.settings,
+            &mut self.data,
+            &mut self.work,
+            nlp,
+            Some(warm_start),
+        )?;
+        self.history.clear();
+        let mut run = Run {
+            s: &self.settings,
+            data,
+            w: work,
+            nlp: Guarded::new(nlp),
+            history: &mut self.history,
+            observer: self.observer.as_mut(),
+            deadline: None,
+            max_iterations: 1,
+            full_step: true,
+            objective: f64::NAN,
+            iterations: 0,
+            penalty: 0.0,
+            elastic_penalty: 0.0,
+            filter: Filter::default(),
+        };
+        let outcome = run.start(Some(warm_start));
+        let objective = run.objective;
+        self.prepared = Some(
+            match self.status_of(outcome.map(|()| Status::MaxIterations))? {
+                Status::EvaluationError => Preparation::Failed(Status::EvaluationError),
+                _ => Preparation::Ready { objective },
+            },
+        );
+        Ok(())
+    }
+
+    /// One full step from the prepared point: `g`, its Jacobian and `∇f`
+    /// evaluated again there (the measured initial state enters them; they
+    /// cost about an eighth of the Hessian on the paper's unicycle), the
+    /// prepared Hessian kept. The QP is the staged one where it solves,
+    /// else Clarabel's convexified model, as in [`Solver::solve`].
+    fn feedback(&mut self, nlp: &mut dyn Nlp) -> Result<Solution, SolveError> {
+        let start = Instant::now();
+        let not_prepared = SolveError::NotPrepared {
+            backend: crate::NAME,
+        };
+        let Some(preparation) = self.prepared.take() else {
+            return Err(not_prepared);
+        };
+        let data = self.data.refresh(nlp)?;
+        let Some(work) = self.work.as_mut().filter(|w| w.key.matches(data)) else {
+            return Err(not_prepared);
+        };
+        let objective = match preparation {
+            Preparation::Ready { objective } => objective,
+            Preparation::Failed(status) => {
+                let counts = Default::default();
+                return self.solution(status, f64::NAN, 0, counts, start);
             }
         };
-        let v = &work_vectors(&self.work);
-        let Some(v) = v else {
+        self.history.clear();
+        let mut run = Run {
+            s: &self.settings,
+            data,
+            w: work,
+            nlp: Guarded::new(nlp),
+            history: &mut self.history,
+            observer: self.observer.as_mut(),
+            deadline: None,
+            max_iterations: 1,
+            full_step: true,
+            objective,
+            iterations: 0,
+            penalty: 0.0,
+            elastic_penalty: 0.0,
+            filter: Filter::default(),
+        };
+        let outcome = run.feedback_step();
+        let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
+        let status = self.status_of(outcome)?;
+        self.solution(status, objective, iterations, counts, start)
+    }
+}
+
+impl SqpSolver {
+    /// The status of an iteration's outcome; a backend failure or a
+    /// callback's panic is an error, and the workspace (possibly
+    /// mid-update) is rebuilt next time.
+    fn status_of(&mut self, outcome: Result<Status, Stop>) -> Result<Status, SolveError> {
+        match outcome {
+            Ok(status) => Ok(status),
+            Err(Stop::Eval) => Ok(Status::EvaluationError),
+            Err(Stop::Backend(e)) => {
+                self.work = None;
+                Err(e)
+            }
+            Err(Stop::Panic(message)) => {
+                self.work = None;
+                Err(SolveError::CallbackPanicked {
+                    backend: crate::NAME,
+                    message,
+                })
+            }
+        }
+    }
+
+    /// The solution at the workspace's current point.
+    fn solution(
+        &self,
+        status: Status,
+        objective: f64,
+        iterations: usize,
+        evaluations: EvalCounts,
+        start: Instant,
+    ) -> Result<Solution, SolveError> {
+        let (Some(v), Some(data)) = (work_vectors(&self.work), self.data.current()) else {
             return Err(SolveError::Backend {
                 backend: crate::NAME,
                 message: "workspace missing".to_string(),
@@ -1133,10 +1300,52 @@ impl Solver for SqpSolver {
             stats: SolverStats {
                 iterations,
                 solve_time: start.elapsed(),
-                evaluations: counts,
+                evaluations,
             },
         })
     }
+}
+
+/// Reads `nlp`'s static data and checks the settings and the warm start;
+/// keeps the workspace when the structure and QP choice match, else builds
+/// it; resets the QPs so that each solve starts from the same state (one
+/// symbolic factorisation per solve; the iterations update values in
+/// place) and the convexification forgets its warm starts.
+fn set_up<'a>(
+    settings: &SqpSettings,
+    cache: &'a mut ProblemDataCache,
+    work: &'a mut Option<Workspace>,
+    nlp: &mut dyn Nlp,
+    warm_start: Option<&WarmStart>,
+) -> Result<(&'a NlpProblemData, &'a mut Workspace), SolveError> {
+    settings.validate()?;
+    let data = cache.refresh(nlp)?;
+    if let Some(ws) = warm_start {
+        ws.validate(data.dims)?;
+    }
+    let choice = settings.qp_solver;
+    if work
+        .as_ref()
+        .is_none_or(|w| !w.key.matches(data) || w.choice != choice)
+    {
+        *work = None;
+        let key = StructureKey::of(data);
+        let wants_stages = choice != QpSolverChoice::Clarabel;
+        let stages = if wants_stages { nlp.stages() } else { None };
+        *work = Some(Workspace::new(data, key, settings, stages.as_ref())?);
+    }
+    let Some(w) = work.as_mut() else {
+        return Err(SolveError::Backend {
+            backend: crate::NAME,
+            message: "workspace missing".to_string(),
+        });
+    };
+    w.normal.reset();
+    if let Some(e) = w.elastic.as_mut() {
+        e.reset();
+    }
+    w.hessian.reset();
+    Ok((data, w))
 }
 
 fn work_vectors(w: &Option<Workspace>) -> Option<&Vectors> {

@@ -135,6 +135,20 @@ pub enum SolveError {
         /// The panic message.
         message: String,
     },
+    /// The backend does not do what was asked of it.
+    #[error("{backend} does not support {what}")]
+    Unsupported {
+        /// Backend name.
+        backend: &'static str,
+        /// What was asked.
+        what: &'static str,
+    },
+    /// [`crate::Solver::feedback`] without a matching preparation.
+    #[error("{backend}: feedback without a preparation of this NLP")]
+    NotPrepared {
+        /// Backend name.
+        backend: &'static str,
+    },
     /// The backend failed to start or crashed (e.g. a missing library).
     #[error("{backend}: {message}")]
     Backend {

@@ -221,6 +221,11 @@ pub struct ProblemDataCache {
 }
 
 impl ProblemDataCache {
+    /// The data the last successful [`ProblemDataCache::refresh`] read.
+    pub fn current(&self) -> Option<&NlpProblemData> {
+        self.valid.then_some(&self.data)
+    }
+
     /// `nlp`'s static data, read and checked (see the type's docs).
     pub fn refresh(&mut self, nlp: &dyn Nlp) -> Result<&NlpProblemData, NlpError> {
         let dims = nlp.dims();

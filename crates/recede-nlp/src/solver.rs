@@ -247,6 +247,37 @@ pub trait Solver: Send {
     fn fork(&self) -> Option<Box<dyn Solver>> {
         None
     }
+    /// Whether the backend splits a real-time iteration into
+    /// [`Solver::prepare`] and [`Solver::feedback`].
+    fn splits_real_time_iteration(&self) -> bool {
+        false
+    }
+    /// The preparation phase of a real-time iteration, before the
+    /// measurement: evaluates and stores at `warm_start` what one
+    /// iteration needs and the measurement does not change (the Hessian),
+    /// so that [`Solver::feedback`] after it only evaluates the first
+    /// derivatives again with `nlp`'s constants as they are then (the
+    /// measured initial state) and solves one QP. Backends without the
+    /// split return [`SolveError::Unsupported`].
+    fn prepare(&mut self, nlp: &mut dyn Nlp, warm_start: &WarmStart) -> Result<(), SolveError> {
+        let _ = (nlp, warm_start);
+        Err(SolveError::Unsupported {
+            backend: self.name(),
+            what: "a prepared real-time iteration",
+        })
+    }
+    /// The feedback phase: one full step from the point of the last
+    /// [`Solver::prepare`] of `nlp` (same structure), its constraints,
+    /// Jacobian and gradient evaluated there again now. Consumes the
+    /// preparation; the status is [`Status::MaxIterations`] (one
+    /// iteration, optimality unchecked).
+    fn feedback(&mut self, nlp: &mut dyn Nlp) -> Result<Solution, SolveError> {
+        let _ = nlp;
+        Err(SolveError::Unsupported {
+            backend: self.name(),
+            what: "a prepared real-time iteration",
+        })
+    }
 }
 
 /// Limits of one solve on top of the backend's own settings.

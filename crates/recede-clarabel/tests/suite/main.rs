@@ -4,4 +4,5 @@
 mod lq_riccati;
 mod paper_ocps;
 mod problems;
+mod real_time;
 mod riccati_sqp;
