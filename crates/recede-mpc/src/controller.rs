@@ -7,7 +7,10 @@
 //! the feasible plan of the stability proof), the *attempts* (the branch
 //! solves within the step's budget), the *decision* (the acceptance rule
 //! and the fallback chain) and the *application* (the controls on
-//! `[t, t + δ)` and the step's record).
+//! `[t, t + δ)` and the step's record). With a real-time iteration in two
+//! phases, [`Controller::prepare`] between steps builds the next candidate
+//! at the predicted state and the backend's preparation there, and the next
+//! step's attempt is the backend's feedback phase.
 
 use std::time::{Duration, Instant};
 
@@ -101,6 +104,8 @@ struct Attempts {
     injected: usize,
     pruned: usize,
     solve_ms: f64,
+    /// A solve was the feedback phase of a preparation.
+    fed_back: bool,
 }
 
 /// The plan a step applies.
@@ -229,6 +234,21 @@ pub struct Controller<'a, D: Design> {
     /// The manoeuvre guesses, built once ([`Controller::manoeuvres`]).
     manoeuvres: Vec<Vec<Segment>>,
     steps: usize,
+    /// Where the last step predicted the state at the next sampling time.
+    prediction: Option<(f64, Vec<f64>)>,
+    /// The backend's preparation of the next step ([`Controller::prepare`]).
+    prepared: Option<Prepared>,
+}
+
+/// A backend's preparation of a step's solve.
+#[derive(Debug, Clone, Copy)]
+struct Prepared {
+    /// The sampling time it was prepared for.
+    t: f64,
+    /// The branch NLP it was prepared on.
+    branch: usize,
+    /// Its wall time, in milliseconds.
+    ms: f64,
 }
 
 impl<'a, D: Design> Controller<'a, D> {
@@ -270,6 +290,8 @@ impl<'a, D: Design> Controller<'a, D> {
             fault: None,
             manoeuvres: Self::manoeuvres(ocp),
             steps: 0,
+            prediction: None,
+            prepared: None,
         })
     }
 
@@ -301,6 +323,78 @@ impl<'a, D: Design> Controller<'a, D> {
         self.last_value = None;
         self.last_control = None;
         self.steps = 0;
+        self.prediction = None;
+        self.prepared = None;
+    }
+
+    /// The preparation phase of the next step's real-time iteration (with
+    /// [`MpcSettings::prepared_feedback`] and a backend that splits it):
+    /// the shifted candidate at the state the last step predicted, and the
+    /// backend's preparation there ([`Solver::prepare`]), so that the next
+    /// [`Controller::step`] at that time only runs the feedback phase from
+    /// its measured state. Call it after applying a step's control, while
+    /// the plant moves. Returns its wall time in milliseconds, `None` when
+    /// there was nothing to prepare (no prediction or previous plan, a
+    /// candidate at rest, the setting off) or the backend refused; the next
+    /// step then solves as without it.
+    ///
+    /// ```
+    /// use recede_clarabel::SqpSolver;
+    /// use recede_mpc::{Controller, MpcSettings};
+    /// use recede_ocp::paper;
+    /// let ocp = paper::unicycle_quadratic(20).unwrap();
+    /// let settings = MpcSettings {
+    ///     budget_fraction: None,
+    ///     iterations_per_step: Some(1),
+    ///     prepared_feedback: true,
+    ///     ..MpcSettings::default()
+    /// };
+    /// let mut controller = Controller::new(&ocp, Box::new(SqpSolver::default()), settings).unwrap();
+    /// let mut x = vec![2.0, -1.0, std::f64::consts::PI];
+    /// for i in 0..3 {
+    ///     let step = controller.step(0.1 * i as f64, &x).unwrap();
+    ///     // The first step solves cold; the others are prepared feedbacks.
+    ///     assert_eq!(step.record.preparation_ms.is_some(), i > 0);
+    ///     // Apply step.control() to the plant; while it moves:
+    ///     controller.prepare();
+    ///     // Here the plant is the controller's own prediction.
+    ///     x = step.predicted_state.unwrap();
+    /// }
+    /// ```
+    pub fn prepare(&mut self) -> Option<f64> {
+        self.prepared = None;
+        if !self.settings.prepared_feedback || !self.solver.splits_real_time_iteration() {
+            return None;
+        }
+        let start = Instant::now();
+        let (t, x) = self.prediction.clone()?;
+        let previous = self.previous.take()?;
+        let candidate = self.prepared_candidate(&previous, t, &x);
+        self.previous = Some(previous);
+        let c = candidate?;
+        let duals = c.duals.as_ref();
+        let warm = WarmStart {
+            z: c.z,
+            lambda: duals.map(|d| d.lambda.clone()),
+            bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
+        };
+        self.solver.prepare(&mut self.nlps[c.branch], &warm).ok()?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        self.prepared = Some(Prepared {
+            t,
+            branch: c.branch,
+            ms,
+        });
+        Some(ms)
+    }
+
+    /// The candidate a step at `(t, x)` would start from, unless it rests.
+    fn prepared_candidate(&mut self, previous: &Plan, t: f64, x: &[f64]) -> Option<Candidate> {
+        for nlp in &mut self.nlps {
+            nlp.set_initial_state(t, x).ok()?;
+        }
+        let c = self.shifted_candidate(previous, t)?;
+        (!c.at_rest(self.settings.value_tolerance)).then_some(c)
     }
 
     /// One sampling step from the measured state `x` at time `t`: the
@@ -311,6 +405,11 @@ impl<'a, D: Design> Controller<'a, D> {
         let start = Instant::now();
         self.check_state(t, x)?;
         let i = self.steps;
+        // A preparation serves the step at its own sampling time only.
+        let prepared = self
+            .prepared
+            .take()
+            .filter(|p| (p.t - t).abs() <= 1e-9 * self.settings.delta);
         for nlp in &mut self.nlps {
             nlp.set_initial_state(t, x)?;
         }
@@ -347,7 +446,7 @@ impl<'a, D: Design> Controller<'a, D> {
         let attempts = if at_rest {
             Attempts::default()
         } else {
-            self.attempts(i, t, x, candidate.as_ref(), cold, deadline)?
+            self.attempts(t, x, candidate.as_ref(), cold, deadline, prepared)?
         };
         let candidate_value = candidate.as_ref().map(|c| c.value);
         let decision = self.decide(t, x, attempts.best.clone(), candidate, previous);
@@ -379,6 +478,9 @@ impl<'a, D: Design> Controller<'a, D> {
             .map(|v| (v, running_cost));
         let branch = plan.as_ref().map(|p| p.branch);
         self.previous = plan;
+        self.prediction = predicted_state
+            .clone()
+            .map(|state| (t + self.settings.delta, state));
         self.last_control = segments.first().map(|s| s.control.clone());
         self.steps += 1;
         let record = StepRecord {
@@ -395,6 +497,7 @@ impl<'a, D: Design> Controller<'a, D> {
             solver_error: attempts.first_error,
             iterations: attempts.iterations,
             solve_ms: attempts.solve_ms,
+            preparation_ms: attempts.fed_back.then(|| prepared.map(|p| p.ms)).flatten(),
             step_ms: start.elapsed().as_secs_f64() * 1e3,
             value,
             candidate_value,
@@ -534,13 +637,15 @@ impl<'a, D: Design> Controller<'a, D> {
     /// cold (local minima bite), otherwise only while nothing is feasible.
     fn attempts(
         &mut self,
-        i: usize,
         t: f64,
         x: &[f64],
         candidate: Option<&Candidate>,
         cold: bool,
         deadline: Option<Instant>,
+        prepared: Option<Prepared>,
     ) -> Result<Attempts, MpcError> {
+        // The step's index: `steps` counts the steps before this one.
+        let i = self.steps;
         let start = Instant::now();
         let design: &'a D = self.ocp.design();
         let mut out = Attempts::default();
@@ -604,6 +709,12 @@ impl<'a, D: Design> Controller<'a, D> {
                 break;
             }
             let mut jobs = self.pass_jobs(i, pass, &order, candidate, cold, &out);
+            // The prepared branch's own solve is the preparation's feedback.
+            if let (0, Some(p), true) = (pass, prepared, rti) {
+                for job in jobs.iter_mut().filter(|j| j.branch == p.branch) {
+                    job.feedback = candidate.is_some_and(|c| c.branch == p.branch);
+                }
+            }
             out.injected += jobs.iter().filter(|j| j.fault.is_some()).count();
             jobs.retain(|j| j.fault != Some(Fault::Skip));
             // In a fallback pass of a warm step the first usable plan ends
@@ -611,6 +722,7 @@ impl<'a, D: Design> Controller<'a, D> {
             let first_usable = pass > 0 && !cold;
             let results = self.run_jobs(&jobs, limits, first_usable.then_some(&solved_branch));
             for (job, result) in jobs.iter().zip(results) {
+                out.fed_back |= job.feedback;
                 let result = match (result, job.fault) {
                     (Ok(_), Some(Fault::Error)) => Err(SolveError::Backend {
                         backend: "fault-injection",
@@ -686,6 +798,7 @@ impl<'a, D: Design> Controller<'a, D> {
             let duals = candidate.and_then(|c| c.duals.as_ref()).filter(|_| own);
             jobs.push(Job {
                 branch: b,
+                feedback: false,
                 fault,
                 warm: WarmStart {
                     z,
@@ -1055,6 +1168,9 @@ impl<'a, D: Design> Controller<'a, D> {
 #[derive(Debug)]
 struct Job {
     branch: usize,
+    /// Run the backend's feedback phase (its preparation is of this
+    /// branch's NLP) instead of a solve.
+    feedback: bool,
     fault: Option<Fault>,
     warm: WarmStart,
 }
@@ -1076,6 +1192,9 @@ fn run_job(
     }
     if limits.deadline.is_some_and(|d| Instant::now() >= d) {
         return None;
+    }
+    if job.feedback {
+        return Some(solver.feedback(nlp));
     }
     Some(solver.solve_within(nlp, Some(&job.warm), limits))
 }

@@ -182,6 +182,8 @@ impl<'a, D: Design> Mpc<'a, D> {
             }
             record.disturbance = next.iter().zip(&before).map(|(a, b)| a - b).collect();
         }
+        // While the plant moves: the next step's preparation (when set).
+        self.controller.prepare();
         Ok((record, next))
     }
 }

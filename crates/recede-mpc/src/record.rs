@@ -81,6 +81,11 @@ pub struct StepRecord {
     pub iterations: usize,
     /// Wall time of all solves of the step, in milliseconds.
     pub solve_ms: f64,
+    /// Wall time of the preparation of this step's real-time iteration,
+    /// before its measurement ([`crate::Controller::prepare`]), in
+    /// milliseconds; `None` when the step's solve was not a prepared
+    /// feedback.
+    pub preparation_ms: Option<f64>,
     /// Wall time of the whole step (candidate, solves, decision), in
     /// milliseconds: what a real plant waits for.
     pub step_ms: f64,

@@ -29,6 +29,15 @@ pub struct MpcSettings {
     /// usable if feasible and no worse than the candidate; cold steps solve
     /// to convergence. `None` (default) for full solves.
     pub iterations_per_step: Option<usize>,
+    /// Real-time iteration in two phases, with `iterations_per_step =
+    /// Some(1)` and a backend that splits it
+    /// ([`recede_nlp::Solver::splits_real_time_iteration`]): between steps
+    /// [`crate::Controller::prepare`] evaluates the Hessian at the next
+    /// step's candidate (the previous plan shifted to the predicted state),
+    /// and the warm step's solve is the feedback phase alone — first
+    /// derivatives at the measured state and one QP. [`crate::Mpc`]
+    /// prepares between its steps; a plant loop calls `prepare` itself.
+    pub prepared_feedback: bool,
     /// Plant integrator tolerances.
     pub plant: DormandPrinceSettings,
     /// Slack of the acceptance rule and of the Lyapunov-decrease check,
@@ -73,6 +82,7 @@ impl Default for MpcSettings {
             warm_up: false,
             warm_up_limit: None,
             iterations_per_step: None,
+            prepared_feedback: false,
             plant: DormandPrinceSettings::default(),
             value_tolerance: 1e-6,
             feasibility_tolerance: 1e-6,
@@ -134,6 +144,13 @@ impl MpcSettings {
         }
         if self.iterations_per_step == Some(0) {
             return bad("iterations_per_step", 0.0, "must be >= 1");
+        }
+        if self.prepared_feedback && self.iterations_per_step != Some(1) {
+            return bad(
+                "prepared_feedback",
+                1.0,
+                "needs iterations_per_step = 1 (one QP per step)",
+            );
         }
         self.transcription.validate().map_err(MpcError::Ocp)?;
         self.plant.validate().map_err(MpcError::Model)

@@ -10,6 +10,7 @@
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use std::f64::consts::{FRAC_PI_2, PI};
+use std::sync::{Arc, Mutex};
 
 use recede_clarabel::SqpSolver;
 use recede_mpc::{Mpc, MpcSettings};
@@ -146,4 +147,118 @@ fn the_car_reaches_the_ball_through_the_riccati_sqp() {
             );
         }
     }
+}
+
+/// Counts the calls the controller makes of an SQP backend.
+struct Counting {
+    inner: SqpSolver,
+    calls: Arc<Mutex<[usize; 3]>>,
+}
+
+impl recede_nlp::Solver for Counting {
+    fn name(&self) -> &'static str {
+        "counting-sqp"
+    }
+    fn settings(&self) -> &recede_nlp::CommonSettings {
+        self.inner.settings()
+    }
+    fn settings_mut(&mut self) -> &mut recede_nlp::CommonSettings {
+        self.inner.settings_mut()
+    }
+    fn solve_within(
+        &mut self,
+        nlp: &mut dyn recede_nlp::Nlp,
+        warm_start: Option<&recede_nlp::WarmStart>,
+        limits: recede_nlp::SolveLimits,
+    ) -> Result<recede_nlp::Solution, recede_nlp::SolveError> {
+        self.calls.lock().unwrap()[0] += 1;
+        self.inner.solve_within(nlp, warm_start, limits)
+    }
+    fn splits_real_time_iteration(&self) -> bool {
+        true
+    }
+    fn prepare(
+        &mut self,
+        nlp: &mut dyn recede_nlp::Nlp,
+        warm_start: &recede_nlp::WarmStart,
+    ) -> Result<(), recede_nlp::SolveError> {
+        self.calls.lock().unwrap()[1] += 1;
+        self.inner.prepare(nlp, warm_start)
+    }
+    fn feedback(
+        &mut self,
+        nlp: &mut dyn recede_nlp::Nlp,
+    ) -> Result<recede_nlp::Solution, recede_nlp::SolveError> {
+        self.calls.lock().unwrap()[2] += 1;
+        self.inner.feedback(nlp)
+    }
+}
+
+/// Real-time iteration in two phases: between steps the controller
+/// prepares the next one (the Hessian at the previous plan shifted to the
+/// predicted state), and each warm step's solve is the feedback phase alone
+/// (first derivatives at the measured state, one QP, its full step). The
+/// quadratic unicycle from (2, −1, π) reaches the ball with no fallback
+/// (measured at 4.4 s); the cold first step is the one full solve, every
+/// warm step that solved was a prepared feedback of one iteration.
+#[test]
+fn real_time_iteration_in_two_phases_reaches_the_ball() {
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let settings = MpcSettings {
+        duration: 8.0,
+        stop_radius: Some(0.05),
+        transcription: Transcription::MultipleShooting,
+        budget_fraction: None,
+        iterations_per_step: Some(1),
+        prepared_feedback: true,
+        ..MpcSettings::default()
+    };
+    let calls = Arc::new(Mutex::new([0; 3]));
+    let solver = Counting {
+        inner: SqpSolver::default(),
+        calls: Arc::clone(&calls),
+    };
+    let mut mpc = Mpc::new(&ocp, Box::new(solver), settings).unwrap();
+    let x0 = [2.0, -1.0, PI];
+    // The calls when the cold first step (every manoeuvre tried) and the
+    // plant's move after it are done.
+    let after_cold = Arc::new(Mutex::new([0; 3]));
+    let (c, a) = (Arc::clone(&calls), Arc::clone(&after_cold));
+    let r = mpc
+        .run_observed(&x0, |s| {
+            if s.step == 0 {
+                *a.lock().unwrap() = *c.lock().unwrap();
+            }
+        })
+        .unwrap();
+    let t = r.time_to_ball(0.05);
+    println!(
+        "prepared RTI from {x0:?}: ball at {t:?}, fallbacks {}",
+        r.fallbacks()
+    );
+    assert!(t.is_some(), "final {:?}", r.final_state);
+    assert_eq!(r.fallbacks(), 0);
+    assert!(
+        r.steps[0].preparation_ms.is_none(),
+        "the cold step is not prepared"
+    );
+    let solved: Vec<_> = r.steps[1..].iter().filter(|s| s.status.is_some()).collect();
+    assert!(solved.len() >= 20, "{} warm steps solved", solved.len());
+    for s in &solved {
+        assert!(
+            s.preparation_ms.is_some(),
+            "step {} was not prepared",
+            s.step
+        );
+        assert_eq!(s.iterations, 1, "step {}", s.step);
+    }
+    let [solves, preparations, feedbacks] = *calls.lock().unwrap();
+    let [cold_solves, cold_preparations, cold_feedbacks] = *after_cold.lock().unwrap();
+    assert!(cold_solves >= 1);
+    // The first step ends by preparing the second.
+    assert_eq!((cold_preparations, cold_feedbacks), (1, 0));
+    assert_eq!(solves, cold_solves, "the warm steps do not solve");
+    assert_eq!(feedbacks, solved.len());
+    // The last step prepares a next one that does not come.
+    assert_eq!(preparations, feedbacks + 1);
 }

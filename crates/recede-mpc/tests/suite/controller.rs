@@ -353,3 +353,39 @@ fn a_backend_that_keeps_failing_still_ends_in_the_ball_and_stays() {
     assert!(run.steps[entered..].iter().all(|s| norm(&s.state) <= BALL));
     assert!(run.final_norm() <= BALL);
 }
+
+/// The two-phase real-time iteration needs one iteration per step; with a
+/// backend that does not split it the steps are the capped solves.
+#[test]
+fn prepared_feedback_needs_one_iteration_per_step_and_a_backend_that_splits() {
+    let ocp = paper::unicycle_quadratic(10).unwrap();
+    let settings = MpcSettings {
+        budget_fraction: None,
+        iterations_per_step: Some(2),
+        prepared_feedback: true,
+        ..MpcSettings::default()
+    };
+    let e = Controller::new(
+        &ocp,
+        Box::new(recede_clarabel::SqpSolver::default()),
+        settings.clone(),
+    );
+    assert!(matches!(
+        e,
+        Err(recede_mpc::MpcError::InvalidSetting {
+            name: "prepared_feedback",
+            ..
+        })
+    ));
+    let settings = MpcSettings {
+        iterations_per_step: Some(1),
+        duration: 0.3,
+        ..settings
+    };
+    let solver = recede_argmin::AugLagSolver::default();
+    assert!(!solver.splits_real_time_iteration());
+    let mut mpc = Mpc::new(&ocp, Box::new(solver), settings).unwrap();
+    let r = mpc.run(&[1.0, 1.0, 0.0]).unwrap();
+    assert_eq!(r.steps.len(), 3);
+    assert!(r.steps.iter().all(|s| s.preparation_ms.is_none()));
+}
