@@ -116,7 +116,7 @@ impl Filters {
                 || self
                     .solvers
                     .iter()
-                    .any(|s| s == job.solver || s == backend_of(job.solver).0))
+                    .any(|s| s == job.solver || s == backend_of(job.solver).name))
             && (self.transcriptions.is_empty() || self.transcriptions.contains(&job.transcription))
     }
 }
@@ -266,6 +266,22 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
         })
         .collect();
     jobs.extend(rti);
+    // Real-time iteration in two phases (one prepared QP per warm step) on
+    // the like-for-like rows: the quadratic unicycle by multiple shooting.
+    let prepared: Vec<Job> = jobs
+        .iter()
+        .filter(|j| {
+            j.kind == Kind::ClosedLoop
+                && j.solver == "sqp"
+                && j.model == Model::UnicycleQuadratic
+                && j.transcription == Transcription::MultipleShooting
+        })
+        .map(|j| Job {
+            solver: SQP_RTI_PREPARED,
+            ..j.clone()
+        })
+        .collect();
+    jobs.extend(prepared);
     // The Riccati QP solver needs stages: multiple shooting only.
     jobs.retain(|j| {
         filters.keep(j)
@@ -278,17 +294,49 @@ pub fn plan(quick: bool, solvers: &[&'static str], filters: &Filters) -> Vec<Job
 /// closed-loop-only pseudo-backend of the bench.
 pub const SQP_RTI: &str = "sqp-rti3";
 
+/// The SQP's real-time iteration in two phases (one QP per warm step, the
+/// Hessian prepared between steps), a closed-loop-only pseudo-backend.
+pub const SQP_RTI_PREPARED: &str = "sqp-rti1-prepared";
+
 /// The SQP solving the car's branches one after the other (the default
 /// solves them side by side), a closed-loop-only pseudo-backend.
 pub const SQP_SERIAL: &str = "sqp-serial";
 
-/// The backend behind a bench solver name, its iterations per warm step
-/// and whether it solves the branches side by side.
-fn backend_of(name: &str) -> (&str, Option<usize>, bool) {
+/// How a bench solver name runs: the backend, its iterations per warm
+/// step, whether it solves the branches side by side and whether its
+/// real-time iteration is prepared between steps.
+struct BenchBackend<'a> {
+    name: &'a str,
+    iterations_per_step: Option<usize>,
+    parallel_branches: bool,
+    prepared_feedback: bool,
+}
+
+fn backend_of(name: &str) -> BenchBackend<'_> {
+    let plain = BenchBackend {
+        name,
+        iterations_per_step: None,
+        parallel_branches: true,
+        prepared_feedback: false,
+    };
     match name {
-        SQP_RTI => ("sqp", Some(3), true),
-        SQP_SERIAL => ("sqp", None, false),
-        _ => (name, None, true),
+        SQP_RTI => BenchBackend {
+            name: "sqp",
+            iterations_per_step: Some(3),
+            ..plain
+        },
+        SQP_RTI_PREPARED => BenchBackend {
+            name: "sqp",
+            iterations_per_step: Some(1),
+            prepared_feedback: true,
+            ..plain
+        },
+        SQP_SERIAL => BenchBackend {
+            name: "sqp",
+            parallel_branches: false,
+            ..plain
+        },
+        _ => plain,
     }
 }
 
@@ -297,7 +345,7 @@ fn solver(
     settings: &BenchSettings,
     limit: Option<f64>,
 ) -> Result<Box<dyn Solver>, Error> {
-    let mut s = recede::solver(backend_of(name).0)?;
+    let mut s = recede::solver(backend_of(name).name)?;
     let common = s.settings_mut();
     common.tolerance = settings.tolerance;
     common.constraint_tolerance = settings.tolerance;
@@ -411,14 +459,17 @@ fn closed_loop<D: Design>(
         transcription: job.transcription,
         budget_fraction: Some(settings.budget_fraction),
         warm_up: car,
-        iterations_per_step: backend_of(job.solver).1,
-        parallel_branches: backend_of(job.solver).2,
+        iterations_per_step: backend_of(job.solver).iterations_per_step,
+        parallel_branches: backend_of(job.solver).parallel_branches,
+        prepared_feedback: backend_of(job.solver).prepared_feedback,
         ..MpcSettings::default()
     };
     let delta = mpc_settings.delta;
     let mut mpc = Mpc::new(ocp, solver(job.solver, settings, None)?, mpc_settings)?;
     let run = mpc.run(&job.x0)?;
     let mut times: Vec<f64> = run.steps.iter().map(|s| s.solve_ms).collect();
+    let mut preparations: Vec<f64> = run.steps.iter().filter_map(|s| s.preparation_ms).collect();
+    let preparation_ms_median = (!preparations.is_empty()).then(|| median_p95(&mut preparations).0);
     let max = times.iter().copied().fold(0.0, f64::max);
     let (median, p95) = median_p95(&mut times);
     // Whole steps (candidate, solves, decision) once in the ball.
@@ -460,6 +511,7 @@ fn closed_loop<D: Design>(
             delta_s: Some(delta),
             in_ball_step_ms_median,
             in_ball_fallbacks,
+            preparation_ms_median,
         }),
     }])
 }

@@ -180,14 +180,17 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
     writeln!(out, "## Closed loop\n")?;
     writeln!(
         out,
-        "δ = {} s for the unicycle, T/N for the car (each row's δ is in its own column), {} s simulated (the car 20 s, 25 s from its unseen states), solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`); step times are the wall time of a step's solves. `real-time factor` = step time / the row's δ. `in the ball` is the median wall time of a whole step (candidate, solves, decision) from the first step in the 0.05 ball on, and the fallbacks there. `sqp-serial` is `sqp` with the car's branches solved one after the other (the default solves them side by side, one backend each).\n",
+        "δ = {} s for the unicycle, T/N for the car (each row's δ is in its own column), {} s simulated (the car 20 s, 25 s from its unseen states), solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`); step times are the wall time of a step's solves. `real-time factor` = step time / the row's δ. `in the ball` is the median wall time of a whole step (candidate, solves, decision) from the first step in the 0.05 ball on, and the fallbacks there. `sqp-serial` is `sqp` with the car's branches solved one after the other (the default solves them side by side, one backend each). `sqp-rti3` caps each warm solve at three SQP iterations; `sqp-rti1-prepared` is real-time iteration in two phases: its step time is the feedback phase (first derivatives at the measured state and one QP), and `preparation` the median of the phase before the measurement (the Hessian at the shifted plan).\n",
         s.delta, s.duration_s, s.budget_fraction
     )?;
     writeln!(
         out,
-        "| model | start | transcription | solver | δ (s) | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | in the ball: step ms / fallbacks | total cost |"
+        "| model | start | transcription | solver | δ (s) | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | in the ball: step ms / fallbacks | total cost | preparation ms median |"
     )?;
-    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(
+        out,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    )?;
     for r in &results.records {
         let Some(c) = &r.closed_loop else { continue };
         // Files from before delta_s was kept: the settings' δ (wrong for
@@ -198,7 +201,7 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
         };
         writeln!(
             out,
-            "| {}/{} | {} | {} | {} | {:.3}{mark} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {} | {:.4} |",
+            "| {}/{} | {} | {} | {} | {:.3}{mark} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {} | {:.4} | {} |",
             r.model,
             r.variant,
             x0(r),
@@ -221,6 +224,7 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
                 _ => "–".to_string(),
             },
             c.total_cost,
+            c.preparation_ms_median.map_or("–".to_string(), ms),
         )?;
     }
     writeln!(out)

@@ -134,6 +134,10 @@ pub struct ClosedLoopRecord {
     /// Fallback steps from the first step in the ball on.
     #[serde(default)]
     pub in_ball_fallbacks: Option<usize>,
+    /// Median wall time of the preparations of the steps whose solve was a
+    /// prepared feedback (ms), before their measurement; `None` without.
+    #[serde(default)]
+    pub preparation_ms_median: Option<f64>,
 }
 
 /// Median and nearest-rank 95th percentile of `v` (sorted in place).

@@ -99,6 +99,32 @@ def test_the_controller_drives_a_python_plant_into_the_ball():
     assert again["record"]["step"] == 0
 
 
+def test_a_two_phase_real_time_iteration_drives_a_python_plant_into_the_ball():
+    """`prepare()` while the plant moves, then each step is one QP from the
+    measured state (the plant's RK4, not the controller's prediction)."""
+    ocp = recede.Ocp("unicycle", design="quadratic", intervals=20)
+    ctrl = recede.Controller(
+        ocp, solver="sqp", budget=0.0, iterations_per_step=1, prepared_feedback=True
+    )
+    x, t = np.array([2.0, -1.0, np.pi]), 0.0
+    records = []
+    while t < 8.0 and distance(x) > 0.05:
+        step = ctrl.step(t, x)
+        records.append(step["record"])
+        for duration, u in step["segments"]:
+            for _ in range(4):
+                x = rk4(x, u, duration / 4)
+        prepared = ctrl.prepare()
+        assert prepared is None or prepared > 0.0
+        t += ctrl.delta
+    assert distance(x) <= 0.05, f"at t = {t}: {x}"
+    assert records[0]["preparation_ms"] is None
+    warm = [r for r in records[1:] if r["status"] is not None]
+    assert len(warm) >= 20
+    assert all(r["preparation_ms"] is not None and r["iterations"] == 1 for r in warm)
+    assert not any(r["source"].startswith("fallback") for r in records)
+
+
 def test_the_checker_says_what_the_paper_report_says():
     paper = recede.check(recede.Ocp("unicycle", design="paper"))
     verdicts = {c["condition"]: c["holds"] for c in paper["conditions"]}

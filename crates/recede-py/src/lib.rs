@@ -267,6 +267,7 @@ fn loop_scenario(
     rest_radius: Option<f64>,
     warm_up: Option<bool>,
     iterations_per_step: Option<usize>,
+    prepared_feedback: Option<bool>,
 ) -> PyResult<Scenario> {
     Ok(Scenario {
         solver: solver
@@ -280,6 +281,7 @@ fn loop_scenario(
         rest_radius,
         warm_up,
         iterations_per_step,
+        prepared_feedback,
         ..Scenario::default()
     })
 }
@@ -324,6 +326,13 @@ impl AnyController {
             AnyController::Car(c) => c.with_dependent_mut(|_, c| c.reset()),
         }
     }
+
+    fn prepare(&mut self) -> Option<f64> {
+        match self {
+            AnyController::Unicycle(c) => c.with_dependent_mut(|_, c| c.prepare()),
+            AnyController::Car(c) => c.with_dependent_mut(|_, c| c.prepare()),
+        }
+    }
 }
 
 /// The MPC controller for a plant of the caller's: call `step(t, x)` at
@@ -351,9 +360,11 @@ impl PyController {
     /// sampling interval (default 0.1 for the unicycle, the grid step for
     /// the car); `budget`: time per step as a fraction of δ, 0 for none
     /// (default 0.5); `warm_up`: solve the first step without the budget;
-    /// `iterations_per_step`: real-time iteration.
+    /// `iterations_per_step`: real-time iteration; `prepared_feedback`:
+    /// with one iteration per step, in two phases (`prepare()` between
+    /// steps).
     #[new]
-    #[pyo3(signature = (ocp, *, solver = None, transcription = None, delta = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None))]
+    #[pyo3(signature = (ocp, *, solver = None, transcription = None, delta = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None, prepared_feedback = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         ocp: &PyOcp,
@@ -364,6 +375,7 @@ impl PyController {
         rest_radius: Option<f64>,
         warm_up: Option<bool>,
         iterations_per_step: Option<usize>,
+        prepared_feedback: Option<bool>,
     ) -> PyResult<Self> {
         let resolved = ocp.with(loop_scenario(
             solver,
@@ -375,6 +387,7 @@ impl PyController {
             rest_radius,
             warm_up,
             iterations_per_step,
+            prepared_feedback,
         )?)?;
         let backend = recede::solver(&resolved.solver).map_err(value_error)?;
         let settings = resolved.settings.clone();
@@ -443,6 +456,15 @@ impl PyController {
         Ok(out)
     }
 
+    /// The next step's preparation (with `prepared_feedback`), to call
+    /// after applying a step's control while the plant moves: its time in
+    /// milliseconds, or None when there was nothing to prepare.
+    fn prepare(&self, py: Python<'_>) -> PyResult<Option<f64>> {
+        let mut guard = self.lock()?;
+        let controller: &mut AnyController = &mut guard;
+        Ok(py.detach(|| controller.prepare()))
+    }
+
     /// Forgets the previous plan: the next step starts cold.
     fn reset(&self) -> PyResult<()> {
         let mut guard = self.lock()?;
@@ -460,11 +482,12 @@ fn record<'py>(py: Python<'py>, r: &StepRecord) -> PyResult<Bound<'py, PyAny>> {
 /// The closed loop from `x0` with the plant simulated by the adaptive
 /// Dormand–Prince integrator: a dict of arrays (`t`, `states`, `controls`,
 /// `values` with NaN where a step has none, `step_ms`, `solve_ms`,
-/// `iterations`), `sources`, `fallbacks`, `final_time`, `final_state`,
+/// `preparation_ms` (NaN where a step was not prepared), `iterations`),
+/// `sources`, `fallbacks`, `final_time`, `final_state`,
 /// `time_to_ball` (at `stop_radius`, else 0.05; None if never) and `json`,
 /// the text `recede run` writes as `run.json`.
 #[pyfunction]
-#[pyo3(signature = (ocp, x0, *, solver = None, transcription = None, delta = None, duration = None, stop_radius = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None))]
+#[pyo3(signature = (ocp, x0, *, solver = None, transcription = None, delta = None, duration = None, stop_radius = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None, prepared_feedback = None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -479,6 +502,7 @@ fn simulate<'py>(
     rest_radius: Option<f64>,
     warm_up: Option<bool>,
     iterations_per_step: Option<usize>,
+    prepared_feedback: Option<bool>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut over = loop_scenario(
         solver,
@@ -490,6 +514,7 @@ fn simulate<'py>(
         rest_radius,
         warm_up,
         iterations_per_step,
+        prepared_feedback,
     )?;
     over.x0 = Some(x0);
     let given = ocp.given(over);
@@ -525,6 +550,10 @@ fn simulate<'py>(
     )?;
     out.set_item("step_ms", PyArray1::from_vec(py, column(&|s| s.step_ms)))?;
     out.set_item("solve_ms", PyArray1::from_vec(py, column(&|s| s.solve_ms)))?;
+    out.set_item(
+        "preparation_ms",
+        PyArray1::from_vec(py, column(&|s| s.preparation_ms.unwrap_or(f64::NAN))),
+    )?;
     out.set_item(
         "iterations",
         PyArray1::from_vec(py, column(&|s| s.iterations as f64)),

@@ -163,6 +163,12 @@ pub struct Scenario {
     /// iterations (3 with `--solver sqp`: three QPs per step).
     #[arg(long, allow_hyphen_values = true)]
     pub iterations_per_step: Option<usize>,
+    /// Real-time iteration in two phases (with `iterations_per_step` 1 and
+    /// a backend that splits it, the SQP): the Hessian prepared between
+    /// steps at the shifted plan, each warm step one QP from the measured
+    /// state.
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub prepared_feedback: Option<bool>,
 }
 
 /// A scenario that cannot be read or does not make sense.
@@ -305,6 +311,7 @@ impl Scenario {
             warm_up: over.warm_up.or(self.warm_up),
             warm_up_limit: over.warm_up_limit.or(self.warm_up_limit),
             iterations_per_step: over.iterations_per_step.or(self.iterations_per_step),
+            prepared_feedback: over.prepared_feedback.or(self.prepared_feedback),
             solver: over.solver.or(self.solver),
             intervals: over.intervals.or(self.intervals),
             delta: over.delta.or(self.delta),
@@ -423,6 +430,7 @@ impl Scenario {
             warm_up: self.warm_up.unwrap_or(false),
             warm_up_limit: self.warm_up_limit,
             iterations_per_step: self.iterations_per_step,
+            prepared_feedback: self.prepared_feedback.unwrap_or(false),
             rest_radius: match self.rest_radius {
                 Some(0.0) => None,
                 Some(r) => Some(r),

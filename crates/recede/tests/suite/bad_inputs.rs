@@ -612,6 +612,17 @@ fn the_closed_loop_rejects_bad_settings_and_states_by_name() {
     );
     c.reject(
         "mpc",
+        "prepared_feedback without one iteration per step",
+        &["prepared_feedback", "iterations_per_step = 1"],
+        || {
+            mpc(MpcSettings {
+                prepared_feedback: true,
+                ..base()
+            })
+        },
+    );
+    c.reject(
+        "mpc",
         "feasibility_tolerance = -1e-6",
         &["feasibility_tolerance", "-0.000001"],
         || {
@@ -697,6 +708,10 @@ fn scenarios_reject_bad_fields_by_name() {
         ("stop_radius = -1.0\n", &["stop_radius", "-1"]),
         ("iterations_per_step = 0\n", &["iterations_per_step", "0"]),
         (
+            "prepared_feedback = true\niterations_per_step = 3\n",
+            &["prepared_feedback", "iterations_per_step = 1"],
+        ),
+        (
             "warm_up = true\nwarm_up_limit = -2.0\n",
             &["warm_up_limit", "-2"],
         ),
@@ -776,6 +791,10 @@ fn the_program_rejects_bad_flags_files_and_paths_in_one_line() {
         (
             run(&["--iterations-per-step", "0"]),
             vec!["iterations_per_step", "0"],
+        ),
+        (
+            run(&["--prepared-feedback"]),
+            vec!["prepared_feedback", "iterations_per_step = 1"],
         ),
         (run(&["--stop-radius", "nan"]), vec!["stop_radius", "NaN"]),
         (run(&["--warm-up", "maybe"]), vec!["warm-up", "maybe"]),

@@ -262,7 +262,7 @@ fn csv(run: &MpcRun, nx: usize, nu: usize) -> String {
     let mut out = String::from("t");
     (0..nx).for_each(|i| out.push_str(&format!(",x{i}")));
     (0..nu).for_each(|j| out.push_str(&format!(",u{j}")));
-    out.push_str(",source,branch,status,iterations,solve_ms,value,running_cost,lyapunov_margin\n");
+    out.push_str(",source,branch,status,iterations,solve_ms,value,running_cost,lyapunov_margin,preparation_ms\n");
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:e}"));
     for s in &run.steps {
         out.push_str(&format!("{}", s.t));
@@ -273,7 +273,7 @@ fn csv(run: &MpcRun, nx: usize, nu: usize) -> String {
             .iter()
             .for_each(|v| out.push_str(&format!(",{v:e}")));
         out.push_str(&format!(
-            ",{:?},{},{},{},{:.3},{},{:e},{}\n",
+            ",{:?},{},{},{},{:.3},{},{:e},{},{}\n",
             s.source,
             s.branch.map_or(String::new(), |b| b.to_string()),
             match (&s.status, &s.solver_error) {
@@ -285,7 +285,9 @@ fn csv(run: &MpcRun, nx: usize, nu: usize) -> String {
             s.solve_ms,
             opt(s.value),
             s.running_cost,
-            opt(s.lyapunov_margin)
+            opt(s.lyapunov_margin),
+            s.preparation_ms
+                .map_or(String::new(), |v| format!("{v:.3}"))
         ));
     }
     out
