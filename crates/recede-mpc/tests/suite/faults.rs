@@ -368,3 +368,59 @@ fn a_failing_plant_stops_the_loop_and_keeps_the_records() {
         );
     }
 }
+
+/// The two-phase real-time iteration under faults: a feedback that errs
+/// (steps 3–5) or returns a corrupt plan (step 8) falls back on the shifted
+/// plan and is recorded; every later step is prepared again, from the plan
+/// the fallback kept. One iteration a step gets back into the 1e-2 slack
+/// only slowly after them (measured: 17 more fallbacks), yet the quadratic
+/// unicycle from (2, −1, π) reaches the 0.05 ball (at 3.8 s; no budget).
+#[test]
+fn faults_in_the_prepared_feedback_fall_back_and_the_next_steps_are_prepared_again() {
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let settings = MpcSettings {
+        duration: 8.0,
+        stop_radius: Some(0.05),
+        budget_fraction: None,
+        iterations_per_step: Some(1),
+        prepared_feedback: true,
+        ..MpcSettings::default()
+    };
+    let faults = {
+        let mut errors = at_steps(3..6, Fault::Error);
+        let mut corrupt = at_steps(8..9, Fault::Corrupt);
+        Box::new(move |step, branch| errors(step, branch).or_else(|| corrupt(step, branch)))
+    };
+    let mut mpc = Mpc::new(&ocp, Box::new(SqpSolver::default()), settings)
+        .unwrap()
+        .with_fault_injector(faults);
+    let run = mpc.run(&[2.0, -1.0, std::f64::consts::PI]).unwrap();
+    let steps = run.steps.len();
+    check_complete(&run, steps);
+    assert!(
+        run.time_to_ball(0.05).is_some(),
+        "final {:?}",
+        run.final_state
+    );
+    for s in &run.steps[1..] {
+        let hit = (3..6).contains(&s.step) || s.step == 8;
+        assert_eq!(s.injected_faults, usize::from(hit), "step {}", s.step);
+        assert!(
+            s.preparation_ms.is_some(),
+            "step {} was not prepared",
+            s.step
+        );
+        if hit {
+            assert_eq!(s.source, PlanSource::FallbackShifted, "step {}", s.step);
+        }
+    }
+    for k in 3..6 {
+        let e = run.steps[k].solver_error.as_deref();
+        assert!(e.is_some_and(|e| e.contains("injected")), "step {k}: {e:?}");
+    }
+    assert!(
+        run.steps[9..]
+            .iter()
+            .any(|s| s.source == PlanSource::Solved)
+    );
+}
