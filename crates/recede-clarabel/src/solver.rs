@@ -360,6 +360,42 @@ enum Search {
     Failed,
 }
 
+/// How far one run goes.
+struct RunLimits {
+    deadline: Option<Instant>,
+    max_iterations: usize,
+    full_step: bool,
+}
+
+impl<'a> Run<'a> {
+    fn new(
+        s: &'a SqpSettings,
+        data: &'a NlpProblemData,
+        w: &'a mut Workspace,
+        nlp: &'a mut dyn Nlp,
+        history: &'a mut Vec<IterationStats>,
+        observer: Option<&'a mut Box<dyn SqpObserver>>,
+        limits: RunLimits,
+    ) -> Self {
+        Self {
+            s,
+            data,
+            w,
+            nlp: Guarded::new(nlp),
+            history,
+            observer,
+            deadline: limits.deadline,
+            max_iterations: limits.max_iterations,
+            full_step: limits.full_step,
+            objective: f64::NAN,
+            iterations: 0,
+            penalty: 0.0,
+            elastic_penalty: 0.0,
+            filter: Filter::default(),
+        }
+    }
+}
+
 impl Run<'_> {
     fn record(&mut self, stats: IterationStats) {
         self.history.push(stats);
@@ -1138,22 +1174,21 @@ impl Solver for SqpSolver {
             warm_start,
         )?;
         self.history.clear();
-        let mut run = Run {
-            s: &self.settings,
-            data,
-            w: work,
-            nlp: Guarded::new(nlp),
-            history: &mut self.history,
-            observer: self.observer.as_mut(),
+        let limits = RunLimits {
             deadline: limits.deadline(&self.settings.common, start),
             max_iterations: limits.max_iterations(&self.settings.common),
             full_step: false,
-            objective: f64::NAN,
-            iterations: 0,
-            penalty: 0.0,
-            elastic_penalty: 0.0,
-            filter: Filter::default(),
         };
+        let observer = self.observer.as_mut();
+        let mut run = Run::new(
+            &self.settings,
+            data,
+            work,
+            nlp,
+            &mut self.history,
+            observer,
+            limits,
+        );
         let outcome = run.iterate(warm_start);
         let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
         let status = self.status_of(outcome)?;
@@ -1177,22 +1212,21 @@ impl Solver for SqpSolver {
             Some(warm_start),
         )?;
         self.history.clear();
-        let mut run = Run {
-            s: &self.settings,
-            data,
-            w: work,
-            nlp: Guarded::new(nlp),
-            history: &mut self.history,
-            observer: self.observer.as_mut(),
+        let limits = RunLimits {
             deadline: None,
             max_iterations: 1,
             full_step: true,
-            objective: f64::NAN,
-            iterations: 0,
-            penalty: 0.0,
-            elastic_penalty: 0.0,
-            filter: Filter::default(),
         };
+        let observer = self.observer.as_mut();
+        let mut run = Run::new(
+            &self.settings,
+            data,
+            work,
+            nlp,
+            &mut self.history,
+            observer,
+            limits,
+        );
         let outcome = run.start(Some(warm_start));
         let objective = run.objective;
         self.prepared = Some(
@@ -1229,22 +1263,22 @@ impl Solver for SqpSolver {
             }
         };
         self.history.clear();
-        let mut run = Run {
-            s: &self.settings,
-            data,
-            w: work,
-            nlp: Guarded::new(nlp),
-            history: &mut self.history,
-            observer: self.observer.as_mut(),
+        let limits = RunLimits {
             deadline: None,
             max_iterations: 1,
             full_step: true,
-            objective,
-            iterations: 0,
-            penalty: 0.0,
-            elastic_penalty: 0.0,
-            filter: Filter::default(),
         };
+        let observer = self.observer.as_mut();
+        let mut run = Run::new(
+            &self.settings,
+            data,
+            work,
+            nlp,
+            &mut self.history,
+            observer,
+            limits,
+        );
+        run.objective = objective;
         let outcome = run.feedback_step();
         let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
         let status = self.status_of(outcome)?;
