@@ -367,6 +367,15 @@ struct RunLimits {
     full_step: bool,
 }
 
+impl RunLimits {
+    /// A phase of a prepared real-time iteration: one full step, no deadline.
+    const REAL_TIME_PHASE: Self = Self {
+        deadline: None,
+        max_iterations: 1,
+        full_step: true,
+    };
+}
+
 impl<'a> Run<'a> {
     fn new(
         s: &'a SqpSettings,
@@ -1212,11 +1221,7 @@ impl Solver for SqpSolver {
             Some(warm_start),
         )?;
         self.history.clear();
-        let limits = RunLimits {
-            deadline: None,
-            max_iterations: 1,
-            full_step: true,
-        };
+        let limits = RunLimits::REAL_TIME_PHASE;
         let observer = self.observer.as_mut();
         let mut run = Run::new(
             &self.settings,
@@ -1263,11 +1268,7 @@ impl Solver for SqpSolver {
             }
         };
         self.history.clear();
-        let limits = RunLimits {
-            deadline: None,
-            max_iterations: 1,
-            full_step: true,
-        };
+        let limits = RunLimits::REAL_TIME_PHASE;
         let observer = self.observer.as_mut();
         let mut run = Run::new(
             &self.settings,
