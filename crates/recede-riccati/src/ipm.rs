@@ -37,23 +37,22 @@ use crate::dense::{Dynamic, gemv_t_acc, solve_lower, solve_lower_transposed};
 use crate::dims::OcpQpDims;
 use crate::error::QpError;
 use crate::qp::OcpQp;
-use crate::settings::RiccatiSettings;
+use crate::settings::{RiccatiSettings, WarmStartSettings};
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
     StageWork, factor, residuals as stage_residuals, rollout, sweep_backward, sweep_forward,
 };
 
-/// Slacks and multipliers of a warm start are lifted to at least this.
-const WARM_FLOOR: f64 = 1e-2;
 /// Smallest step length before the iteration is declared stuck.
 const MIN_STEP: f64 = 1e-14;
 
 /// Which point the iteration starts from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Start {
     Cold,
-    Warm,
+    /// From the last solution, slacks and multipliers lifted to `floor`.
+    Warm { floor: f64 },
 }
 
 /// An interior-point solver for one size of OCP-structured QP, its memory
@@ -192,15 +191,49 @@ impl RiccatiSolver {
     }
 
     /// Solves `qp` from the last solution (primal, dynamics multipliers),
-    /// slacks and multipliers lifted off the boundary; a cold start when
-    /// there is no previous solution.
+    /// slacks and multipliers lifted off the boundary to the default
+    /// [`WarmStartSettings`]' floor; a cold start when there is no previous
+    /// solution.
     pub fn solve_warm(&mut self, qp: &OcpQp) -> Result<QpStatus, QpError> {
-        let start = if self.has_solution {
-            Start::Warm
-        } else {
-            Start::Cold
-        };
-        self.run(qp, start)
+        self.solve_warm_with(qp, &WarmStartSettings::default())
+    }
+
+    /// [`RiccatiSolver::solve_warm`] with the floor and iteration limit of
+    /// `warm`: a QP that differs little from the last one (the same
+    /// linearisation at a slightly different initial state) converges in a
+    /// few iterations from a floor far below the default, where a changed
+    /// active set would take many; the limit bounds what such a start may
+    /// cost before a caller starts again cold.
+    ///
+    /// ```
+    /// use recede_riccati::{OcpQp, OcpQpDims, QpStatus, RiccatiSettings, RiccatiSolver, WarmStartSettings};
+    /// // N = 1, min ½u² + ½x₁² with x₁ = u + 1 and u ≥ −0.2: u = −0.2.
+    /// let dims = OcpQpDims::new(vec![0, 1], vec![1, 0], vec![0, 0]).unwrap();
+    /// let mut qp = OcpQp::new(dims.clone());
+    /// qp.stage_mut(0).h[0] = 1.0;
+    /// qp.stage_mut(0).b[0] = 1.0;
+    /// qp.stage_mut(0).c[0] = 1.0;
+    /// qp.stage_mut(0).lb[0] = -0.2;
+    /// qp.stage_mut(1).h[0] = 1.0;
+    /// let mut solver = RiccatiSolver::new(&dims, RiccatiSettings::default()).unwrap();
+    /// assert_eq!(solver.solve(&qp).unwrap(), QpStatus::Solved);
+    /// qp.stage_mut(0).c[0] = 1.01;
+    /// let warm = WarmStartSettings::default().floor(1e-6).max_iterations(10);
+    /// assert_eq!(solver.solve_warm_with(&qp, &warm).unwrap(), QpStatus::Solved);
+    /// assert!((solver.solution(0).v[0] + 0.2).abs() < 1e-9);
+    /// assert!(solver.info().iterations <= 10);
+    /// ```
+    pub fn solve_warm_with(
+        &mut self,
+        qp: &OcpQp,
+        warm: &WarmStartSettings,
+    ) -> Result<QpStatus, QpError> {
+        warm.validate()?;
+        if !self.has_solution {
+            return self.run(qp, Start::Cold);
+        }
+        let limit = warm.max_iterations.unwrap_or(self.settings.max_iterations);
+        self.run_limited(qp, Start::Warm { floor: warm.floor }, limit)
     }
 
     /// The smallest shift `δ ≥ 0` in Ipopt's inertia-correction sequence
@@ -262,6 +295,16 @@ impl RiccatiSolver {
     }
 
     fn run(&mut self, qp: &OcpQp, start: Start) -> Result<QpStatus, QpError> {
+        self.run_limited(qp, start, self.settings.max_iterations)
+    }
+
+    /// The interior point from `start`, at most `max_iterations` iterations.
+    fn run_limited(
+        &mut self,
+        qp: &OcpQp,
+        start: Start,
+        max_iterations: usize,
+    ) -> Result<QpStatus, QpError> {
         self.check(qp)?;
         let scales = self.initialise(qp, start);
         self.info = QpInfo::default();
@@ -296,7 +339,7 @@ impl RiccatiSolver {
                 status = QpStatus::Infeasible;
                 break;
             }
-            if iterations >= s.max_iterations {
+            if iterations >= max_iterations {
                 if self.converged(&norms, &scales, s.acceptable_tolerance) {
                     status = QpStatus::AlmostSolved;
                 }
@@ -405,7 +448,7 @@ impl RiccatiSolver {
             let ni = w.rows.ni;
             scales.bounds = scales.bounds.max(inf_norm(&w.rows.bound[..ni]));
             scales.rows += ni + w.rows.soft;
-            if start == Start::Warm {
+            if matches!(start, Start::Warm { .. }) {
                 w.v.copy_from_slice(&self.solution[k].v);
                 if k > 0 {
                     w.pi.copy_from_slice(&self.solution[k].pi);
@@ -452,17 +495,17 @@ impl RiccatiSolver {
                         w.lam[r] = 1.0;
                         w.mu[r] = 1.0;
                     }
-                    (Start::Warm, false) => {
-                        w.t[r] = c.max(WARM_FLOOR);
-                        w.lam[r] = previous_multiplier(&self.solution[k], w, r).max(WARM_FLOOR);
+                    (Start::Warm { floor }, false) => {
+                        w.t[r] = c.max(floor);
+                        w.lam[r] = previous_multiplier(&self.solution[k], w, r).max(floor);
                     }
-                    (Start::Warm, true) => {
+                    (Start::Warm { floor }, true) => {
                         let rho = w.rows.rho[r];
                         let lam = previous_multiplier(&self.solution[k], w, r);
-                        w.s[r] = previous_slack(&self.solution[k], w, r).max(WARM_FLOOR);
-                        w.t[r] = (c + w.s[r]).max(WARM_FLOOR);
-                        w.lam[r] = lam.clamp(WARM_FLOOR, (rho - WARM_FLOOR).max(WARM_FLOOR));
-                        w.mu[r] = (rho - w.lam[r]).max(WARM_FLOOR);
+                        w.s[r] = previous_slack(&self.solution[k], w, r).max(floor);
+                        w.t[r] = (c + w.s[r]).max(floor);
+                        w.lam[r] = lam.clamp(floor, (rho - floor).max(floor));
+                        w.mu[r] = (rho - w.lam[r]).max(floor);
                     }
                 }
             }

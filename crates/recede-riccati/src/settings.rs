@@ -129,3 +129,63 @@ impl RiccatiSettings {
         Ok(())
     }
 }
+
+/// How [`crate::RiccatiSolver::solve_warm_with`] starts from the last
+/// solution: slacks and inequality multipliers lifted to at least `floor`
+/// (default 1e-2: enough room for a different active set), at most
+/// `max_iterations` iterations (default: the solver's own limit).
+///
+/// ```
+/// use recede_riccati::WarmStartSettings;
+/// let w = WarmStartSettings::default().floor(1e-6).max_iterations(8);
+/// assert!(w.validate().is_ok());
+/// assert!(WarmStartSettings::default().floor(0.0).validate().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct WarmStartSettings {
+    /// Least slack and multiplier of the starting point.
+    pub floor: f64,
+    /// Iteration limit of the warm solve (`None`: the solver's).
+    pub max_iterations: Option<usize>,
+}
+
+impl Default for WarmStartSettings {
+    fn default() -> Self {
+        Self {
+            floor: 1e-2,
+            max_iterations: None,
+        }
+    }
+}
+
+impl WarmStartSettings {
+    /// Sets the floor.
+    pub fn floor(mut self, v: f64) -> Self {
+        self.floor = v;
+        self
+    }
+    /// Sets the iteration limit.
+    pub fn max_iterations(mut self, n: usize) -> Self {
+        self.max_iterations = Some(n);
+        self
+    }
+
+    /// Checks every value, naming the first bad one.
+    pub fn validate(&self) -> Result<(), QpError> {
+        if !(self.floor.is_finite() && self.floor > 0.0) {
+            return Err(QpError::InvalidSetting {
+                name: "floor",
+                value: self.floor,
+                reason: "must be finite and > 0",
+            });
+        }
+        if self.max_iterations == Some(0) {
+            return Err(QpError::InvalidSetting {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
+        }
+        Ok(())
+    }
+}

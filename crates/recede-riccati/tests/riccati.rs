@@ -6,7 +6,9 @@
 
 mod support;
 
-use recede_riccati::{OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver};
+use recede_riccati::{
+    OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver, WarmStartSettings,
+};
 use support::{
     clarabel_reference, equality_qp_solution, objective, offsets, positive_definite, random_qp,
     reduced_hessian,
@@ -425,6 +427,65 @@ fn a_warm_start_from_the_solution_converges_to_it() {
         "warm {} > cold {cold}",
         s.info().iterations
     );
+}
+
+/// The feedback of a real-time iteration: the QP again with its first
+/// stage's constant moved (a measured initial state off the predicted one),
+/// from the last solution with a low floor and few iterations.
+#[test]
+fn a_low_floor_warm_start_solves_a_nearby_qp_in_few_iterations() {
+    let warm = WarmStartSettings::default().floor(1e-6).max_iterations(6);
+    let (mut converged, mut warm_total, mut cold_total, mut default_total) = (0, 0, 0, 0);
+    for seed in 0..20u64 {
+        let mut qp = random_qp(seed, 20, 3, 2, 1);
+        let (status, mut s) = solve(&qp);
+        assert_eq!(status, QpStatus::Solved, "seed {seed}");
+        let mut default_floor = solve(&qp).1;
+        for c in qp.stage_mut(0).c.iter_mut() {
+            *c += 1e-3;
+        }
+        let (cold_status, cold) = solve(&qp);
+        assert_eq!(cold_status, QpStatus::Solved, "seed {seed}");
+        let status = s.solve_warm_with(&qp, &warm).expect("valid");
+        let iterations = s.info().iterations;
+        assert!(iterations <= 6, "seed {seed}: {iterations} iterations");
+        if status == QpStatus::Solved {
+            converged += 1;
+            warm_total += iterations;
+            cold_total += cold.info().iterations;
+            assert_eq!(default_floor.solve_warm(&qp).expect("valid"), QpStatus::Solved);
+            default_total += default_floor.info().iterations;
+            let gap = max_gap(&stacked(&s), &stacked(&cold));
+            assert!(gap < 1e-8, "seed {seed}: {gap:e} from the cold solution");
+        } else {
+            assert_ne!(status, QpStatus::Infeasible, "seed {seed}");
+        }
+    }
+    assert!(converged >= 15, "{converged} of 20 within 6 iterations");
+    assert!(
+        2 * warm_total <= cold_total && warm_total < default_total,
+        "warm {warm_total} against cold {cold_total} and {default_total} from the default floor"
+    );
+}
+
+#[test]
+fn a_warm_start_needs_a_positive_floor_and_a_positive_limit() {
+    let qp = random_qp(1, 5, 2, 1, 0);
+    let mut s = RiccatiSolver::new(qp.dims(), RiccatiSettings::default()).expect("solver");
+    for bad in [
+        WarmStartSettings::default().floor(0.0),
+        WarmStartSettings::default().floor(f64::NAN),
+        WarmStartSettings::default().max_iterations(0),
+    ] {
+        let e = s.solve_warm_with(&qp, &bad).expect_err("bad warm start");
+        assert!(matches!(e, QpError::InvalidSetting { .. }), "{e}");
+    }
+    // Without a previous solution the start is cold, limit or not.
+    let warm = WarmStartSettings::default().floor(1e-6).max_iterations(3);
+    let status = s.solve_warm_with(&qp, &warm).expect("valid");
+    let (cold_status, cold) = solve(&qp);
+    assert_eq!(status, cold_status);
+    assert_eq!(s.info().iterations, cold.info().iterations);
 }
 
 #[test]
