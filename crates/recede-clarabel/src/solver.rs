@@ -67,8 +67,10 @@ pub struct SqpSolver {
 /// The outcome of a preparation.
 #[derive(Debug, Clone, Copy)]
 enum Preparation {
-    /// Derivatives evaluated at the point, whose objective this is.
-    Ready { objective: f64 },
+    /// Derivatives evaluated at the point, whose objective this is;
+    /// `qp_solved`: the staged QP there solved, and the feedback's starts
+    /// from its solution.
+    Ready { objective: f64, qp_solved: bool },
     /// A callback refused at the point: the feedback reports this status.
     Failed(Status),
 }
@@ -329,6 +331,8 @@ struct Run<'a> {
     /// Take the QP's full step, whatever the globalisation (a prepared
     /// real-time iteration's feedback).
     full_step: bool,
+    /// The next staged QP starts from the last one's solution.
+    warm_qp: bool,
     objective: f64,
     iterations: usize,
     /// The l1 merit's penalty `ν`.
@@ -396,6 +400,7 @@ impl<'a> Run<'a> {
             deadline: limits.deadline,
             max_iterations: limits.max_iterations,
             full_step: limits.full_step,
+            warm_qp: false,
             objective: f64::NAN,
             iterations: 0,
             penalty: 0.0,
@@ -462,13 +467,15 @@ impl Run<'_> {
         for (j, z) in v.z.iter_mut().enumerate() {
             *z = z.clamp(data.zl[j], data.zu[j]);
         }
+        // First derivatives first: an NLP that caches its point (ours do)
+        // then has the values from the same evaluation.
+        required(self.nlp.gradient(&v.z, &mut v.grad))?;
+        required(self.nlp.jacobian(&v.z, &mut v.jac))?;
         self.objective = match self.nlp.objective(&v.z)? {
             Ok(f) => f,
             Err(_) => return Err(Stop::Eval),
         };
         required(self.nlp.constraints(&v.z, &mut v.g))?;
-        required(self.nlp.gradient(&v.z, &mut v.grad))?;
-        required(self.nlp.jacobian(&v.z, &mut v.jac))?;
         let model = self.s.hessian;
         match model {
             HessianModel::Exact | HessianModel::GaussNewton => {
@@ -750,6 +757,7 @@ impl Run<'_> {
     /// convex on the dynamics' null space); `None` when there is no staged
     /// QP or it did not solve this one (Clarabel takes it then).
     fn staged_subproblem(&mut self, stats: &mut IterationStats, shifted: bool) -> Option<Step> {
+        let mut warm = std::mem::take(&mut self.warm_qp);
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
         w.last_staged = false;
@@ -769,7 +777,7 @@ impl Run<'_> {
                 shift = qp.convexify()?;
                 stats.hessian_shift = shift;
             }
-            let status = qp.solve().ok();
+            let status = qp.solve(std::mem::take(&mut warm)).ok();
             stats.qp_iterations += qp.iterations;
             status.map(|st| (st, qp.regularisation()))
         };
@@ -996,6 +1004,20 @@ impl Run<'_> {
         v.upper.copy_from_slice(&v.upper_qp);
     }
 
+    /// Solves the staged QP at the prepared point, whose solution the
+    /// feedback's QP starts from: the two differ by the measured initial
+    /// state alone, so the feedback's interior point converges in two or
+    /// three iterations instead of a cold start's dozen (measured on the
+    /// quadratic unicycle, N = 20). Nothing to do without a staged QP or
+    /// when this one does not solve (`false`): the feedback then starts
+    /// cold.
+    fn solve_prediction_qp(&mut self) -> bool {
+        self.w.staged.is_some()
+            && self
+                .staged_subproblem(&mut IterationStats::default(), false)
+                .is_some()
+    }
+
     /// The feedback phase of a prepared real-time iteration: the
     /// constraints, their Jacobian and the gradient at the prepared point
     /// with the NLP as it is now, one QP with the prepared Hessian, its
@@ -1003,9 +1025,9 @@ impl Run<'_> {
     fn feedback_step(&mut self) -> Result<Status, Stop> {
         {
             let v = &mut self.w.v;
-            required(self.nlp.constraints(&v.z, &mut v.g))?;
             required(self.nlp.gradient(&v.z, &mut v.grad))?;
             required(self.nlp.jacobian(&v.z, &mut v.jac))?;
+            required(self.nlp.constraints(&v.z, &mut v.g))?;
         }
         self.filter.reset(l1_violation(self.data, &self.w.v.g));
         self.filter.start_iteration();
@@ -1050,7 +1072,7 @@ impl Run<'_> {
                 return Ok(None);
             };
             qp.set_rhs(data, &v.z, &v.g_soc);
-            return Ok(match qp.solve() {
+            return Ok(match qp.solve(false) {
                 Ok(st) if st.is_success() => {
                     qp.read_step(&mut v.s);
                     Some(qp.iterations)
@@ -1233,11 +1255,15 @@ impl Solver for SqpSolver {
             limits,
         );
         let outcome = run.start(Some(warm_start));
+        let qp_solved = outcome.is_ok() && run.solve_prediction_qp();
         let objective = run.objective;
         self.prepared = Some(
             match self.status_of(outcome.map(|()| Status::MaxIterations))? {
                 Status::EvaluationError => Preparation::Failed(Status::EvaluationError),
-                _ => Preparation::Ready { objective },
+                _ => Preparation::Ready {
+                    objective,
+                    qp_solved,
+                },
             },
         );
         Ok(())
@@ -1260,8 +1286,11 @@ impl Solver for SqpSolver {
         let Some(work) = self.work.as_mut().filter(|w| w.key.matches(data)) else {
             return Err(not_prepared);
         };
-        let objective = match preparation {
-            Preparation::Ready { objective } => objective,
+        let (objective, qp_solved) = match preparation {
+            Preparation::Ready {
+                objective,
+                qp_solved,
+            } => (objective, qp_solved),
             Preparation::Failed(status) => {
                 let counts = Default::default();
                 return self.solution(status, f64::NAN, 0, counts, start);
@@ -1280,6 +1309,7 @@ impl Solver for SqpSolver {
             limits,
         );
         run.objective = objective;
+        run.warm_qp = qp_solved;
         let outcome = run.feedback_step();
         let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
         let status = self.status_of(outcome)?;

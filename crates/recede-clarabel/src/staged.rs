@@ -11,9 +11,23 @@
 //! reduced Hessian positive definite.
 
 use recede_nlp::{NlpProblemData, StageStructure};
-use recede_riccati::{OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver};
+use recede_riccati::{
+    OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver, WarmStartSettings,
+};
 
 use crate::blocks::BlockHessian;
+
+/// The warm start of a feedback's QP from its prediction's solution:
+/// slacks and multipliers lifted to 1e-6 only (the active set rarely
+/// changes with the initial state), at most 6 iterations before a cold
+/// start. Measured on the quadratic unicycle (N = 20, δ = 0.1, from
+/// (1, 1, 0) and (2, −1, π)): floor 1e-2 takes 4–6 iterations, 1e-4 three,
+/// 1e-6 two, 1e-8 one or two with more failed warm starts; a warm start
+/// that fails within 6 does not within 12 either.
+const FEEDBACK_WARM_START: WarmStartSettings = WarmStartSettings {
+    floor: 1e-6,
+    max_iterations: Some(6),
+};
 
 /// Where a Jacobian entry goes.
 #[derive(Debug, Clone, Copy)]
@@ -245,13 +259,26 @@ impl StagedQp {
         Some(delta)
     }
 
-    /// Solves the QP with the data set.
-    pub fn solve(&mut self) -> Result<QpStatus, QpError> {
-        // Cold: warm starts from the previous QP's solution were measured
-        // worse in the closed loop (median step 7–10 ms against 1.5 ms,
-        // quadratic unicycle from (2, −1, π) without budget).
+    /// Solves the QP with the data set: cold, or with `warm` from the last
+    /// solve's solution when this QP differs from that one by little (a
+    /// prepared real-time iteration's feedback against its prediction),
+    /// and cold again should the warm start not solve it in
+    /// [`FEEDBACK_WARM_START`]'s iterations. Between SQP iterations the
+    /// QPs differ by more: warm starts from the previous iteration's QP
+    /// were measured worse there (median step 7–10 ms against 1.5 ms,
+    /// quadratic unicycle from (2, −1, π) without budget).
+    pub fn solve(&mut self, warm: bool) -> Result<QpStatus, QpError> {
+        let mut iterations = 0;
+        if warm {
+            let status = self.solver.solve_warm_with(&self.qp, &FEEDBACK_WARM_START)?;
+            iterations = self.solver.info().iterations as u32;
+            if status == QpStatus::Solved {
+                self.iterations = iterations;
+                return Ok(status);
+            }
+        }
         let status = self.solver.solve(&self.qp)?;
-        self.iterations = self.solver.info().iterations as u32;
+        self.iterations = iterations + self.solver.info().iterations as u32;
         Ok(status)
     }
 

@@ -106,6 +106,13 @@ fn at_the_predicted_state_the_feedback_is_the_one_iteration_solve() {
         // Only first derivatives are evaluated in the feedback.
         assert_eq!(sol.stats.evaluations.hessian, 0);
         assert_eq!(sol.stats.evaluations.jacobian, 1);
+        // The staged QP was solved in the preparation, and the feedback's
+        // (the same QP here) starts from its solution.
+        if choice == QpSolverChoice::Riccati {
+            let qp_iterations = |s: &SqpSolver| -> u32 { s.history().iter().map(|h| h.qp_iterations).sum() };
+            let (fed, cold) = (qp_iterations(&split), qp_iterations(&one));
+            assert!(fed <= 3 && 3 * fed <= cold, "{fed} QP iterations, cold {cold}");
+        }
     }
 }
 
@@ -157,7 +164,10 @@ fn a_feedback_without_its_preparation_is_an_error() {
 /// state (damped BFGS starts from the identity), the feedback is the
 /// one-iteration solve from the measured state: the constraints, their
 /// Jacobian (the unicycle's dynamics are nonlinear in the state) and the
-/// gradient are those at the measurement.
+/// gradient are those at the measurement. (The measurement is far from the
+/// prediction here: the QP's warm start from the prediction's does not
+/// converge in its few iterations, and the cold start after it gives the
+/// step.)
 #[test]
 fn off_the_prediction_the_feedback_linearises_at_the_measured_state() {
     use recede_clarabel::HessianModel;
