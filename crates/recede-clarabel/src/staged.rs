@@ -270,7 +270,9 @@ impl StagedQp {
     pub fn solve(&mut self, warm: bool) -> Result<QpStatus, QpError> {
         let mut iterations = 0;
         if warm {
-            let status = self.solver.solve_warm_with(&self.qp, &FEEDBACK_WARM_START)?;
+            let status = self
+                .solver
+                .solve_warm_with(&self.qp, &FEEDBACK_WARM_START)?;
             iterations = self.solver.info().iterations as u32;
             if status == QpStatus::Solved {
                 self.iterations = iterations;

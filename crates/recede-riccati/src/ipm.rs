@@ -52,7 +52,9 @@ const MIN_STEP: f64 = 1e-14;
 enum Start {
     Cold,
     /// From the last solution, slacks and multipliers lifted to `floor`.
-    Warm { floor: f64 },
+    Warm {
+        floor: f64,
+    },
 }
 
 /// An interior-point solver for one size of OCP-structured QP, its memory

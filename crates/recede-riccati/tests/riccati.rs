@@ -453,7 +453,10 @@ fn a_low_floor_warm_start_solves_a_nearby_qp_in_few_iterations() {
             converged += 1;
             warm_total += iterations;
             cold_total += cold.info().iterations;
-            assert_eq!(default_floor.solve_warm(&qp).expect("valid"), QpStatus::Solved);
+            assert_eq!(
+                default_floor.solve_warm(&qp).expect("valid"),
+                QpStatus::Solved
+            );
             default_total += default_floor.info().iterations;
             let gap = max_gap(&stacked(&s), &stacked(&cold));
             assert!(gap < 1e-8, "seed {seed}: {gap:e} from the cold solution");

@@ -109,9 +109,13 @@ fn at_the_predicted_state_the_feedback_is_the_one_iteration_solve() {
         // The staged QP was solved in the preparation, and the feedback's
         // (the same QP here) starts from its solution.
         if choice == QpSolverChoice::Riccati {
-            let qp_iterations = |s: &SqpSolver| -> u32 { s.history().iter().map(|h| h.qp_iterations).sum() };
+            let qp_iterations =
+                |s: &SqpSolver| -> u32 { s.history().iter().map(|h| h.qp_iterations).sum() };
             let (fed, cold) = (qp_iterations(&split), qp_iterations(&one));
-            assert!(fed <= 3 && 3 * fed <= cold, "{fed} QP iterations, cold {cold}");
+            assert!(
+                fed <= 3 && 3 * fed <= cold,
+                "{fed} QP iterations, cold {cold}"
+            );
         }
     }
 }
