@@ -68,9 +68,32 @@ struct Candidate {
     feasible: bool,
     /// Its constraint violation (NaN until the step has measured it).
     violation: f64,
+    /// Where its branch's real-time iteration starts instead of at the
+    /// candidate: the iterate the last step refused, shifted like it.
+    restart: Option<Restart>,
+}
+
+/// A start point and its multipliers.
+#[derive(Debug, Clone)]
+struct Restart {
+    z: Vec<f64>,
+    duals: Option<Duals>,
 }
 
 impl Candidate {
+    /// The warm start of its own branch's solve.
+    fn warm_start(&self) -> WarmStart {
+        let (z, duals) = match &self.restart {
+            Some(r) => (&r.z, r.duals.as_ref()),
+            None => (&self.z, self.duals.as_ref()),
+        };
+        WarmStart {
+            z: z.clone(),
+            lambda: duals.map(|d| d.lambda.clone()),
+            bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
+        }
+    }
+
     /// Feasible and of value ~0: optimal, since `V >= 0`.
     fn at_rest(&self, value_tolerance: f64) -> bool {
         self.feasible && self.value <= value_tolerance
@@ -92,6 +115,17 @@ struct Solved {
     duals: Duals,
 }
 
+impl Solved {
+    /// A solve's start from this plan and its multipliers.
+    fn warm_start(&self) -> WarmStart {
+        WarmStart {
+            z: self.z.clone(),
+            lambda: Some(self.duals.lambda.clone()),
+            bound_multipliers: Some((self.duals.lower.clone(), self.duals.upper.clone())),
+        }
+    }
+}
+
 /// What the solves of a step gave.
 #[derive(Debug, Default)]
 struct Attempts {
@@ -106,6 +140,8 @@ struct Attempts {
     solve_ms: f64,
     /// A solve was the feedback phase of a preparation.
     fed_back: bool,
+    /// The candidate branch's real-time iterate, usable or not.
+    iterate: Option<Solved>,
 }
 
 /// The plan a step applies.
@@ -238,6 +274,8 @@ pub struct Controller<'a, D: Design> {
     prediction: Option<(f64, Vec<f64>)>,
     /// The backend's preparation of the next step ([`Controller::prepare`]).
     prepared: Option<Prepared>,
+    /// The last step's real-time iterate when the step fell back.
+    refused: Option<Plan>,
 }
 
 /// A backend's preparation of a step's solve.
@@ -292,6 +330,7 @@ impl<'a, D: Design> Controller<'a, D> {
             steps: 0,
             prediction: None,
             prepared: None,
+            refused: None,
         })
     }
 
@@ -325,6 +364,7 @@ impl<'a, D: Design> Controller<'a, D> {
         self.steps = 0;
         self.prediction = None;
         self.prepared = None;
+        self.refused = None;
     }
 
     /// The preparation phase of the next step's real-time iteration (with
@@ -372,13 +412,9 @@ impl<'a, D: Design> Controller<'a, D> {
         let candidate = self.prepared_candidate(&previous, t, &x);
         self.previous = Some(previous);
         let c = candidate?;
-        let duals = c.duals.as_ref();
-        let warm = WarmStart {
-            z: c.z,
-            lambda: duals.map(|d| d.lambda.clone()),
-            bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
-        };
-        self.solver.prepare(&mut self.nlps[c.branch], &warm).ok()?;
+        self.solver
+            .prepare(&mut self.nlps[c.branch], &c.warm_start())
+            .ok()?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
         self.prepared = Some(Prepared {
             t,
@@ -393,8 +429,35 @@ impl<'a, D: Design> Controller<'a, D> {
         for nlp in &mut self.nlps {
             nlp.set_initial_state(t, x).ok()?;
         }
-        let c = self.shifted_candidate(previous, t)?;
+        let mut c = self.shifted_candidate(previous, t)?;
+        self.restart_from_refused(&mut c, t);
         (!c.at_rest(self.settings.value_tolerance)).then_some(c)
+    }
+
+    /// Real-time iteration: when the last step refused its iterate (too
+    /// far from feasible after its few iterations: the acceptance rule fell
+    /// back to the shifted plan), this step's iteration continues from that
+    /// iterate, shifted like the candidate, instead of linearising again
+    /// at the candidate the iterate has already left. (From the candidate,
+    /// each step proposes the same refused step again: measured on the
+    /// quadratic unicycle from (1, 1, 0), one prepared iteration per step,
+    /// 16 steps falling back; continuing, 6.) The candidate itself still
+    /// bounds what is accepted and is still the fallback.
+    fn restart_from_refused(&mut self, c: &mut Candidate, t: f64) {
+        if self.settings.iterations_per_step.is_none() {
+            return;
+        }
+        let Some(refused) = self.refused.take() else {
+            return;
+        };
+        if let Some(r) = self.shifted_candidate(&refused, t)
+            && r.branch == c.branch
+        {
+            c.restart = Some(Restart {
+                z: r.z,
+                duals: r.duals,
+            });
+        }
     }
 
     /// One sampling step from the measured state `x` at time `t`: the
@@ -431,6 +494,11 @@ impl<'a, D: Design> Controller<'a, D> {
             .as_ref()
             .and_then(|prev| self.shifted_candidate(prev, t));
         let cold = shifted.is_none();
+        let shifted = shifted.map(|mut c| {
+            self.restart_from_refused(&mut c, t);
+            c
+        });
+        self.refused = None;
         let mut candidate = match shifted {
             Some(c) => Some(c),
             None => self.feasible_default_guess(t),
@@ -477,6 +545,16 @@ impl<'a, D: Design> Controller<'a, D> {
             .filter(|_| !source.is_fallback() && running_cost.is_finite())
             .map(|v| (v, running_cost));
         let branch = plan.as_ref().map(|p| p.branch);
+        self.refused = attempts
+            .iterate
+            .filter(|_| source.is_fallback())
+            .map(|s| Plan {
+                branch: s.branch,
+                z: s.z,
+                t,
+                solved_until: t + self.ocp.horizon(),
+                duals: Some(s.duals),
+            });
         self.previous = plan;
         self.prediction = predicted_state
             .clone()
@@ -594,6 +672,7 @@ impl<'a, D: Design> Controller<'a, D> {
             solved_until: prev.solved_until,
             feasible: false,
             violation: f64::NAN,
+            restart: None,
         })
     }
 
@@ -623,6 +702,7 @@ impl<'a, D: Design> Controller<'a, D> {
                         solved_until: t,
                         feasible: false,
                         violation,
+                        restart: None,
                     });
                 }
             }
@@ -702,13 +782,28 @@ impl<'a, D: Design> Controller<'a, D> {
                 && sol.z.iter().all(|v| v.is_finite())
         };
         for pass in 0..=self.manoeuvres.len() {
-            if (out.best.is_some() || (rti && pass > 0)) && !cold {
+            // A refused real-time iterate gets one more capped solve from
+            // itself (`retry_refused_iterate`) before the step falls back.
+            let correction = rti
+                && pass == 1
+                && self.settings.retry_refused_iterate
+                && out.best.is_none()
+                && out.iterate.is_some();
+            if (out.best.is_some() || (rti && pass > 0 && !correction)) && !cold {
                 break;
             }
             if deadline.is_some_and(|d| Instant::now() >= d) {
                 break;
             }
-            let mut jobs = self.pass_jobs(i, pass, &order, candidate, cold, &out);
+            let mut jobs = match out.iterate.as_ref().filter(|_| correction) {
+                Some(it) => vec![Job {
+                    branch: it.branch,
+                    feedback: false,
+                    fault: None,
+                    warm: it.warm_start(),
+                }],
+                None => self.pass_jobs(i, pass, &order, candidate, cold, &out),
+            };
             // The prepared branch's own solve is the preparation's feedback.
             if let (0, Some(p), true) = (pass, prepared, rti) {
                 for job in jobs.iter_mut().filter(|j| j.branch == p.branch) {
@@ -740,6 +835,23 @@ impl<'a, D: Design> Controller<'a, D> {
                 match result {
                     Ok(sol) => {
                         out.iterations += sol.stats.iterations;
+                        if rti
+                            && pass <= 1
+                            && candidate.is_some_and(|c| c.branch == job.branch)
+                            && sol.z.iter().all(|v| v.is_finite())
+                        {
+                            out.iterate = Some(Solved {
+                                branch: job.branch,
+                                z: sol.z.clone(),
+                                value: sol.objective,
+                                status: sol.status,
+                                duals: Duals {
+                                    lambda: sol.lambda.clone(),
+                                    lower: sol.z_lower_multipliers.clone(),
+                                    upper: sol.z_upper_multipliers.clone(),
+                                },
+                            });
+                        }
                         out.first_status.get_or_insert(sol.status);
                         if solved_branch(&sol)
                             && out.best.as_ref().is_none_or(|b| sol.objective < b.value)
@@ -785,26 +897,27 @@ impl<'a, D: Design> Controller<'a, D> {
                 break;
             }
             let fault = self.fault.as_mut().and_then(|f| f(i, b));
-            let own = pass == 0 && candidate.is_some_and(|c| c.branch == b);
-            let z = match (pass, candidate) {
-                (0, Some(c)) if c.branch == b => Ok(c.z.clone()),
-                (0, _) => self.nlps[b].default_guess(),
-                (p, _) => self.nlps[b].guess_from_plan(&self.manoeuvres[p - 1]),
+            let own = candidate.filter(|c| pass == 0 && c.branch == b);
+            let warm = match own {
+                Some(c) => Ok(c.warm_start()),
+                None => match pass {
+                    0 => self.nlps[b].default_guess(),
+                    p => self.nlps[b].guess_from_plan(&self.manoeuvres[p - 1]),
+                }
+                .map(|z| WarmStart {
+                    z,
+                    ..WarmStart::default()
+                }),
             };
             // A guess built through a model that returned NaN is no start.
-            let Some(z) = z.ok().filter(|z| z.iter().all(|v| v.is_finite())) else {
+            let Some(warm) = warm.ok().filter(|w| w.z.iter().all(|v| v.is_finite())) else {
                 continue;
             };
-            let duals = candidate.and_then(|c| c.duals.as_ref()).filter(|_| own);
             jobs.push(Job {
                 branch: b,
                 feedback: false,
                 fault,
-                warm: WarmStart {
-                    z,
-                    lambda: duals.map(|d| d.lambda.clone()),
-                    bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
-                },
+                warm,
             });
         }
         jobs

@@ -27,7 +27,10 @@ pub struct MpcSettings {
     /// Real-time iteration: on a step with a candidate, cap each solve at
     /// this many iterations (1 = one QP per step for the SQP), the plan
     /// usable if feasible and no worse than the candidate; cold steps solve
-    /// to convergence. `None` (default) for full solves.
+    /// to convergence. `None` (default) for full solves. An iterate the
+    /// acceptance rule refuses is where the next step's iteration starts
+    /// (and, with [`MpcSettings::retry_refused_iterate`], this step's
+    /// second solve).
     pub iterations_per_step: Option<usize>,
     /// Real-time iteration in two phases, with `iterations_per_step =
     /// Some(1)` and a backend that splits it
@@ -38,6 +41,12 @@ pub struct MpcSettings {
     /// derivatives at the measured state and one QP. [`crate::Mpc`]
     /// prepares between its steps; a plant loop calls `prepare` itself.
     pub prepared_feedback: bool,
+    /// Real-time iteration: when the acceptance rule refuses a step's
+    /// capped iterate (its violation above the candidate's slack), solve
+    /// once more from that iterate, capped alike, within the step's budget,
+    /// before falling back (default on). The next step's iteration starts
+    /// from the refused iterate either way.
+    pub retry_refused_iterate: bool,
     /// Plant integrator tolerances.
     pub plant: DormandPrinceSettings,
     /// Slack of the acceptance rule and of the Lyapunov-decrease check,
@@ -83,6 +92,7 @@ impl Default for MpcSettings {
             warm_up_limit: None,
             iterations_per_step: None,
             prepared_feedback: false,
+            retry_refused_iterate: true,
             plant: DormandPrinceSettings::default(),
             value_tolerance: 1e-6,
             feasibility_tolerance: 1e-6,

@@ -262,3 +262,67 @@ fn real_time_iteration_in_two_phases_reaches_the_ball() {
     // The last step prepares a next one that does not come.
     assert_eq!(preparations, feedbacks + 1);
 }
+
+/// From (1, 1, 0) the one-iteration feedback's full step often lands
+/// farther from feasible than the acceptance rule allows (the plan turns
+/// the other way along the horizon). Two remedies: the next step's
+/// iteration continues from the refused iterate rather than linearising
+/// again at the shifted plan it has left (measured: 16 steps falling back
+/// without it, 6 with it), and a refused iterate is solved once more from
+/// itself within the step (then 1). Without a budget: the counts do not
+/// depend on the machine.
+#[test]
+fn a_refused_real_time_iterate_is_retried_and_the_next_step_continues_from_it() {
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let x0 = [1.0, 1.0, 0.0];
+    let run = |retry: bool| {
+        let settings = MpcSettings {
+            duration: 8.0,
+            stop_radius: Some(0.05),
+            transcription: Transcription::MultipleShooting,
+            budget_fraction: None,
+            iterations_per_step: Some(1),
+            prepared_feedback: true,
+            retry_refused_iterate: retry,
+            ..MpcSettings::default()
+        };
+        let calls = Arc::new(Mutex::new([0; 3]));
+        let solver = Counting {
+            inner: SqpSolver::default(),
+            calls: Arc::clone(&calls),
+        };
+        let mut mpc = Mpc::new(&ocp, Box::new(solver), settings).unwrap();
+        // The solves of the cold first step (every manoeuvre tried).
+        let cold_solves = Arc::new(Mutex::new(0));
+        let (c, a) = (Arc::clone(&calls), Arc::clone(&cold_solves));
+        let r = mpc
+            .run_observed(&x0, |s| {
+                if s.step == 0 {
+                    *a.lock().unwrap() = c.lock().unwrap()[0];
+                }
+            })
+            .unwrap();
+        let warm_solves = calls.lock().unwrap()[0] - *cold_solves.lock().unwrap();
+        (r, warm_solves)
+    };
+    let (continued, none) = run(false);
+    let (retried, retries) = run(true);
+    assert_eq!(none, 0, "without retries the warm steps do not solve");
+    println!(
+        "prepared RTI from {x0:?}: fallbacks {} continuing, {} retrying",
+        continued.fallbacks(),
+        retried.fallbacks()
+    );
+    assert!(continued.time_to_ball(0.05).is_some());
+    assert!(retried.time_to_ball(0.05).is_some());
+    assert!(continued.fallbacks() <= 8, "{}", continued.fallbacks());
+    assert!(retried.fallbacks() <= 1, "{}", retried.fallbacks());
+    // The retries are the warm steps' solves: one per step of two
+    // iterations (its feedback and the retry).
+    let twice = retried.steps[1..]
+        .iter()
+        .filter(|s| s.iterations == 2)
+        .count();
+    assert!(twice >= 3, "{twice} retried steps");
+    assert_eq!(retries, twice);
+}
