@@ -782,8 +782,8 @@ impl<'a, D: Design> Controller<'a, D> {
                 && sol.z.iter().all(|v| v.is_finite())
         };
         for pass in 0..=self.manoeuvres.len() {
-            // A refused real-time iterate gets one more capped solve from
-            // itself (`retry_refused_iterate`) before the step falls back.
+            // A refused real-time iterate gets a solve from itself
+            // (`retry_refused_iterate`) before the step falls back.
             let correction = rti
                 && pass == 1
                 && self.settings.retry_refused_iterate
@@ -815,7 +815,17 @@ impl<'a, D: Design> Controller<'a, D> {
             // In a fallback pass of a warm step the first usable plan ends
             // the search.
             let first_usable = pass > 0 && !cold;
-            let results = self.run_jobs(&jobs, limits, first_usable.then_some(&solved_branch));
+            // The retry is a solve to convergence within what is left of
+            // the budget: a plan it gives is no capped iterate.
+            let pass_limits = if correction {
+                SolveLimits {
+                    max_iterations: None,
+                    deadline,
+                }
+            } else {
+                limits
+            };
+            let results = self.run_jobs(&jobs, pass_limits, first_usable.then_some(&solved_branch));
             for (job, result) in jobs.iter().zip(results) {
                 out.fed_back |= job.feedback;
                 let result = match (result, job.fault) {

@@ -29,8 +29,8 @@ pub struct MpcSettings {
     /// usable if feasible and no worse than the candidate; cold steps solve
     /// to convergence. `None` (default) for full solves. An iterate the
     /// acceptance rule refuses is where the next step's iteration starts
-    /// (and, with [`MpcSettings::retry_refused_iterate`], this step's
-    /// second solve).
+    /// (and, with [`MpcSettings::retry_refused_iterate`], where this step
+    /// solves again).
     pub iterations_per_step: Option<usize>,
     /// Real-time iteration in two phases, with `iterations_per_step =
     /// Some(1)` and a backend that splits it
@@ -43,9 +43,10 @@ pub struct MpcSettings {
     pub prepared_feedback: bool,
     /// Real-time iteration: when the acceptance rule refuses a step's
     /// capped iterate (its violation above the candidate's slack), solve
-    /// once more from that iterate, capped alike, within the step's budget,
-    /// before falling back (default on). The next step's iteration starts
-    /// from the refused iterate either way.
+    /// from that iterate to convergence within what is left of the step's
+    /// budget before falling back (default on): the rare step that needs
+    /// it costs a full solve, the others stay one capped iteration. The
+    /// next step's iteration starts from the refused iterate either way.
     pub retry_refused_iterate: bool,
     /// Plant integrator tolerances.
     pub plant: DormandPrinceSettings,

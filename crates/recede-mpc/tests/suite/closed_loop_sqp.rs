@@ -268,9 +268,9 @@ fn real_time_iteration_in_two_phases_reaches_the_ball() {
 /// the other way along the horizon). Two remedies: the next step's
 /// iteration continues from the refused iterate rather than linearising
 /// again at the shifted plan it has left (measured: 16 steps falling back
-/// without it, 6 with it), and a refused iterate is solved once more from
-/// itself within the step (then 1). Without a budget: the counts do not
-/// depend on the machine.
+/// without it, 6 with it), and a refused iterate is solved from, to
+/// convergence, within the step (then none). Without a budget: the counts
+/// do not depend on the machine.
 #[test]
 fn a_refused_real_time_iterate_is_retried_and_the_next_step_continues_from_it() {
     let ocp = paper::unicycle_quadratic(20).unwrap();
@@ -316,13 +316,13 @@ fn a_refused_real_time_iterate_is_retried_and_the_next_step_continues_from_it() 
     assert!(continued.time_to_ball(0.05).is_some());
     assert!(retried.time_to_ball(0.05).is_some());
     assert!(continued.fallbacks() <= 8, "{}", continued.fallbacks());
-    assert!(retried.fallbacks() <= 1, "{}", retried.fallbacks());
-    // The retries are the warm steps' solves: one per step of two
-    // iterations (its feedback and the retry).
-    let twice = retried.steps[1..]
+    assert_eq!(retried.fallbacks(), 0);
+    // The retries are the warm steps' solves: one per step of more than
+    // one iteration (its feedback, then the retry's).
+    let more = retried.steps[1..]
         .iter()
-        .filter(|s| s.iterations == 2)
+        .filter(|s| s.iterations > 1)
         .count();
-    assert!(twice >= 3, "{twice} retried steps");
-    assert_eq!(retries, twice);
+    assert!(more >= 1, "{more} retried steps");
+    assert_eq!(retries, more);
 }
