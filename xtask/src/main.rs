@@ -60,7 +60,9 @@ fn print_help() {
          --full: also the exhaustive open-loop sweep (every transcription and backend, ~10 min)\n  \
          bench   the bench matrix (models x transcriptions x backends x N x starts, open and\n          \
          closed loop) into docs/src/results: results.json, results.md, SVG plots; then OpEn\n          \
-         (PANOC + ALM) on the like-for-like closed loop into open-comparison.md\n          \
+         (PANOC + ALM) on the like-for-like closed loop into open-comparison.md, and CasADi + Ipopt\n          \
+         (pip-installed into target/casadi-venv; skipped with a note without it) into\n          \
+         casadi-comparison.md\n          \
          --quick: the representative subset (well under a minute)\n          \
          --models, --solvers, --transcriptions: comma-separated filters; --out DIR; --repeat K\n  \
          python-bench  the Python binding from a release build: the per-step overhead of Controller.step\n          \
@@ -281,7 +283,70 @@ fn bench(args: &[String]) -> Result<()> {
     ]);
     bench.args(args);
     run("bench", bench)?;
-    open_comparison(args.iter().any(|a| a == "--quick"))
+    let quick = args.iter().any(|a| a == "--quick");
+    open_comparison(quick)?;
+    casadi_comparison(quick)
+}
+
+/// The short commit of the checkout, for the comparison pages.
+fn short_commit() -> String {
+    Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default()
+}
+
+/// CasADi + Ipopt in the closed loop of the like-for-like rows, the same
+/// OCP written again in CasADi (`benches/casadi/closed_loop.py`), in a
+/// virtual environment under `target/` with `casadi` from PyPI: its table
+/// goes to `docs/src/results/casadi-comparison.md`. Without Python's
+/// `venv` or PyPI it is skipped with a note.
+fn casadi_comparison(quick: bool) -> Result<()> {
+    let venv = std::path::Path::new("target/casadi-venv");
+    let python = venv.join("bin/python");
+    let skip = |why: String| {
+        eprintln!("xtask: CasADi comparison skipped: {why}");
+        Ok(())
+    };
+    if !python.exists() {
+        let made = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(venv)
+            .status();
+        if !made.is_ok_and(|s| s.success()) {
+            return skip("python3 -m venv failed (apt-get install python3-venv)".into());
+        }
+    }
+    let installed = Command::new(&python)
+        .args(["-m", "pip", "install", "--quiet", "casadi"])
+        .status();
+    if !installed.is_ok_and(|s| s.success()) {
+        return skip("pip could not install casadi".into());
+    }
+    eprintln!("xtask: CasADi comparison: {python:?} benches/casadi/closed_loop.py");
+    let output = Command::new(&python)
+        .arg("benches/casadi/closed_loop.py")
+        .output()
+        .context("could not start the CasADi comparison")?;
+    if !output.status.success() {
+        return skip(format!(
+            "{}: {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr).trim()
+        ));
+    }
+    let table = String::from_utf8_lossy(&output.stdout);
+    let page = format!(
+        "CasADi measured by `cargo xtask bench{}` right after the rows above, at commit `{}`:\n\n{table}",
+        if quick { " --quick" } else { "" },
+        short_commit()
+    );
+    std::fs::write("docs/src/results/casadi-comparison.md", &page)
+        .context("could not write docs/src/results/casadi-comparison.md")?;
+    print!("{table}");
+    Ok(())
 }
 
 /// OpEn (PANOC + ALM) in the closed loop of the like-for-like rows, on our
@@ -313,16 +378,11 @@ fn open_comparison(quick: bool) -> Result<()> {
         );
         return Ok(());
     }
-    let commit = Command::new("git")
-        .args(["rev-parse", "--short", "HEAD"])
-        .output()
-        .ok()
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        .unwrap_or_default();
     let table = String::from_utf8_lossy(&output.stdout);
     let page = format!(
-        "OpEn measured by `cargo xtask bench{}` right after the rows above, at commit `{commit}`:\n\n{table}",
-        if quick { " --quick" } else { "" }
+        "OpEn measured by `cargo xtask bench{}` right after the rows above, at commit `{}`:\n\n{table}",
+        if quick { " --quick" } else { "" },
+        short_commit()
     );
     std::fs::write("docs/src/results/open-comparison.md", &page)
         .context("could not write docs/src/results/open-comparison.md")?;
