@@ -169,6 +169,11 @@ pub struct Scenario {
     /// state.
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub prepared_feedback: Option<bool>,
+    /// Real-time iteration: solve from an iterate the acceptance rule
+    /// refuses, within the step's budget, before falling back (default
+    /// true; `--retry-refused-iterate false` falls back at once).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub retry_refused_iterate: Option<bool>,
 }
 
 /// A scenario that cannot be read or does not make sense.
@@ -312,6 +317,7 @@ impl Scenario {
             warm_up_limit: over.warm_up_limit.or(self.warm_up_limit),
             iterations_per_step: over.iterations_per_step.or(self.iterations_per_step),
             prepared_feedback: over.prepared_feedback.or(self.prepared_feedback),
+            retry_refused_iterate: over.retry_refused_iterate.or(self.retry_refused_iterate),
             solver: over.solver.or(self.solver),
             intervals: over.intervals.or(self.intervals),
             delta: over.delta.or(self.delta),
@@ -431,6 +437,9 @@ impl Scenario {
             warm_up_limit: self.warm_up_limit,
             iterations_per_step: self.iterations_per_step,
             prepared_feedback: self.prepared_feedback.unwrap_or(false),
+            retry_refused_iterate: self
+                .retry_refused_iterate
+                .unwrap_or(MpcSettings::default().retry_refused_iterate),
             rest_radius: match self.rest_radius {
                 Some(0.0) => None,
                 Some(r) => Some(r),
@@ -522,5 +531,19 @@ mod tests {
         assert_eq!(r.x0, vec![1.0, 1.0, 0.0]);
         assert_eq!(r.settings.delta, 0.1);
         assert_eq!(r.settings.budget_fraction, Some(0.5));
+        assert!(r.settings.retry_refused_iterate);
+    }
+
+    #[test]
+    fn a_file_can_turn_the_retry_of_refused_iterates_off() {
+        let file = Scenario::from_toml(
+            "iterations_per_step = 1
+retry_refused_iterate = false
+",
+        )
+        .unwrap();
+        let r = file.resolve().unwrap();
+        assert_eq!(r.settings.iterations_per_step, Some(1));
+        assert!(!r.settings.retry_refused_iterate);
     }
 }
