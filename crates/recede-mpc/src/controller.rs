@@ -140,7 +140,7 @@ struct Attempts {
     solve_ms: f64,
     /// A solve was the feedback phase of a preparation.
     fed_back: bool,
-    /// The candidate branch's real-time iterate, usable or not.
+    /// The candidate branch's real-time iterate when it was not usable.
     iterate: Option<Solved>,
 }
 
@@ -845,28 +845,19 @@ impl<'a, D: Design> Controller<'a, D> {
                 match result {
                     Ok(sol) => {
                         out.iterations += sol.stats.iterations;
-                        if rti
+                        out.first_status.get_or_insert(sol.status);
+                        let usable = solved_branch(&sol);
+                        // A real-time iterate of the candidate's branch
+                        // that is not usable is kept: the next step (or
+                        // this step's retry) starts from it.
+                        let refused_iterate = !usable
+                            && rti
                             && pass <= 1
                             && candidate.is_some_and(|c| c.branch == job.branch)
-                            && sol.z.iter().all(|v| v.is_finite())
-                        {
-                            out.iterate = Some(Solved {
-                                branch: job.branch,
-                                z: sol.z.clone(),
-                                value: sol.objective,
-                                status: sol.status,
-                                duals: Duals {
-                                    lambda: sol.lambda.clone(),
-                                    lower: sol.z_lower_multipliers.clone(),
-                                    upper: sol.z_upper_multipliers.clone(),
-                                },
-                            });
-                        }
-                        out.first_status.get_or_insert(sol.status);
-                        if solved_branch(&sol)
-                            && out.best.as_ref().is_none_or(|b| sol.objective < b.value)
-                        {
-                            out.best = Some(Solved {
+                            && sol.z.iter().all(|v| v.is_finite());
+                        let better = out.best.as_ref().is_none_or(|b| sol.objective < b.value);
+                        if (usable && better) || refused_iterate {
+                            let solved = Solved {
                                 branch: job.branch,
                                 value: sol.objective,
                                 status: sol.status,
@@ -876,7 +867,12 @@ impl<'a, D: Design> Controller<'a, D> {
                                     upper: sol.z_upper_multipliers,
                                 },
                                 z: sol.z,
-                            });
+                            };
+                            if usable {
+                                out.best = Some(solved);
+                            } else {
+                                out.iterate = Some(solved);
+                            }
                         }
                     }
                     Err(SolveError::InvalidProblem(p)) => return Err(MpcError::Nlp(p)),

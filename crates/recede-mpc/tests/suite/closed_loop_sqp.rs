@@ -155,6 +155,33 @@ struct Counting {
     calls: Arc<Mutex<[usize; 3]>>,
 }
 
+impl Counting {
+    /// The default SQP, and its counts of solves, preparations and
+    /// feedbacks.
+    fn new() -> (Self, Arc<Mutex<[usize; 3]>>) {
+        let calls = Arc::new(Mutex::new([0; 3]));
+        let solver = Self {
+            inner: SqpSolver::default(),
+            calls: Arc::clone(&calls),
+        };
+        (solver, calls)
+    }
+}
+
+/// One prepared iteration per step through multiple shooting, 8 s to the
+/// 0.05 ball, no budget.
+fn prepared_rti_settings() -> MpcSettings {
+    MpcSettings {
+        duration: 8.0,
+        stop_radius: Some(0.05),
+        transcription: Transcription::MultipleShooting,
+        budget_fraction: None,
+        iterations_per_step: Some(1),
+        prepared_feedback: true,
+        ..MpcSettings::default()
+    }
+}
+
 impl recede_nlp::Solver for Counting {
     fn name(&self) -> &'static str {
         "counting-sqp"
@@ -204,21 +231,8 @@ impl recede_nlp::Solver for Counting {
 #[test]
 fn real_time_iteration_in_two_phases_reaches_the_ball() {
     let ocp = paper::unicycle_quadratic(20).unwrap();
-    let settings = MpcSettings {
-        duration: 8.0,
-        stop_radius: Some(0.05),
-        transcription: Transcription::MultipleShooting,
-        budget_fraction: None,
-        iterations_per_step: Some(1),
-        prepared_feedback: true,
-        ..MpcSettings::default()
-    };
-    let calls = Arc::new(Mutex::new([0; 3]));
-    let solver = Counting {
-        inner: SqpSolver::default(),
-        calls: Arc::clone(&calls),
-    };
-    let mut mpc = Mpc::new(&ocp, Box::new(solver), settings).unwrap();
+    let (solver, calls) = Counting::new();
+    let mut mpc = Mpc::new(&ocp, Box::new(solver), prepared_rti_settings()).unwrap();
     let x0 = [2.0, -1.0, PI];
     // The calls when the cold first step (every manoeuvre tried) and the
     // plant's move after it are done.
@@ -277,20 +291,10 @@ fn a_refused_real_time_iterate_is_retried_and_the_next_step_continues_from_it() 
     let x0 = [1.0, 1.0, 0.0];
     let run = |retry: bool| {
         let settings = MpcSettings {
-            duration: 8.0,
-            stop_radius: Some(0.05),
-            transcription: Transcription::MultipleShooting,
-            budget_fraction: None,
-            iterations_per_step: Some(1),
-            prepared_feedback: true,
             retry_refused_iterate: retry,
-            ..MpcSettings::default()
+            ..prepared_rti_settings()
         };
-        let calls = Arc::new(Mutex::new([0; 3]));
-        let solver = Counting {
-            inner: SqpSolver::default(),
-            calls: Arc::clone(&calls),
-        };
+        let (solver, calls) = Counting::new();
         let mut mpc = Mpc::new(&ocp, Box::new(solver), settings).unwrap();
         // The solves of the cold first step (every manoeuvre tried).
         let cold_solves = Arc::new(Mutex::new(0));
