@@ -200,3 +200,22 @@ def test_a_closed_loop_releases_the_gil():
     edges = [span["start"]] + inside + [span["end"]]
     longest_gap = max(b - a for a, b in zip(edges, edges[1:]))
     assert longest_gap < 0.5 * length, f"main thread stood still {longest_gap:.3f} s of {length:.3f} s"
+
+
+def test_a_refused_real_time_iterate_is_retried_unless_turned_off():
+    """From (1, 1, 0) one prepared iteration's step is sometimes refused;
+    the retry within the step (the default) leaves no fallback."""
+    ocp = recede.Ocp("unicycle", design="quadratic", intervals=20)
+    common = dict(
+        solver="sqp",
+        budget=0.0,
+        duration=8.0,
+        stop_radius=0.05,
+        iterations_per_step=1,
+        prepared_feedback=True,
+    )
+    retried = recede.simulate(ocp, [1.0, 1.0, 0.0], **common)
+    plain = recede.simulate(ocp, [1.0, 1.0, 0.0], retry_refused_iterate=False, **common)
+    assert retried["time_to_ball"] is not None
+    assert retried["fallbacks"] == 0
+    assert plain["fallbacks"] > 0

@@ -268,6 +268,7 @@ fn loop_scenario(
     warm_up: Option<bool>,
     iterations_per_step: Option<usize>,
     prepared_feedback: Option<bool>,
+    retry_refused_iterate: Option<bool>,
 ) -> PyResult<Scenario> {
     Ok(Scenario {
         solver: solver
@@ -282,6 +283,7 @@ fn loop_scenario(
         warm_up,
         iterations_per_step,
         prepared_feedback,
+        retry_refused_iterate,
         ..Scenario::default()
     })
 }
@@ -362,9 +364,10 @@ impl PyController {
     /// (default 0.5); `warm_up`: solve the first step without the budget;
     /// `iterations_per_step`: real-time iteration; `prepared_feedback`:
     /// with one iteration per step, in two phases (`prepare()` between
-    /// steps).
+    /// steps); `retry_refused_iterate`: solve from a refused real-time
+    /// iterate within the budget before falling back (default True).
     #[new]
-    #[pyo3(signature = (ocp, *, solver = None, transcription = None, delta = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None, prepared_feedback = None))]
+    #[pyo3(signature = (ocp, *, solver = None, transcription = None, delta = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None, prepared_feedback = None, retry_refused_iterate = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         ocp: &PyOcp,
@@ -376,6 +379,7 @@ impl PyController {
         warm_up: Option<bool>,
         iterations_per_step: Option<usize>,
         prepared_feedback: Option<bool>,
+        retry_refused_iterate: Option<bool>,
     ) -> PyResult<Self> {
         let resolved = ocp.with(loop_scenario(
             solver,
@@ -388,6 +392,7 @@ impl PyController {
             warm_up,
             iterations_per_step,
             prepared_feedback,
+            retry_refused_iterate,
         )?)?;
         let backend = recede::solver(&resolved.solver).map_err(value_error)?;
         let settings = resolved.settings.clone();
@@ -487,7 +492,7 @@ fn record<'py>(py: Python<'py>, r: &StepRecord) -> PyResult<Bound<'py, PyAny>> {
 /// `time_to_ball` (at `stop_radius`, else 0.05; None if never) and `json`,
 /// the text `recede run` writes as `run.json`.
 #[pyfunction]
-#[pyo3(signature = (ocp, x0, *, solver = None, transcription = None, delta = None, duration = None, stop_radius = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None, prepared_feedback = None))]
+#[pyo3(signature = (ocp, x0, *, solver = None, transcription = None, delta = None, duration = None, stop_radius = None, budget = None, rest_radius = None, warm_up = None, iterations_per_step = None, prepared_feedback = None, retry_refused_iterate = None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -503,6 +508,7 @@ fn simulate<'py>(
     warm_up: Option<bool>,
     iterations_per_step: Option<usize>,
     prepared_feedback: Option<bool>,
+    retry_refused_iterate: Option<bool>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut over = loop_scenario(
         solver,
@@ -515,6 +521,7 @@ fn simulate<'py>(
         warm_up,
         iterations_per_step,
         prepared_feedback,
+        retry_refused_iterate,
     )?;
     over.x0 = Some(x0);
     let given = ocp.given(over);
