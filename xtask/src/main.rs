@@ -306,7 +306,7 @@ fn short_commit() -> String {
 fn casadi_comparison(quick: bool) -> Result<()> {
     let venv = std::path::Path::new("target/casadi-venv");
     let python = venv.join("bin/python");
-    let skip = |why: String| {
+    let skip = |why: &str| {
         eprintln!("xtask: CasADi comparison skipped: {why}");
         Ok(())
     };
@@ -316,37 +316,18 @@ fn casadi_comparison(quick: bool) -> Result<()> {
             .arg(venv)
             .status();
         if !made.is_ok_and(|s| s.success()) {
-            return skip("python3 -m venv failed (apt-get install python3-venv)".into());
+            return skip("python3 -m venv failed (apt-get install python3-venv)");
         }
     }
     let installed = Command::new(&python)
         .args(["-m", "pip", "install", "--quiet", "casadi"])
         .status();
     if !installed.is_ok_and(|s| s.success()) {
-        return skip("pip could not install casadi".into());
+        return skip("pip could not install casadi");
     }
-    eprintln!("xtask: CasADi comparison: {python:?} benches/casadi/closed_loop.py");
-    let output = Command::new(&python)
-        .arg("benches/casadi/closed_loop.py")
-        .output()
-        .context("could not start the CasADi comparison")?;
-    if !output.status.success() {
-        return skip(format!(
-            "{}: {}",
-            output.status,
-            String::from_utf8_lossy(&output.stderr).trim()
-        ));
-    }
-    let table = String::from_utf8_lossy(&output.stdout);
-    let page = format!(
-        "CasADi measured by `cargo xtask bench{}` right after the rows above, at commit `{}`:\n\n{table}",
-        if quick { " --quick" } else { "" },
-        short_commit()
-    );
-    std::fs::write("docs/src/results/casadi-comparison.md", &page)
-        .context("could not write docs/src/results/casadi-comparison.md")?;
-    print!("{table}");
-    Ok(())
+    let mut cmd = Command::new(&python);
+    cmd.arg("benches/casadi/closed_loop.py");
+    comparison("CasADi", cmd, "casadi-comparison.md", quick)
 }
 
 /// OpEn (PANOC + ALM) in the closed loop of the like-for-like rows, on our
@@ -366,26 +347,33 @@ fn open_comparison(quick: bool) -> Result<()> {
     if quick {
         cmd.arg("--quick");
     }
-    eprintln!("xtask: OpEn comparison: {cmd:?}");
+    comparison("OpEn", cmd, "open-comparison.md", quick)
+}
+
+/// Runs another tool's comparison `cmd` and writes the table it prints to
+/// `docs/src/results/<page>` with the commit; a run that fails is skipped
+/// with a note (the bench's own results stand without it).
+fn comparison(tool: &str, mut cmd: Command, page: &str, quick: bool) -> Result<()> {
+    eprintln!("xtask: {tool} comparison: {cmd:?}");
     let output = cmd
         .output()
-        .context("could not start the OpEn comparison")?;
+        .with_context(|| format!("could not start the {tool} comparison"))?;
     if !output.status.success() {
         eprintln!(
-            "xtask: OpEn comparison skipped ({}): {}",
+            "xtask: {tool} comparison skipped ({}): {}",
             output.status,
             String::from_utf8_lossy(&output.stderr).trim()
         );
         return Ok(());
     }
     let table = String::from_utf8_lossy(&output.stdout);
-    let page = format!(
-        "OpEn measured by `cargo xtask bench{}` right after the rows above, at commit `{}`:\n\n{table}",
+    let text = format!(
+        "{tool} measured by `cargo xtask bench{}` right after the rows above, at commit `{}`:\n\n{table}",
         if quick { " --quick" } else { "" },
         short_commit()
     );
-    std::fs::write("docs/src/results/open-comparison.md", &page)
-        .context("could not write docs/src/results/open-comparison.md")?;
+    let path = format!("docs/src/results/{page}");
+    std::fs::write(&path, &text).with_context(|| format!("could not write {path}"))?;
     print!("{table}");
     Ok(())
 }
