@@ -781,6 +781,8 @@ impl<'a, D: Design> Controller<'a, D> {
                 && sol.max_violation <= tol
                 && sol.z.iter().all(|v| v.is_finite())
         };
+        // The prepared branch's own solve is the preparation's feedback.
+        let fed_back = prepared.filter(|_| rti).map(|p| p.branch);
         for pass in 0..=self.manoeuvres.len() {
             // A refused real-time iterate gets a solve from itself
             // (`retry_refused_iterate`) before the step falls back.
@@ -802,14 +804,8 @@ impl<'a, D: Design> Controller<'a, D> {
                     fault: None,
                     warm: it.warm_start(),
                 }],
-                None => self.pass_jobs(i, pass, &order, candidate, cold, &out),
+                None => self.pass_jobs(i, pass, &order, candidate, cold, &out, fed_back),
             };
-            // The prepared branch's own solve is the preparation's feedback.
-            if let (0, Some(p), true) = (pass, prepared, rti) {
-                for job in jobs.iter_mut().filter(|j| j.branch == p.branch) {
-                    job.feedback = candidate.is_some_and(|c| c.branch == p.branch);
-                }
-            }
             out.injected += jobs.iter().filter(|j| j.fault.is_some()).count();
             jobs.retain(|j| j.fault != Some(Fault::Skip));
             // In a fallback pass of a warm step the first usable plan ends
@@ -888,6 +884,7 @@ impl<'a, D: Design> Controller<'a, D> {
 
     /// The solves of one pass: per branch in `order`, its start point and
     /// warm start, and the fault injected into it.
+    #[allow(clippy::too_many_arguments)]
     fn pass_jobs(
         &mut self,
         i: usize,
@@ -896,6 +893,7 @@ impl<'a, D: Design> Controller<'a, D> {
         candidate: Option<&Candidate>,
         cold: bool,
         out: &Attempts,
+        fed_back: Option<usize>,
     ) -> Vec<Job> {
         let mut jobs = Vec::new();
         for &b in order {
@@ -904,7 +902,10 @@ impl<'a, D: Design> Controller<'a, D> {
             }
             let fault = self.fault.as_mut().and_then(|f| f(i, b));
             let own = candidate.filter(|c| pass == 0 && c.branch == b);
+            // A feedback starts from its preparation: no warm start to copy.
+            let feedback = own.is_some() && fed_back == Some(b);
             let warm = match own {
+                Some(_) if feedback => Ok(WarmStart::default()),
                 Some(c) => Ok(c.warm_start()),
                 None => match pass {
                     0 => self.nlps[b].default_guess(),
@@ -921,7 +922,7 @@ impl<'a, D: Design> Controller<'a, D> {
             };
             jobs.push(Job {
                 branch: b,
-                feedback: false,
+                feedback,
                 fault,
                 warm,
             });
