@@ -83,14 +83,9 @@ struct Restart {
 impl Candidate {
     /// The warm start of its own branch's solve.
     fn warm_start(&self) -> WarmStart {
-        let (z, duals) = match &self.restart {
-            Some(r) => (&r.z, r.duals.as_ref()),
-            None => (&self.z, self.duals.as_ref()),
-        };
-        WarmStart {
-            z: z.clone(),
-            lambda: duals.map(|d| d.lambda.clone()),
-            bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
+        match &self.restart {
+            Some(r) => warm_start(&r.z, r.duals.as_ref()),
+            None => warm_start(&self.z, self.duals.as_ref()),
         }
     }
 
@@ -118,11 +113,16 @@ struct Solved {
 impl Solved {
     /// A solve's start from this plan and its multipliers.
     fn warm_start(&self) -> WarmStart {
-        WarmStart {
-            z: self.z.clone(),
-            lambda: Some(self.duals.lambda.clone()),
-            bound_multipliers: Some((self.duals.lower.clone(), self.duals.upper.clone())),
-        }
+        warm_start(&self.z, Some(&self.duals))
+    }
+}
+
+/// A solve's start from `z` and, where there are some, its multipliers.
+fn warm_start(z: &[f64], duals: Option<&Duals>) -> WarmStart {
+    WarmStart {
+        z: z.to_vec(),
+        lambda: duals.map(|d| d.lambda.clone()),
+        bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
     }
 }
 
