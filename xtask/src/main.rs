@@ -283,9 +283,34 @@ fn bench(args: &[String]) -> Result<()> {
     ]);
     bench.args(args);
     run("bench", bench)?;
+    // Help and re-rendering run no bench: nothing to compare with.
+    if args
+        .iter()
+        .any(|a| matches!(a.as_str(), "-h" | "--help") || a.starts_with("--render"))
+    {
+        return Ok(());
+    }
     let quick = args.iter().any(|a| a == "--quick");
-    open_comparison(quick)?;
-    casadi_comparison(quick)
+    let out = bench_out(args);
+    open_comparison(quick, &out)?;
+    casadi_comparison(quick, &out)
+}
+
+/// The bench's `--out` directory (`--out DIR` or `--out=DIR`), where the
+/// comparison pages go beside its results.
+fn bench_out(args: &[String]) -> std::path::PathBuf {
+    let mut out = "docs/src/results".to_string();
+    let mut args = args.iter();
+    while let Some(a) = args.next() {
+        if a == "--out" {
+            if let Some(dir) = args.next() {
+                out.clone_from(dir);
+            }
+        } else if let Some(dir) = a.strip_prefix("--out=") {
+            out = dir.to_string();
+        }
+    }
+    out.into()
 }
 
 /// The short commit of the checkout, for the comparison pages.
@@ -301,9 +326,9 @@ fn short_commit() -> String {
 /// CasADi + Ipopt in the closed loop of the like-for-like rows, the same
 /// OCP written again in CasADi (`benches/casadi/closed_loop.py`), in a
 /// virtual environment under `target/` with `casadi` from PyPI: its table
-/// goes to `docs/src/results/casadi-comparison.md`. Without Python's
-/// `venv` or PyPI it is skipped with a note.
-fn casadi_comparison(quick: bool) -> Result<()> {
+/// goes to `casadi-comparison.md` in the bench's output directory. Without
+/// Python's `venv` or PyPI it is skipped with a note.
+fn casadi_comparison(quick: bool, out: &std::path::Path) -> Result<()> {
     let venv = std::path::Path::new("target/casadi-venv");
     let python = venv.join("bin/python");
     let skip = |why: &str| {
@@ -327,14 +352,14 @@ fn casadi_comparison(quick: bool) -> Result<()> {
     }
     let mut cmd = Command::new(&python);
     cmd.arg("benches/casadi/closed_loop.py");
-    comparison("CasADi", cmd, "casadi-comparison.md", quick)
+    comparison("CasADi", cmd, &out.join("casadi-comparison.md"), quick)
 }
 
 /// OpEn (PANOC + ALM) in the closed loop of the like-for-like rows, on our
 /// single-shooting NLP (`benches/open`, a package outside the workspace):
-/// its table goes to `docs/src/results/open-comparison.md`. A build that
-/// cannot fetch `optimization_engine` skips it with a note.
-fn open_comparison(quick: bool) -> Result<()> {
+/// its table goes to `open-comparison.md` in the bench's output directory.
+/// A build that cannot fetch `optimization_engine` skips it with a note.
+fn open_comparison(quick: bool, out: &std::path::Path) -> Result<()> {
     let mut cmd = cargo();
     cmd.args([
         "run",
@@ -347,13 +372,13 @@ fn open_comparison(quick: bool) -> Result<()> {
     if quick {
         cmd.arg("--quick");
     }
-    comparison("OpEn", cmd, "open-comparison.md", quick)
+    comparison("OpEn", cmd, &out.join("open-comparison.md"), quick)
 }
 
 /// Runs another tool's comparison `cmd` and writes the table it prints to
-/// `docs/src/results/<page>` with the commit; a run that fails is skipped
-/// with a note (the bench's own results stand without it).
-fn comparison(tool: &str, mut cmd: Command, page: &str, quick: bool) -> Result<()> {
+/// `page` with the commit; a run that fails is skipped with a note (the
+/// bench's own results stand without it).
+fn comparison(tool: &str, mut cmd: Command, page: &std::path::Path, quick: bool) -> Result<()> {
     eprintln!("xtask: {tool} comparison: {cmd:?}");
     let output = cmd
         .output()
@@ -372,8 +397,7 @@ fn comparison(tool: &str, mut cmd: Command, page: &str, quick: bool) -> Result<(
         if quick { " --quick" } else { "" },
         short_commit()
     );
-    let path = format!("docs/src/results/{page}");
-    std::fs::write(&path, &text).with_context(|| format!("could not write {path}"))?;
+    std::fs::write(page, &text).with_context(|| format!("could not write {}", page.display()))?;
     print!("{table}");
     Ok(())
 }
