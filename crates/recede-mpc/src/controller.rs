@@ -473,8 +473,12 @@ impl<'a, D: Design> Controller<'a, D> {
             .prepared
             .take()
             .filter(|p| (p.t - t).abs() <= 1e-9 * self.settings.delta);
+        // At the prepared time itself (equal to `t` to rounding), so that
+        // the NLPs keep what the preparation evaluated and re-evaluate only
+        // what reads the measured state.
+        let t_nlp = prepared.as_ref().map_or(t, |p| p.t);
         for nlp in &mut self.nlps {
-            nlp.set_initial_state(t, x)?;
+            nlp.set_initial_state(t_nlp, x)?;
         }
         let warm_up = self.settings.warm_up && i == 0;
         let deadline = if warm_up {

@@ -60,7 +60,10 @@ impl RowAlloc {
 
 /// Every element's outputs (and Jacobians) at the last point evaluated:
 /// the objective and the constraints at one point evaluate each element
-/// once, and so do the gradient and the Jacobian.
+/// once, and so do the gradient and the Jacobian. A new initial state at
+/// the same time leaves the elements that do not read it valid, so a
+/// real-time feedback (same point, new measured state) re-evaluates only
+/// the first interval's.
 #[derive(Debug, Clone, Default)]
 struct PointCache {
     /// The point.
@@ -69,6 +72,8 @@ struct PointCache {
     values: bool,
     /// `jac` holds every element's Jacobian at `z` (and `out` its values).
     jacobians: bool,
+    /// The elements that read the initial state are out of date.
+    x0_stale: bool,
     /// The elements' outputs, one after another.
     out: Vec<f64>,
     /// The elements' Jacobians (row-major `n_out × n_in`), one after another.
@@ -82,6 +87,8 @@ struct PointCache {
 }
 
 impl PointCache {
+    /// Whether the cache holds what is asked at `z`, the elements that read
+    /// the initial state aside.
     fn holds(&self, z: &[f64], jacobians: bool) -> bool {
         (self.jacobians || (self.values && !jacobians)) && self.z == z
     }
@@ -89,6 +96,7 @@ impl PointCache {
     fn invalidate(&mut self) {
         self.values = false;
         self.jacobians = false;
+        self.x0_stale = false;
     }
 }
 
@@ -139,11 +147,17 @@ struct Element {
     lin_jac: Vec<(usize, f64)>,
     /// `(packed local lower-triangle index, Hessian position)`.
     hess_map: Vec<(usize, usize)>,
+    /// The element's function reads the initial state (a fixed input, or
+    /// single shooting's rollout from it).
+    reads_x0: bool,
 }
 
 impl Element {
     fn new(kind: ElemKind, k: usize, inputs: Vec<Input>, outputs: Vec<Target>) -> Self {
+        let reads_x0 =
+            kind == ElemKind::Rollout || inputs.iter().any(|i| matches!(i, Input::Fixed(_)));
         Self {
+            reads_x0,
             kind,
             k,
             inputs,
@@ -524,13 +538,24 @@ impl<'a, D: Design> OcpNlp<'a, D> {
     }
 
     /// Every element's values at `z` into the cache (nothing to do when it
-    /// holds them); with `jacobians`, their Jacobians too.
+    /// holds them); with `jacobians`, their Jacobians too. When the cache
+    /// holds `z` but the initial state has changed, only the elements that
+    /// read it are evaluated again, at the level the cache holds.
     fn evaluate_elements(&mut self, z: &[f64], jacobians: bool) {
-        if self.cache.holds(z, jacobians) {
+        let held = self.cache.holds(z, jacobians);
+        if held && !self.cache.x0_stale {
             return;
         }
+        let jacobians = if held {
+            self.cache.jacobians
+        } else {
+            jacobians
+        };
         let c = &mut self.cache;
         for (i, e) in self.elements.iter().enumerate() {
+            if held && !e.reads_x0 {
+                continue;
+            }
             let f = element_fn!(self, e);
             gather(&mut self.buf, e, z, &self.x0);
             let (n_in, n_out) = (f.n_in(), f.n_out());
@@ -560,6 +585,7 @@ impl<'a, D: Design> OcpNlp<'a, D> {
         c.z.copy_from_slice(z);
         c.values = true;
         c.jacobians = jacobians;
+        c.x0_stale = false;
     }
 
     fn context(&self) -> Context<'_, D> {
@@ -575,9 +601,14 @@ impl<'a, D: Design> OcpNlp<'a, D> {
     pub fn set_initial_state(&mut self, t0: f64, x0: &[f64]) -> Result<(), OcpError> {
         check_vector("initial state", x0, self.layout.nx)?;
         check_vector("initial time", &[t0], 1)?;
+        // Element functions read the time: a new time invalidates them all.
+        if t0.to_bits() != self.t0.to_bits() {
+            self.cache.invalidate();
+        } else if self.x0 != x0 {
+            self.cache.x0_stale = true;
+        }
         self.x0.copy_from_slice(x0);
         self.t0 = t0;
-        self.cache.invalidate();
         Ok(())
     }
 

@@ -252,10 +252,11 @@ fn evaluations_at_a_point_do_not_depend_on_what_came_before() {
         let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
         let (z1, _) = random_point(&nlp, &mut rng);
         let (z2, _) = random_point(&nlp, &mut rng);
-        let fresh = |x0: &[f64], z: &[f64]| {
-            let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, x0).unwrap();
+        let fresh_at = |t0: f64, x0: &[f64], z: &[f64]| {
+            let mut nlp = OcpNlp::new(&ocp, t, 0, t0, x0).unwrap();
             evaluations(&mut nlp, z)
         };
+        let fresh = |x0: &[f64], z: &[f64]| fresh_at(0.0, x0, z);
         let (e1, e2) = (fresh(&x0, &z1), fresh(&x0, &z2));
         // Values first, then derivatives; derivatives first, then values.
         assert_eq!(evaluations(&mut nlp, &z1), e1, "{t:?}");
@@ -272,5 +273,28 @@ fn evaluations_at_a_point_do_not_depend_on_what_came_before() {
         let moved = fresh(&x0b, &z1);
         assert_eq!(evaluations(&mut nlp, &z1), moved, "{t:?}");
         assert_ne!(moved, e1, "{t:?}: the state must matter to the test");
+        // Another state, derivatives asked first (a real-time feedback's
+        // order), then values.
+        let x0c = [-0.3, 0.6, -2.0];
+        nlp.set_initial_state(0.0, &x0c).unwrap();
+        let again = fresh(&x0c, &z1);
+        let mut grad = vec![0.0; dims.n];
+        nlp.gradient(&z1, &mut grad).unwrap();
+        nlp.jacobian_values(&z1, &mut jac).unwrap();
+        assert_eq!((&grad, &jac), (&again.2, &again.3), "{t:?}");
+        assert_eq!(evaluations(&mut nlp, &z1), again, "{t:?}");
+        // A new state while only values are held, then another point.
+        nlp.set_initial_state(0.0, &x0b).unwrap();
+        assert_eq!(nlp.objective(&z1).unwrap(), moved.0, "{t:?}");
+        nlp.set_initial_state(0.0, &x0c).unwrap();
+        assert_eq!(nlp.objective(&z1).unwrap(), again.0, "{t:?}");
+        assert_eq!(evaluations(&mut nlp, &z2), fresh(&x0c, &z2), "{t:?}");
+        // The same state at another time.
+        nlp.set_initial_state(0.4, &x0c).unwrap();
+        assert_eq!(
+            evaluations(&mut nlp, &z2),
+            fresh_at(0.4, &x0c, &z2),
+            "{t:?}"
+        );
     }
 }
