@@ -28,6 +28,9 @@ pub struct Machine {
     pub cores: usize,
     /// `std::env::consts::OS`/`ARCH`.
     pub os: String,
+    /// The version of the Ipopt library the `ipopt` rows ran on.
+    #[serde(default)]
+    pub ipopt: Option<String>,
 }
 
 /// The settings every record shares.

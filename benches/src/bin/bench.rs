@@ -57,6 +57,7 @@ fn machine() -> Machine {
         cpu,
         cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
         os: format!("{}/{}", std::env::consts::OS, std::env::consts::ARCH),
+        ipopt: Some(recede_ipopt::IPOPT_VERSION.to_string()),
     }
 }
 

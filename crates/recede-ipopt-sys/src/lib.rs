@@ -1,7 +1,9 @@
-//! Raw FFI declarations of Ipopt's C interface (`IpStdCInterface.h`,
-//! Ipopt 3.11 as shipped by Debian): `Number` = `f64`, `Index` = `Int` =
-//! `i32`, `Bool` = `i32`; option keywords are non-const `char*`. Use the
-//! safe wrapper in `recede-ipopt` instead of these.
+//! Raw FFI declarations of Ipopt's C interface (`IpStdCInterface.h`):
+//! `Number` = `f64`, `Index` = `Int` = `i32`; `Bool` is `i32` up to Ipopt
+//! 3.13 (Debian's 3.11) and C `bool` from 3.14 on, chosen at build time
+//! from the version linked ([`IPOPT_VERSION`]); option keywords are
+//! non-const `char*`. Use the safe wrapper in `recede-ipopt` instead of
+//! these.
 
 #![allow(non_camel_case_types)]
 
@@ -13,8 +15,28 @@ pub type Number = f64;
 pub type Index = i32;
 /// Ipopt's integer type.
 pub type Int = i32;
-/// Ipopt's C boolean (`TRUE` = 1, `FALSE` = 0).
+/// Ipopt's C boolean before 3.14: `int`.
+#[cfg(not(ipopt_c_bool))]
 pub type Bool = i32;
+/// Ipopt's C boolean from 3.14 on: C `bool`.
+#[cfg(ipopt_c_bool)]
+pub type Bool = bool;
+/// Ipopt's true.
+#[cfg(not(ipopt_c_bool))]
+pub const TRUE: Bool = 1;
+/// Ipopt's false.
+#[cfg(not(ipopt_c_bool))]
+pub const FALSE: Bool = 0;
+/// Ipopt's true.
+#[cfg(ipopt_c_bool)]
+pub const TRUE: Bool = true;
+/// Ipopt's false.
+#[cfg(ipopt_c_bool)]
+pub const FALSE: Bool = false;
+
+/// The version of the Ipopt this crate was built against (pkg-config's, or
+/// `RECEDE_IPOPT_VERSION` with `RECEDE_IPOPT_LIB_DIR`).
+pub const IPOPT_VERSION: &str = env!("RECEDE_IPOPT_LINKED_VERSION");
 /// Opaque user data passed through to the callbacks.
 pub type UserDataPtr = *mut c_void;
 

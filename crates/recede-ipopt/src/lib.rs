@@ -1,5 +1,8 @@
 //! The Ipopt backend: [`IpoptSolver`] implements [`recede_nlp::Solver`] over
-//! the system Ipopt (Debian's `coinor-libipopt-dev`, 3.11 with MUMPS).
+//! the system Ipopt (Debian's `coinor-libipopt-dev`, 3.11 with MUMPS), or
+//! another build named at compile time (`RECEDE_IPOPT_LIB_DIR` and
+//! `RECEDE_IPOPT_VERSION`, see `recede-ipopt-sys`); [`IPOPT_VERSION`] says
+//! which.
 //!
 //! - exact Hessian or Ipopt's limited-memory quasi-Newton ([`HessianMode`]);
 //! - typed settings for the options users change, and a pass-through for any
@@ -18,3 +21,10 @@ mod solver;
 
 pub use settings::{HessianMode, IpoptSettings, MuStrategy, OptionValue};
 pub use solver::{IpoptSolver, live_problems};
+
+/// The version of the Ipopt library this build links (e.g. `3.11.9`).
+///
+/// ```
+/// assert!(recede_ipopt::IPOPT_VERSION.starts_with("3."));
+/// ```
+pub const IPOPT_VERSION: &str = recede_ipopt_sys::IPOPT_VERSION;

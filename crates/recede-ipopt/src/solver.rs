@@ -14,6 +14,7 @@ use recede_nlp::{
 };
 
 use crate::settings::{HessianMode, IpoptSettings, MuStrategy, OptionValue};
+use sys::{FALSE, TRUE};
 
 /// Debian's Ipopt 3.11 links sequential MUMPS, whose global state makes
 /// concurrent solves crash (seen here: SIGSEGV with two threads). Every
@@ -21,8 +22,6 @@ use crate::settings::{HessianMode, IpoptSettings, MuStrategy, OptionValue};
 /// but serialised.
 static IPOPT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-const TRUE: sys::Bool = 1;
-const FALSE: sys::Bool = 0;
 const NAME: &str = "ipopt";
 
 /// What stopped the callbacks.
