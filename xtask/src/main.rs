@@ -62,7 +62,7 @@ fn print_help() {
          closed loop) into docs/src/results: results.json, results.md, SVG plots; then OpEn\n          \
          (PANOC + ALM) on the like-for-like closed loop into open-comparison.md, and CasADi + Ipopt\n          \
          (pip-installed into target/casadi-venv; skipped with a note without it) into\n          \
-         casadi-comparison.md\n          \
+         casadi-comparison.md, with our Ipopt backend built against CasADi's Ipopt beside it\n          \
          --quick: the representative subset (well under a minute)\n          \
          --models, --solvers, --transcriptions: comma-separated filters; --out DIR; --repeat K\n  \
          python-bench  the Python binding from a release build: the per-step overhead of Controller.step\n          \
@@ -352,7 +352,107 @@ fn casadi_comparison(quick: bool, out: &std::path::Path) -> Result<()> {
     }
     let mut cmd = Command::new(&python);
     cmd.arg("benches/casadi/closed_loop.py");
-    comparison("CasADi", cmd, &out.join("casadi-comparison.md"), quick)
+    let page = out.join("casadi-comparison.md");
+    if comparison("CasADi", cmd, &page, quick)? {
+        ipopt_on_casadis_build(&python, &page)?;
+    }
+    Ok(())
+}
+
+/// Our Ipopt backend on the like-for-like rows again, built against the
+/// Ipopt that CasADi's wheel ships (`RECEDE_IPOPT_LIB_DIR`, a target
+/// directory of its own), so that the two tools are compared on one
+/// library: its rows are appended to `page`. Skipped with a note when the
+/// wheel has no `libipopt.so` or the build fails.
+fn ipopt_on_casadis_build(python: &std::path::Path, page: &std::path::Path) -> Result<()> {
+    let skip = |why: String| {
+        eprintln!("xtask: our Ipopt on CasADi's build skipped: {why}");
+        Ok(())
+    };
+    let found = Command::new(python)
+        .args([
+            "-c",
+            "import casadi, os; print(os.path.dirname(casadi.__file__))",
+        ])
+        .output();
+    let dir = match found {
+        Ok(o) if o.status.success() => {
+            std::path::PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())
+        }
+        _ => return skip("casadi's directory not found".into()),
+    };
+    let version = std::fs::read_dir(&dir).ok().and_then(|entries| {
+        entries
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter_map(|name| name.strip_prefix("libipopt.so.").map(String::from))
+            .find(|v| v.matches('.').count() == 2)
+    });
+    let Some(version) = version else {
+        return skip(format!("no libipopt.so.X.Y.Z in {}", dir.display()));
+    };
+    let out = std::path::Path::new("target/ipopt-casadi");
+    let mut bench = cargo();
+    bench
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "-p",
+            "recede-benches",
+            "--bin",
+            "bench",
+            "--",
+        ])
+        .args(["--quick", "--models", "unicycle", "--solvers", "ipopt"])
+        .args(["--transcriptions", "multiple-shooting", "--out"])
+        .arg(out.join("results"))
+        .env("RECEDE_IPOPT_LIB_DIR", &dir)
+        .env("RECEDE_IPOPT_VERSION", &version)
+        .env("CARGO_TARGET_DIR", out.join("target"))
+        .env("LD_LIBRARY_PATH", &dir);
+    eprintln!("xtask: our Ipopt on CasADi's Ipopt {version}: {bench:?}");
+    if !bench.status().is_ok_and(|s| s.success()) {
+        return skip("the bench against CasADi's Ipopt failed".into());
+    }
+    let results = out.join("results/results.json");
+    let text = std::fs::read_to_string(&results)
+        .with_context(|| format!("could not read {}", results.display()))?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("could not parse {}", results.display()))?;
+    let mut table = format!(
+        "\nrecede's Ipopt backend on the same rows, built against the Ipopt {version} of CasADi's wheel \
+         (`RECEDE_IPOPT_LIB_DIR`, `cargo xtask bench` runs it after CasADi):\n\n\
+         | backend | x0 | median ms | p95 ms | failed | 0.05 ball at |\n|---|---|---:|---:|---:|---:|\n"
+    );
+    let records = json["records"].as_array().cloned().unwrap_or_default();
+    for r in records.iter().filter(|r| {
+        r["variant"] == "quadratic" && r["solver"] == "ipopt" && r["closed_loop"].is_object()
+    }) {
+        let c = &r["closed_loop"];
+        let x0: Vec<String> = r["x0"]
+            .as_array()
+            .map(|v| {
+                v.iter()
+                    .map(|x| format!("{:.2}", x.as_f64().unwrap_or(f64::NAN)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let ball = c["time_to_ball_s"]
+            .as_f64()
+            .map_or_else(|| "never".to_string(), |t| format!("{t:.1} s"));
+        table.push_str(&format!(
+            "| ipopt (Ipopt {version}) | ({}) | {:.2} | {:.2} | {} / {} | {ball} |\n",
+            x0.join(", "),
+            c["step_ms_median"].as_f64().unwrap_or(f64::NAN),
+            c["step_ms_p95"].as_f64().unwrap_or(f64::NAN),
+            c["failed_solves"],
+            c["steps"],
+        ));
+    }
+    print!("{table}");
+    let mut page_text = std::fs::read_to_string(page).unwrap_or_default();
+    page_text.push_str(&table);
+    std::fs::write(page, page_text).with_context(|| format!("could not write {}", page.display()))
 }
 
 /// OpEn (PANOC + ALM) in the closed loop of the like-for-like rows, on our
@@ -372,13 +472,13 @@ fn open_comparison(quick: bool, out: &std::path::Path) -> Result<()> {
     if quick {
         cmd.arg("--quick");
     }
-    comparison("OpEn", cmd, &out.join("open-comparison.md"), quick)
+    comparison("OpEn", cmd, &out.join("open-comparison.md"), quick).map(|_| ())
 }
 
 /// Runs another tool's comparison `cmd` and writes the table it prints to
 /// `page` with the commit; a run that fails is skipped with a note (the
-/// bench's own results stand without it).
-fn comparison(tool: &str, mut cmd: Command, page: &std::path::Path, quick: bool) -> Result<()> {
+/// bench's own results stand without it). Whether the page was written.
+fn comparison(tool: &str, mut cmd: Command, page: &std::path::Path, quick: bool) -> Result<bool> {
     eprintln!("xtask: {tool} comparison: {cmd:?}");
     let output = cmd
         .output()
@@ -389,7 +489,7 @@ fn comparison(tool: &str, mut cmd: Command, page: &std::path::Path, quick: bool)
             output.status,
             String::from_utf8_lossy(&output.stderr).trim()
         );
-        return Ok(());
+        return Ok(false);
     }
     let table = String::from_utf8_lossy(&output.stdout);
     let text = format!(
@@ -399,5 +499,5 @@ fn comparison(tool: &str, mut cmd: Command, page: &std::path::Path, quick: bool)
     );
     std::fs::write(page, &text).with_context(|| format!("could not write {}", page.display()))?;
     print!("{table}");
-    Ok(())
+    Ok(true)
 }
