@@ -68,8 +68,10 @@ struct Candidate {
     feasible: bool,
     /// Its constraint violation (NaN until the step has measured it).
     violation: f64,
-    /// Where its branch's real-time iteration starts instead of at the
-    /// candidate: the iterate the last step refused, shifted like it.
+    /// Where its branch's solve starts instead of at the candidate: for a
+    /// solve to convergence, the previous plan shifted with its last
+    /// control repeated; for a real-time iteration, the iterate the last
+    /// step refused, shifted like the candidate.
     restart: Option<Restart>,
 }
 
@@ -667,6 +669,11 @@ impl<'a, D: Design> Controller<'a, D> {
             return None;
         }
         let value = self.nlps[branch].objective(&z).ok()?;
+        let restart = if self.settings.iterations_per_step.is_none() {
+            self.plain_shift(prev, t, branch, duals.as_ref())
+        } else {
+            None
+        };
         value.is_finite().then_some(Candidate {
             branch,
             z,
@@ -676,8 +683,38 @@ impl<'a, D: Design> Controller<'a, D> {
             solved_until: prev.solved_until,
             feasible: false,
             violation: f64::NAN,
-            restart: None,
+            restart,
         })
+    }
+
+    /// The start of a solve to convergence: the previous plan shifted with
+    /// its last control repeated beyond its horizon, on `branch`. The
+    /// auxiliary tail makes the candidate the proof's, which bounds what is
+    /// accepted, but as a start it costs iterations: measured without
+    /// budget over 80 steps of the unicycle through multiple shooting from
+    /// (1, 1, 0) and (2, −1, π), Ipopt's median iterations per step
+    /// 13 / 13 → 11 / 11 (quadratic design) and 19 / 17 → 15 / 12
+    /// (full-state); the SQP's 38 / 8 → 7 / 6 (full-state; 2.5 and 1.6× less
+    /// time) and 5 / 3 → 4 / 3 (quadratic; 11 % more iterations in all from
+    /// (1, 1, 0), 2 % fewer from (2, −1, π)).
+    fn plain_shift(
+        &self,
+        prev: &Plan,
+        t: f64,
+        branch: usize,
+        duals: Option<&Duals>,
+    ) -> Option<Restart> {
+        let z = self.nlps[prev.branch]
+            .shifted_guess(&prev.z, t - prev.t, None)
+            .ok()?;
+        let (z, duals) = if branch == prev.branch {
+            (z, duals.cloned())
+        } else {
+            (self.nlps[branch].from_sibling(&z).ok()?, None)
+        };
+        z.iter()
+            .all(|v| v.is_finite())
+            .then_some(Restart { z, duals })
     }
 
     /// On a cold step, the best default guess that is feasible (within the
