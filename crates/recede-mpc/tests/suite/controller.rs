@@ -389,3 +389,98 @@ fn prepared_feedback_needs_one_iteration_per_step_and_a_backend_that_splits() {
     assert_eq!(r.steps.len(), 3);
     assert!(r.steps.iter().all(|s| s.preparation_ms.is_none()));
 }
+
+/// Each solve's start and result, in order.
+type Solves = Arc<std::sync::Mutex<Vec<(Vec<f64>, Vec<f64>)>>>;
+
+/// Records the solves of an SQP backend.
+struct Recording {
+    inner: recede_clarabel::SqpSolver,
+    solves: Solves,
+}
+
+impl Solver for Recording {
+    fn name(&self) -> &'static str {
+        "recording-sqp"
+    }
+    fn settings(&self) -> &CommonSettings {
+        self.inner.settings()
+    }
+    fn settings_mut(&mut self) -> &mut CommonSettings {
+        self.inner.settings_mut()
+    }
+    fn solve_within(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        warm_start: Option<&WarmStart>,
+        limits: SolveLimits,
+    ) -> Result<Solution, SolveError> {
+        let sol = self.inner.solve_within(nlp, warm_start, limits)?;
+        let start = warm_start.map(|w| w.z.clone()).unwrap_or_default();
+        self.solves.lock().unwrap().push((start, sol.z.clone()));
+        Ok(sol)
+    }
+}
+
+/// A solve to convergence starts from the previous plan shifted with its
+/// last control repeated beyond the old horizon; an iteration-capped solve
+/// starts from the candidate, whose tail is the auxiliary strategy's (the
+/// proof's candidate). With δ = 0.1 and T/N = π/40 the last two intervals
+/// of the shift lie past the old plan's end.
+#[test]
+fn a_solve_to_convergence_starts_from_the_plain_shift_a_capped_one_from_the_candidate() {
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let nlp = recede_ocp::OcpNlp::new(
+        &ocp,
+        recede_ocp::Transcription::MultipleShooting,
+        0,
+        0.0,
+        &[1.0, 1.0, 0.0],
+    )
+    .unwrap();
+    let nu = 2;
+    let last = |z: &[f64]| {
+        let u = nlp.controls(z);
+        u[u.len() - nu..].to_vec()
+    };
+    // Per warm step whose previous step solved once: (the start's last
+    // two controls equal the previous plan's last control).
+    let run = |iterations_per_step: Option<usize>| {
+        let solves: Solves = Arc::default();
+        let solver = Recording {
+            inner: recede_clarabel::SqpSolver::default(),
+            solves: Arc::clone(&solves),
+        };
+        let settings = MpcSettings {
+            transcription: recede_ocp::Transcription::MultipleShooting,
+            iterations_per_step,
+            ..untimed()
+        };
+        let mut c = Controller::new(&ocp, Box::new(solver), settings).unwrap();
+        let mut x = vec![1.0, 1.0, 0.0];
+        let mut plain = Vec::new();
+        let mut previous: Option<Vec<f64>> = None;
+        for i in 0..25 {
+            let before = solves.lock().unwrap().len();
+            let step = c.step(0.1 * i as f64, &x).unwrap();
+            let s = solves.lock().unwrap();
+            let mine = &s[before..];
+            if let (Some(prev), Some((start, _))) = (&previous, mine.first()) {
+                let u = nlp.controls(start);
+                let n = u.len();
+                let tail = [&u[n - 2 * nu..n - nu], &u[n - nu..]];
+                plain.push(tail.iter().all(|t| *t == last(prev).as_slice()));
+            }
+            previous =
+                (mine.len() == 1 && step.source() == PlanSource::Solved).then(|| mine[0].1.clone());
+            x = step.predicted_state.clone().unwrap();
+        }
+        plain
+    };
+    let full = run(None);
+    assert!(full.len() >= 15, "{} warm steps compared", full.len());
+    assert!(full.iter().all(|&p| p), "{full:?}");
+    let capped = run(Some(3));
+    assert!(capped.len() >= 15, "{} warm steps compared", capped.len());
+    assert!(capped.iter().any(|&p| !p), "{capped:?}");
+}
