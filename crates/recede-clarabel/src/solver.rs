@@ -229,6 +229,9 @@ struct Workspace {
     /// The QP solver choice the workspace was built for.
     choice: QpSolverChoice,
     v: Vectors,
+    /// The line search's filter, kept so that its entries' buffer is
+    /// allocated once; each run resets it.
+    filter: Filter,
 }
 
 impl Workspace {
@@ -266,6 +269,7 @@ impl Workspace {
             last_staged: false,
             choice: s.qp_solver,
             v: Vectors::new(data.dims),
+            filter: Filter::default(),
         })
     }
 }
@@ -339,7 +343,6 @@ struct Run<'a> {
     penalty: f64,
     /// The elastic QP's penalty, raised while the violation stalls.
     elastic_penalty: f64,
-    filter: Filter,
 }
 
 /// What the QP gave, for the line search.
@@ -405,7 +408,6 @@ impl<'a> Run<'a> {
             iterations: 0,
             penalty: 0.0,
             elastic_penalty: 0.0,
-            filter: Filter::default(),
         }
     }
 }
@@ -489,7 +491,7 @@ impl Run<'_> {
             }
             HessianModel::DampedBfgs => self.w.blocks.set_identity(1.0),
         }
-        self.filter.reset(l1_violation(data, &self.w.v.g));
+        self.w.filter.reset(l1_violation(data, &self.w.v.g));
         Ok(())
     }
 
@@ -548,7 +550,7 @@ impl Run<'_> {
             };
             stats = IterationStats::default();
 
-            self.filter.start_iteration();
+            self.w.filter.start_iteration();
             // The step: the staged QP's exact one, else the augmented (or
             // plain) model's, then, each time a full step is refused, the
             // next model's.
@@ -880,7 +882,8 @@ impl Run<'_> {
             let verdict = if blown_up {
                 Verdict::Rejected
             } else if use_filter {
-                self.filter
+                self.w
+                    .filter
                     .judge(violation, f0, gd, step_alpha, viol_trial, f_trial)
             } else if merit_trial <= merit + ARMIJO * alpha * slope.min(0.0) {
                 Verdict::Objective
@@ -889,7 +892,7 @@ impl Run<'_> {
             };
             if !line_search || (within_noise && !blown_up) || verdict.is_accepted() {
                 if use_filter && verdict == Verdict::Violation {
-                    self.filter.add(violation, f0);
+                    self.w.filter.add(violation, f0);
                 }
                 stats.second_order_correction = kind == StepKind::Corrected;
                 return Ok(Search::Accepted {
@@ -1029,8 +1032,8 @@ impl Run<'_> {
             required(self.nlp.jacobian(&v.z, &mut v.jac))?;
             required(self.nlp.constraints(&v.z, &mut v.g))?;
         }
-        self.filter.reset(l1_violation(self.data, &self.w.v.g));
-        self.filter.start_iteration();
+        self.w.filter.reset(l1_violation(self.data, &self.w.v.g));
+        self.w.filter.start_iteration();
         let mut stats = IterationStats::default();
         let model = if self.w.staged.is_some() {
             Model::Staged
