@@ -270,17 +270,7 @@ fn paper(args: &[String]) -> Result<()> {
 /// The bench binary in a release build, with the arguments passed on.
 fn bench(args: &[String]) -> Result<()> {
     system::ensure_requirements()?;
-    let mut bench = cargo();
-    bench.args([
-        "run",
-        "--quiet",
-        "--release",
-        "-p",
-        "recede-benches",
-        "--bin",
-        "bench",
-        "--",
-    ]);
+    let mut bench = bench_binary();
     bench.args(args);
     run("bench", bench)?;
     // Help and re-rendering run no bench: nothing to compare with.
@@ -311,6 +301,22 @@ fn bench_out(args: &[String]) -> std::path::PathBuf {
         }
     }
     out.into()
+}
+
+/// `cargo run` of the bench binary in a release build; its arguments follow.
+fn bench_binary() -> Command {
+    let mut bench = cargo();
+    bench.args([
+        "run",
+        "--quiet",
+        "--release",
+        "-p",
+        "recede-benches",
+        "--bin",
+        "bench",
+        "--",
+    ]);
+    bench
 }
 
 /// The short commit of the checkout, for the comparison pages.
@@ -391,18 +397,8 @@ fn ipopt_on_casadis_build(python: &std::path::Path, page: &std::path::Path) -> R
         return skip(format!("no libipopt.so.X.Y.Z in {}", dir.display()));
     };
     let out = std::path::Path::new("target/ipopt-casadi");
-    let mut bench = cargo();
+    let mut bench = bench_binary();
     bench
-        .args([
-            "run",
-            "--quiet",
-            "--release",
-            "-p",
-            "recede-benches",
-            "--bin",
-            "bench",
-            "--",
-        ])
         .args(["--quick", "--models", "unicycle", "--solvers", "ipopt"])
         .args(["--transcriptions", "multiple-shooting", "--out"])
         .arg(out.join("results"))

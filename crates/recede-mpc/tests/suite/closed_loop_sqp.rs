@@ -12,6 +12,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::{Arc, Mutex};
 
+use crate::instrumented::Instrumented;
 use recede_clarabel::SqpSolver;
 use recede_mpc::{Mpc, MpcSettings};
 use recede_ocp::{Transcription, paper};
@@ -149,25 +150,6 @@ fn the_car_reaches_the_ball_through_the_riccati_sqp() {
     }
 }
 
-/// Counts the calls the controller makes of an SQP backend.
-struct Counting {
-    inner: SqpSolver,
-    calls: Arc<Mutex<[usize; 3]>>,
-}
-
-impl Counting {
-    /// The default SQP, and its counts of solves, preparations and
-    /// feedbacks.
-    fn new() -> (Self, Arc<Mutex<[usize; 3]>>) {
-        let calls = Arc::new(Mutex::new([0; 3]));
-        let solver = Self {
-            inner: SqpSolver::default(),
-            calls: Arc::clone(&calls),
-        };
-        (solver, calls)
-    }
-}
-
 /// One prepared iteration per step through multiple shooting, 8 s to the
 /// 0.05 ball, no budget.
 fn prepared_rti_settings() -> MpcSettings {
@@ -182,45 +164,6 @@ fn prepared_rti_settings() -> MpcSettings {
     }
 }
 
-impl recede_nlp::Solver for Counting {
-    fn name(&self) -> &'static str {
-        "counting-sqp"
-    }
-    fn settings(&self) -> &recede_nlp::CommonSettings {
-        self.inner.settings()
-    }
-    fn settings_mut(&mut self) -> &mut recede_nlp::CommonSettings {
-        self.inner.settings_mut()
-    }
-    fn solve_within(
-        &mut self,
-        nlp: &mut dyn recede_nlp::Nlp,
-        warm_start: Option<&recede_nlp::WarmStart>,
-        limits: recede_nlp::SolveLimits,
-    ) -> Result<recede_nlp::Solution, recede_nlp::SolveError> {
-        self.calls.lock().unwrap()[0] += 1;
-        self.inner.solve_within(nlp, warm_start, limits)
-    }
-    fn splits_real_time_iteration(&self) -> bool {
-        true
-    }
-    fn prepare(
-        &mut self,
-        nlp: &mut dyn recede_nlp::Nlp,
-        warm_start: &recede_nlp::WarmStart,
-    ) -> Result<(), recede_nlp::SolveError> {
-        self.calls.lock().unwrap()[1] += 1;
-        self.inner.prepare(nlp, warm_start)
-    }
-    fn feedback(
-        &mut self,
-        nlp: &mut dyn recede_nlp::Nlp,
-    ) -> Result<recede_nlp::Solution, recede_nlp::SolveError> {
-        self.calls.lock().unwrap()[2] += 1;
-        self.inner.feedback(nlp)
-    }
-}
-
 /// Real-time iteration in two phases: between steps the controller
 /// prepares the next one (the Hessian at the previous plan shifted to the
 /// predicted state), and each warm step's solve is the feedback phase alone
@@ -231,7 +174,7 @@ impl recede_nlp::Solver for Counting {
 #[test]
 fn real_time_iteration_in_two_phases_reaches_the_ball() {
     let ocp = paper::unicycle_quadratic(20).unwrap();
-    let (solver, calls) = Counting::new();
+    let (solver, calls, _) = Instrumented::new();
     let mut mpc = Mpc::new(&ocp, Box::new(solver), prepared_rti_settings()).unwrap();
     let x0 = [2.0, -1.0, PI];
     // The calls when the cold first step (every manoeuvre tried) and the
@@ -294,7 +237,7 @@ fn a_refused_real_time_iterate_is_retried_and_the_next_step_continues_from_it() 
             retry_refused_iterate: retry,
             ..prepared_rti_settings()
         };
-        let (solver, calls) = Counting::new();
+        let (solver, calls, _) = Instrumented::new();
         let mut mpc = Mpc::new(&ocp, Box::new(solver), settings).unwrap();
         // The solves of the cold first step (every manoeuvre tried).
         let cold_solves = Arc::new(Mutex::new(0));

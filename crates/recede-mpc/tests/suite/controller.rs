@@ -390,38 +390,6 @@ fn prepared_feedback_needs_one_iteration_per_step_and_a_backend_that_splits() {
     assert!(r.steps.iter().all(|s| s.preparation_ms.is_none()));
 }
 
-/// Each solve's start and result, in order.
-type Solves = Arc<std::sync::Mutex<Vec<(Vec<f64>, Vec<f64>)>>>;
-
-/// Records the solves of an SQP backend.
-struct Recording {
-    inner: recede_clarabel::SqpSolver,
-    solves: Solves,
-}
-
-impl Solver for Recording {
-    fn name(&self) -> &'static str {
-        "recording-sqp"
-    }
-    fn settings(&self) -> &CommonSettings {
-        self.inner.settings()
-    }
-    fn settings_mut(&mut self) -> &mut CommonSettings {
-        self.inner.settings_mut()
-    }
-    fn solve_within(
-        &mut self,
-        nlp: &mut dyn Nlp,
-        warm_start: Option<&WarmStart>,
-        limits: SolveLimits,
-    ) -> Result<Solution, SolveError> {
-        let sol = self.inner.solve_within(nlp, warm_start, limits)?;
-        let start = warm_start.map(|w| w.z.clone()).unwrap_or_default();
-        self.solves.lock().unwrap().push((start, sol.z.clone()));
-        Ok(sol)
-    }
-}
-
 /// A solve to convergence starts from the previous plan shifted with its
 /// last control repeated beyond the old horizon; an iteration-capped solve
 /// starts from the candidate, whose tail is the auxiliary strategy's (the
@@ -446,11 +414,7 @@ fn a_solve_to_convergence_starts_from_the_plain_shift_a_capped_one_from_the_cand
     // Per warm step whose previous step solved once: (the start's last
     // two controls equal the previous plan's last control).
     let run = |iterations_per_step: Option<usize>| {
-        let solves: Solves = Arc::default();
-        let solver = Recording {
-            inner: recede_clarabel::SqpSolver::default(),
-            solves: Arc::clone(&solves),
-        };
+        let (solver, _, solves) = crate::instrumented::Instrumented::new();
         let settings = MpcSettings {
             transcription: recede_ocp::Transcription::MultipleShooting,
             iterations_per_step,

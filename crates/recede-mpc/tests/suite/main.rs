@@ -6,3 +6,4 @@ mod closed_loop_sqp;
 mod concurrency;
 mod controller;
 mod faults;
+mod instrumented;
