@@ -660,7 +660,7 @@ impl<'a, D: Design> Controller<'a, D> {
         // (the car's S3 runs into S2): the candidate belongs to the branch
         // its end state lies on.
         let branch = self.branch_of_end(prev.branch, &z);
-        let (z, duals) = if branch == prev.branch {
+        let (z, mut duals) = if branch == prev.branch {
             (z, duals)
         } else {
             (self.nlps[branch].from_sibling(&z).ok()?, None)
@@ -669,8 +669,12 @@ impl<'a, D: Design> Controller<'a, D> {
             return None;
         }
         let value = self.nlps[branch].objective(&z).ok()?;
+        // The multipliers go with the start the solve will use.
         let restart = if self.settings.iterations_per_step.is_none() {
-            self.plain_shift(prev, t, branch, duals.as_ref())
+            self.plain_shift(prev, t, branch).map(|z| Restart {
+                z,
+                duals: duals.take(),
+            })
         } else {
             None
         };
@@ -697,24 +701,16 @@ impl<'a, D: Design> Controller<'a, D> {
     /// (full-state); the SQP's 38 / 8 → 7 / 6 (full-state; 2.5 and 1.6× less
     /// time) and 5 / 3 → 4 / 3 (quadratic; 11 % more iterations in all from
     /// (1, 1, 0), 2 % fewer from (2, −1, π)).
-    fn plain_shift(
-        &self,
-        prev: &Plan,
-        t: f64,
-        branch: usize,
-        duals: Option<&Duals>,
-    ) -> Option<Restart> {
+    fn plain_shift(&self, prev: &Plan, t: f64, branch: usize) -> Option<Vec<f64>> {
         let z = self.nlps[prev.branch]
             .shifted_guess(&prev.z, t - prev.t, None)
             .ok()?;
-        let (z, duals) = if branch == prev.branch {
-            (z, duals.cloned())
+        let z = if branch == prev.branch {
+            z
         } else {
-            (self.nlps[branch].from_sibling(&z).ok()?, None)
+            self.nlps[branch].from_sibling(&z).ok()?
         };
-        z.iter()
-            .all(|v| v.is_finite())
-            .then_some(Restart { z, duals })
+        z.iter().all(|v| v.is_finite()).then_some(z)
     }
 
     /// On a cold step, the best default guess that is feasible (within the
