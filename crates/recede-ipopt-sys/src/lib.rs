@@ -17,22 +17,25 @@ pub type Index = i32;
 pub type Int = i32;
 /// Ipopt's C boolean before 3.14: `int`.
 #[cfg(not(ipopt_c_bool))]
-pub type Bool = i32;
+mod boolean {
+    /// Ipopt's C boolean: `int` before 3.14.
+    pub type Bool = i32;
+    /// Ipopt's true.
+    pub const TRUE: Bool = 1;
+    /// Ipopt's false.
+    pub const FALSE: Bool = 0;
+}
 /// Ipopt's C boolean from 3.14 on: C `bool`.
 #[cfg(ipopt_c_bool)]
-pub type Bool = bool;
-/// Ipopt's true.
-#[cfg(not(ipopt_c_bool))]
-pub const TRUE: Bool = 1;
-/// Ipopt's false.
-#[cfg(not(ipopt_c_bool))]
-pub const FALSE: Bool = 0;
-/// Ipopt's true.
-#[cfg(ipopt_c_bool)]
-pub const TRUE: Bool = true;
-/// Ipopt's false.
-#[cfg(ipopt_c_bool)]
-pub const FALSE: Bool = false;
+mod boolean {
+    /// Ipopt's C boolean: C `bool` from 3.14 on.
+    pub type Bool = bool;
+    /// Ipopt's true.
+    pub const TRUE: Bool = true;
+    /// Ipopt's false.
+    pub const FALSE: Bool = false;
+}
+pub use boolean::{Bool, FALSE, TRUE};
 
 /// The version of the Ipopt this crate was built against (pkg-config's, or
 /// `RECEDE_IPOPT_VERSION` with `RECEDE_IPOPT_LIB_DIR`).
