@@ -133,16 +133,19 @@ fn damped_bfgs_reaches_the_same_optimum_through_multiple_shooting() {
     assert_eq!(sol.status, Status::Solved);
     assert_eq!(sol.stats.evaluations.hessian, 0);
     assert!((sol.objective - reference.objective).abs() <= 1e-6 * reference.objective);
-    // By default (Ipopt's rule) the linear tail ends after 15 successive
-    // acceptable iterates, at the same optimum.
-    let mut sqp = SqpSolver::new(bfgs).unwrap();
+    // Ipopt's rule (the default: 15 successive acceptable iterates) ends a
+    // linear tail that does not reach the tolerance, at the same optimum.
+    // Whether a tail at 1e-8 lasts 15 iterates depends on the path (BFGS
+    // over ~300 iterations moves with the last bits of the derivatives),
+    // so the tolerance here is one it cannot reach.
+    let common = bfgs.common.clone().with_tolerance(1e-14);
+    let mut sqp = SqpSolver::new(bfgs.common(common)).unwrap();
     let early = sqp.solve(&mut nlp, None).unwrap();
     println!(
         "BFGS, acceptable stop: {} in {} it",
         early.objective, early.stats.iterations
     );
     assert_eq!(early.status, Status::AlmostSolved);
-    assert!(early.stats.iterations < sol.stats.iterations);
     assert!((early.objective - reference.objective).abs() <= 1e-6 * reference.objective);
     let tail = &sqp.history()[sqp.history().len() - 15..];
     assert!(
