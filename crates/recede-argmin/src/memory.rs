@@ -17,6 +17,10 @@ pub(crate) struct Memory {
     alpha: Vec<f64>,
     rho: Vec<f64>,
     mask: Vec<f64>,
+    /// Per slot, `sᵀy` and `yᵀy` over every variable: the free set's
+    /// products when no variable is fixed.
+    sy: Vec<f64>,
+    yy: Vec<f64>,
 }
 
 impl Memory {
@@ -32,6 +36,8 @@ impl Memory {
             alpha: vec![0.0; capacity],
             rho: vec![0.0; capacity],
             mask: vec![1.0; n],
+            sy: vec![0.0; capacity],
+            yy: vec![0.0; capacity],
         }
     }
 
@@ -71,6 +77,8 @@ impl Memory {
         let range = slot * self.n..(slot + 1) * self.n;
         self.s[range.clone()].copy_from_slice(s);
         self.y[range].copy_from_slice(y);
+        self.sy[slot] = sy;
+        self.yy[slot] = yy;
         true
     }
 
@@ -90,8 +98,9 @@ impl Memory {
     /// `precond`'s `H₀` when given, else from the identity scaled by
     /// `sᵀy / yᵀy` of the newest usable pair, and is updated by every
     /// usable pair. Dot products run over the free set (a 0/1 mask, so the
-    /// loops vectorise); updates run over every entry and the fixed ones
-    /// are zeroed at the end.
+    /// loops vectorise; with every variable free, plain products and each
+    /// pair's `sᵀy`, `yᵀy` from when it was stored); updates run over every
+    /// entry and the fixed ones are zeroed at the end.
     pub(crate) fn direction(
         &mut self,
         grad: &[f64],
@@ -99,16 +108,40 @@ impl Memory {
         d: &mut [f64],
         precond: Option<&mut Preconditioner>,
     ) {
+        if free.iter().all(|&f| f) {
+            self.two_loop::<false>(grad, free, d, precond);
+        } else {
+            self.two_loop::<true>(grad, free, d, precond);
+        }
+    }
+
+    fn two_loop<const MASKED: bool>(
+        &mut self,
+        grad: &[f64],
+        free: &[bool],
+        d: &mut [f64],
+        precond: Option<&mut Preconditioner>,
+    ) {
         let n = self.n;
-        for (m, &f) in self.mask.iter_mut().zip(free) {
-            *m = if f { 1.0 } else { 0.0 };
+        if MASKED {
+            for (m, &f) in self.mask.iter_mut().zip(free) {
+                *m = if f { 1.0 } else { 0.0 };
+            }
         }
         let mask = &self.mask;
         let dot = |a: &[f64], b: &[f64]| -> f64 {
-            a.iter().zip(b).zip(mask).map(|((x, y), m)| x * y * m).sum()
+            if MASKED {
+                a.iter().zip(b).zip(mask).map(|((x, y), m)| x * y * m).sum()
+            } else {
+                a.iter().zip(b).map(|(x, y)| x * y).sum()
+            }
         };
-        for ((dj, &gj), &m) in d.iter_mut().zip(grad).zip(mask) {
-            *dj = gj * m;
+        if MASKED {
+            for ((dj, &gj), &m) in d.iter_mut().zip(grad).zip(mask) {
+                *dj = gj * m;
+            }
+        } else {
+            d.copy_from_slice(grad);
         }
         let mut gamma = 1.0;
         let mut have_scale = false;
@@ -116,8 +149,11 @@ impl Memory {
             let slot = self.slot(k);
             let s = &self.s[slot * n..(slot + 1) * n];
             let y = &self.y[slot * n..(slot + 1) * n];
-            let sy = dot(s, y);
-            let yy = dot(y, y);
+            let (sy, yy) = if MASKED {
+                (dot(s, y), dot(y, y))
+            } else {
+                (self.sy[slot], self.yy[slot])
+            };
             if !(sy > f64::EPSILON * yy && yy > 0.0) {
                 self.rho[k] = 0.0;
                 continue;
@@ -153,8 +189,14 @@ impl Memory {
                 *dj += c * sj;
             }
         }
-        for (dj, &m) in d.iter_mut().zip(mask) {
-            *dj = -*dj * m;
+        if MASKED {
+            for (dj, &m) in d.iter_mut().zip(mask) {
+                *dj = -*dj * m;
+            }
+        } else {
+            for dj in d.iter_mut() {
+                *dj = -*dj;
+            }
         }
     }
 }
@@ -234,6 +276,19 @@ mod tests {
             }
         });
         assert_eq!(n, 0);
+    }
+
+    #[test]
+    fn the_unmasked_recursion_is_the_masked_one_with_every_variable_free() {
+        let mut mem = Memory::new(3, 3);
+        assert!(mem.push(&[1.0, 0.5, 0.0], &[2.0, 1.0, 0.1]));
+        assert!(mem.push(&[0.0, 1.0, 1.0], &[0.2, 3.0, 1.0]));
+        let grad = [1.0, 2.0, -3.0];
+        let (mut masked, mut plain) = ([0.0; 3], [0.0; 3]);
+        mem.two_loop::<true>(&grad, &[true; 3], &mut masked, None);
+        mem.two_loop::<false>(&grad, &[true; 3], &mut plain, None);
+        assert_eq!(masked, plain);
+        assert!(plain.iter().zip(&grad).map(|(a, b)| a * b).sum::<f64>() < 0.0);
     }
 
     #[test]
