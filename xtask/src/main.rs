@@ -175,9 +175,12 @@ fn test(no_ipopt: bool) -> Result<()> {
 /// What runs the unit and integration tests: cargo-nextest where it is
 /// installed (every test its own process, scheduled across all test
 /// binaries at once, so a long closed loop never leaves a core idle while
-/// the other binaries wait), else `cargo test`. Examples are not built
-/// here: clippy's `--all-targets` has compiled them, and the tests that
-/// exercise an example include its source. Doc tests run separately
+/// the other binaries wait), else `cargo test`. `--tests` selects the
+/// targets that have tests (`test = true`, the default for libraries,
+/// programs and integration tests): the bench programs and the Python
+/// module, which have none, are not compiled for it. Examples are not
+/// built here: clippy's `--all-targets` has compiled them, and the tests
+/// that exercise an example include its source. Doc tests run separately
 /// (nextest does not run them).
 enum TestRunner {
     Nextest,
@@ -204,7 +207,7 @@ impl TestRunner {
             TestRunner::Nextest => cmd.args(["nextest", "run", "--no-fail-fast"]),
             TestRunner::CargoTest => cmd.args(["test", "--no-fail-fast"]),
         };
-        cmd.args(["--lib", "--bins", "--tests"]);
+        cmd.arg("--tests");
         cmd
     }
 }
