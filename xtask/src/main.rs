@@ -149,6 +149,12 @@ fn test(no_ipopt: bool) -> Result<()> {
     let mut doc = cargo();
     doc.args(["test", "--doc"]);
     scope(&mut doc);
+    if !no_ipopt {
+        // `--doc` builds every selected library whether or not it has doc
+        // tests; the bench library has none, and leaving it out does not
+        // change the features the rest is built with.
+        doc.args(["--exclude", "recede-benches"]);
+    }
     run("doc tests", doc)?;
     if !no_ipopt {
         python::test()?;
