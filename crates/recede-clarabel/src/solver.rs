@@ -24,6 +24,17 @@ use recede_riccati::QpStatus as StagedStatus;
 const ARMIJO: f64 = 1e-4;
 /// Smallest step length before the line search gives up.
 const MIN_STEP: f64 = 1e-12;
+/// Elastic iterations in a row at the largest penalty over which the
+/// violation must fall by [`ELASTIC_STALL_DECREASE`], else the solve ends
+/// `Infeasible`. Seen without it: the full-state unicycle from a manoeuvre
+/// guess at (2, −1, π) held its violation at 1.0 for 460 such iterations,
+/// each step 2.7e-5 long and lowering f by 1.3e-5, ~600 QP iterations
+/// apiece, until the iteration limit (33 s in a release build). The
+/// longest such run that still ended `Solved` in the paper's OCPs is 27
+/// iterations (the car's S3 lower branch from (0, 0.5, π)).
+const ELASTIC_STALL_ITERATIONS: usize = 50;
+/// The relative decrease of the violation those iterations must make.
+const ELASTIC_STALL_DECREASE: f64 = 0.01;
 
 /// A sequential-quadratic-programming solver whose QPs Clarabel solves.
 ///
@@ -517,6 +528,9 @@ impl Run<'_> {
         self.start(warm)?;
         let mut stats = IterationStats::default();
         let mut acceptable_run = 0;
+        // Elastic iterations in a row at the largest penalty, and the
+        // violation when they began.
+        let mut elastic_at_max: Option<(usize, f64)> = None;
         loop {
             let res = self.residuals();
             stats.iteration = self.iterations;
@@ -585,12 +599,33 @@ impl Run<'_> {
                 let v = &self.w.v;
                 let stalled = stats.step_norm <= 1e-10 * (1.0 + inf_norm(&v.z))
                     || step.violation - step.linear_violation <= 1e-12 * (1.0 + step.violation);
-                if stalled && self.data.max_violation(&v.z, &v.g) > common.constraint_tolerance {
+                let violation = self.data.max_violation(&v.z, &v.g);
+                if stalled && violation > common.constraint_tolerance {
                     if self.elastic_penalty >= s.max_penalty {
                         return Ok(Status::Infeasible);
                     }
                     self.elastic_penalty = (10.0 * self.elastic_penalty).min(s.max_penalty);
                 }
+                // At the largest penalty the steps may still move (they
+                // lower f along the linearisation's infeasible stationary
+                // set) while the violation does not: that too is a point
+                // stationary for infeasibility.
+                if self.elastic_penalty >= s.max_penalty && violation > common.constraint_tolerance
+                {
+                    let (run, start) = elastic_at_max.map_or((0, violation), |r| r);
+                    if run + 1 >= ELASTIC_STALL_ITERATIONS {
+                        if violation > (1.0 - ELASTIC_STALL_DECREASE) * start {
+                            return Ok(Status::Infeasible);
+                        }
+                        elastic_at_max = Some((0, violation));
+                    } else {
+                        elastic_at_max = Some((run + 1, start));
+                    }
+                } else {
+                    elastic_at_max = None;
+                }
+            } else {
+                elastic_at_max = None;
             }
         }
     }
