@@ -72,7 +72,8 @@ fn unicycle_ocp_reaches_ipopts_optimum_by_collocation() {
 /// Multiple shooting S1 is not compared: Ipopt stops at its iteration
 /// limit there (this backend ends `Infeasible`, the violation stalled at
 /// 2.2e-7; a 5 s limit bounds the test whatever happens). From (2, 3, π)
-/// only S1 is feasible and both shooting transcriptions agree.
+/// both shooting transcriptions agree with Ipopt on S1 (S2 upper is
+/// feasible there too, but Ipopt stops at its iteration limit on it).
 #[test]
 fn car_ocp_reaches_ipopts_optimum_by_shooting() {
     let ocp = paper::car(20).unwrap();
@@ -106,9 +107,10 @@ fn car_ocp_reaches_ipopts_optimum_by_shooting() {
 }
 
 /// argmin's Hager–Zhang has inner loops without an iteration limit; on the
-/// car from (2, 3, π), single shooting, S2 upper (infeasible for Ipopt
-/// too), one of them ran for minutes before line searches were capped at 80
-/// evaluations. The solve must end, and without claiming a solution.
+/// car from (2, 3, π), single shooting, S2 upper (Ipopt ends there at its
+/// iteration limit with a feasible plan at 39.96; this backend does not
+/// converge), one of them ran for minutes before line searches were capped
+/// at 80 evaluations. The solve must end, and without claiming a solution.
 #[test]
 fn hager_zhang_line_searches_end_on_the_cars_infeasible_branch() {
     let ocp = paper::car(20).unwrap();
