@@ -149,3 +149,47 @@ fn the_riccati_choice_needs_stages_and_auto_falls_back_to_clarabel() {
         SqpSolver::new(SqpSettings::default().qp_solver(QpSolverChoice::Clarabel)).unwrap();
     assert_eq!(clarabel.name(), "sqp-clarabel");
 }
+
+/// From one of the controller's manoeuvre guesses (full turn backwards for
+/// an eighth of the horizon, then forwards on the same turn) the full-state
+/// unicycle's NLP at (2, −1, π) drives the SQP into the elastic QP at its
+/// largest penalty, where it lowers f at a violation that stays at 1.0:
+/// the solve must end `Infeasible` by the elastic-stall rule (87
+/// iterations), not crawl to its iteration limit (500, 37 s here without
+/// the rule).
+#[test]
+fn a_crawl_at_the_largest_elastic_penalty_ends_infeasible() {
+    use recede_models::design::Segment;
+    let ocp = paper::unicycle(20).unwrap();
+    let x0 = [2.0, -1.0, PI];
+    let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
+    let horizon = ocp.horizon();
+    let plan = [
+        Segment {
+            duration: 0.125 * horizon,
+            control: vec![-1.0, -1.0],
+        },
+        Segment {
+            duration: 0.875 * horizon,
+            control: vec![1.0, -1.0],
+        },
+    ];
+    let z = nlp.guess_from_plan(&plan).unwrap();
+    let start = recede_nlp::WarmStart {
+        z,
+        ..recede_nlp::WarmStart::default()
+    };
+    let mut sqp = SqpSolver::default();
+    let sol = sqp.solve(&mut nlp, Some(&start)).unwrap();
+    let history = sqp.history();
+    let last = history.last().unwrap();
+    println!(
+        "{:?} after {} iterations, violation {:.3e}, f {:.6}",
+        sol.status, sol.stats.iterations, sol.max_violation, sol.objective
+    );
+    assert_eq!(sol.status, Status::Infeasible);
+    assert!(sol.stats.iterations < 200, "{}", sol.stats.iterations);
+    assert!(sol.max_violation > 0.5);
+    // It ended in the elastic QP at the largest penalty.
+    assert!(last.elastic || history[history.len() - 2].elastic);
+}
