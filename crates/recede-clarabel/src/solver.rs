@@ -612,7 +612,7 @@ impl Run<'_> {
                 // stationary for infeasibility.
                 if self.elastic_penalty >= s.max_penalty && violation > common.constraint_tolerance
                 {
-                    let (run, start) = elastic_at_max.map_or((0, violation), |r| r);
+                    let (run, start) = elastic_at_max.unwrap_or((0, violation));
                     if run + 1 >= ELASTIC_STALL_ITERATIONS {
                         if violation > (1.0 - ELASTIC_STALL_DECREASE) * start {
                             return Ok(Status::Infeasible);
