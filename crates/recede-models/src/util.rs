@@ -9,29 +9,42 @@ pub(crate) fn minimize_1d(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f
     argmin_1d(f, a, b, n).1
 }
 
-/// [`minimize_1d`] with the minimiser: `(argmin, min)`.
+/// [`minimize_1d`] with the minimiser: `(argmin, min)`. The grid is
+/// walked with a window of three values and the lowest local minima kept
+/// in a fixed array, so that a closed loop's distance checks allocate
+/// nothing.
 pub(crate) fn argmin_1d(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> (f64, f64) {
+    const REFINED: usize = 8;
     let n = n.max(3);
     let step = (b - a) / (n - 1) as f64;
-    let grid: Vec<f64> = (0..n).map(|k| f(a + step * k as f64)).collect();
-    let mut minima: Vec<usize> = (0..n)
-        .filter(|&k| {
-            let left = if k == 0 { f64::INFINITY } else { grid[k - 1] };
-            let right = if k + 1 == n {
-                f64::INFINITY
-            } else {
-                grid[k + 1]
-            };
-            grid[k] <= left && grid[k] <= right
-        })
-        .collect();
-    minima.sort_by(|&i, &j| grid[i].total_cmp(&grid[j]));
-    let mut best = (0..n)
-        .map(|k| (a + step * k as f64, grid[k]))
-        .fold((a, f64::INFINITY), |m, c| if c.1 < m.1 { c } else { m });
-    for &k in minima.iter().take(8) {
-        let lo = a + step * k.saturating_sub(1) as f64;
-        let hi = (a + step * (k + 1) as f64).min(b);
+    let at = |k: usize| a + step * k as f64;
+    // The lowest local minima by grid value, ties in grid order.
+    let mut minima = [(0usize, f64::INFINITY); REFINED];
+    let mut count = 0;
+    let mut best = (a, f64::INFINITY);
+    let (mut left, mut here) = (f64::INFINITY, f(at(0)));
+    for k in 0..n {
+        let right = if k + 1 == n {
+            f64::INFINITY
+        } else {
+            f(at(k + 1))
+        };
+        if here < best.1 {
+            best = (at(k), here);
+        }
+        if here <= left && here <= right {
+            let slot = minima[..count].partition_point(|m| m.1.total_cmp(&here).is_le());
+            if slot < REFINED {
+                minima.copy_within(slot..REFINED - 1, slot + 1);
+                minima[slot] = (k, here);
+                count = (count + 1).min(REFINED);
+            }
+        }
+        (left, here) = (here, right);
+    }
+    for &(k, _) in &minima[..count] {
+        let lo = at(k.saturating_sub(1));
+        let hi = at(k + 1).min(b);
         let c = golden(&f, lo, hi);
         if c.1 < best.1 {
             best = c;
@@ -97,5 +110,17 @@ mod tests {
     fn finds_the_minimum_of_a_quartic() {
         let m = super::minimize_1d(|x| (x - 0.3).powi(4) + 2.0, -1.0, 1.0, 11);
         assert!((m - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn finds_the_lowest_of_more_local_minima_than_it_refines() {
+        // Twenty local minima of different depths, the deepest near 0.83.
+        let f = |x: f64| (40.0 * x).cos() - 0.5 * (-(x - 0.83).powi(2) / 0.01).exp();
+        let (x, m) = super::argmin_1d(f, 0.0, 1.0, 101);
+        let brute = (0..=100_000)
+            .map(|k| f(k as f64 / 100_000.0))
+            .fold(f64::INFINITY, f64::min);
+        assert!(m <= brute + 1e-12, "{m} against {brute}");
+        assert!((f(x) - m).abs() < 1e-15 && (x - 0.83).abs() < 0.1, "{x}");
     }
 }

@@ -6,7 +6,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use rand::{Rng, RngCore};
 
-use crate::design::{BranchInfo, Design, Segment, TerminalSet};
+use crate::design::{BranchInfo, Design, PlanBuffer, Segment, TerminalSet};
 use crate::error::{ModelError, check_vector};
 use crate::models::CarLike;
 use crate::scalar::{Scalar, wrap, wrap_angle};
@@ -632,13 +632,20 @@ impl Design for CarDesign {
     }
 
     fn auxiliary_plan(&self, x: &[f64]) -> Result<Vec<Segment>, ModelError> {
+        let mut plan = PlanBuffer::default();
+        self.auxiliary_plan_into(x, &mut plan)?;
+        Ok(plan.to_vec())
+    }
+
+    fn auxiliary_plan_into(&self, x: &[f64], plan: &mut PlanBuffer) -> Result<(), ModelError> {
         check_vector("state", x, 3)?;
+        plan.clear();
         let v = self.model.vmax();
         let cmax = self.model.cmax();
         let (px, py) = (x[0], x[1]);
         let at_origin = px.hypot(py).hypot(wrap(x[2])) <= self.membership_tol;
         if at_origin {
-            return Ok(Vec::new());
+            return Ok(());
         }
         let (branch, dist) = self.set.nearest_implicit(x);
         if dist > self.membership_tol {
@@ -651,32 +658,45 @@ impl Design for CarDesign {
                 ),
             });
         }
-        let arc = |r: f64, beta: f64, turn_left: bool| Segment {
-            duration: r * beta / v,
-            control: vec![
-                v,
-                (if turn_left { 1.0 } else { -1.0 } / r).clamp(-cmax, cmax),
-            ],
+        // Segments of zero length are left out.
+        let mut segment = |duration: f64, control: [f64; 2]| {
+            if duration > 0.0 {
+                plan.push(duration, &control);
+            }
         };
-        let straight = |d: f64| Segment {
-            duration: d.max(0.0) / v,
-            control: vec![v, 0.0],
+        let arc = |r: f64, beta: f64, turn_left: bool| {
+            let c = (if turn_left { 1.0 } else { -1.0 } / r).clamp(-cmax, cmax);
+            (r * beta / v, [v, c])
         };
-        let plan = match branch {
-            CarBranch::S1 => vec![straight(-px)],
+        let straight = |d: f64| (d.max(0.0) / v, [v, 0.0]);
+        match branch {
+            CarBranch::S1 => {
+                let (d, u) = straight(-px);
+                segment(d, u);
+            }
             CarBranch::S2Lower => {
                 let r = (px * px + py * py) / (-2.0 * py);
                 let b = (wrap(x[2] - FRAC_PI_2) + FRAC_PI_2).clamp(0.0, PI);
-                vec![arc(r, b, false)]
+                let (d, u) = arc(r, b, false);
+                segment(d, u);
             }
             CarBranch::S2Upper => {
                 let r = (px * px + py * py) / (2.0 * py);
                 let b = (FRAC_PI_2 - wrap(x[2] + FRAC_PI_2)).clamp(0.0, PI);
-                vec![arc(r, b, true)]
+                let (d, u) = arc(r, b, true);
+                segment(d, u);
             }
-            CarBranch::S3Upper => vec![straight(px), arc(0.5 * py, PI, true)],
-            CarBranch::S3Lower => vec![straight(px), arc(-0.5 * py, PI, false)],
-        };
-        Ok(plan.into_iter().filter(|s| s.duration > 0.0).collect())
+            CarBranch::S3Upper | CarBranch::S3Lower => {
+                let (d, u) = straight(px);
+                segment(d, u);
+                let (r, left) = match branch {
+                    CarBranch::S3Upper => (0.5 * py, true),
+                    _ => (-0.5 * py, false),
+                };
+                let (d, u) = arc(r, PI, left);
+                segment(d, u);
+            }
+        }
+        Ok(())
     }
 }

@@ -19,8 +19,8 @@ mod unicycle;
 
 pub use car::{CarBranch, CarDesign, CarTerminalForm, CarTerminalSet};
 pub use plan::{
-    Segment, plan_average, plan_cost, simulate_plan, simulate_plan_with_cost,
-    simulate_plan_with_cost_on, skip_plan, truncate_plan,
+    PlanBuffer, Segment, plan_average, plan_cost, simulate_plan, simulate_plan_with_cost,
+    simulate_plan_with_cost_into, simulate_plan_with_cost_on, skip_plan, truncate_plan,
 };
 pub use quadratic::{FreeTerminalSet, QuadraticDesign};
 pub use unicycle::{UnicycleCost, UnicycleDesign, UnicycleTerminalSet, heading_error, phi};
@@ -141,6 +141,15 @@ pub trait Design: Send + Sync {
     /// exact switching times; may be defined on `S` only (`OutOfDomain`
     /// elsewhere).
     fn auxiliary_plan(&self, x: &[f64]) -> Result<Vec<Segment>, ModelError>;
+
+    /// [`Design::auxiliary_plan`] written into `plan`: the designs with an
+    /// auxiliary strategy rebuild it there without allocating (a closed
+    /// loop completes each shifted plan with it); by default a copy of
+    /// [`Design::auxiliary_plan`]'s.
+    fn auxiliary_plan_into(&self, x: &[f64], plan: &mut PlanBuffer) -> Result<(), ModelError> {
+        plan.assign(&self.auxiliary_plan(x)?);
+        Ok(())
+    }
 
     /// The auxiliary feedback `k_aux(x)`: the first control of the plan
     /// (zero input when the plan is empty, i.e. at the origin).

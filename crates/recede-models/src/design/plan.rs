@@ -15,6 +15,67 @@ pub struct Segment {
     pub control: Vec<f64>,
 }
 
+/// A plan rebuilt in place: the segments in use and, past them, spares
+/// whose control vectors keep their capacity, so that a closed loop that
+/// rebuilds the auxiliary plan at every step allocates only while its
+/// plans grow longer than any before.
+///
+/// ```
+/// use recede_models::design::{PlanBuffer, Segment};
+/// let mut plan = PlanBuffer::default();
+/// plan.push(1.0, &[1.0, -1.0]);
+/// plan.push(0.5, &[1.0, 1.0]);
+/// plan.clear();
+/// plan.push(2.0, &[0.0, 0.0]);
+/// assert_eq!(plan.segments(), [Segment { duration: 2.0, control: vec![0.0, 0.0] }]);
+/// ```
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlanBuffer {
+    segments: Vec<Segment>,
+    len: usize,
+}
+
+impl PlanBuffer {
+    /// The plan.
+    pub fn segments(&self) -> &[Segment] {
+        &self.segments[..self.len]
+    }
+
+    /// Empties the plan (the spares stay).
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Appends `control` for `duration` seconds.
+    pub fn push(&mut self, duration: f64, control: &[f64]) {
+        match self.segments.get_mut(self.len) {
+            Some(seg) => {
+                seg.duration = duration;
+                seg.control.clear();
+                seg.control.extend_from_slice(control);
+            }
+            None => self.segments.push(Segment {
+                duration,
+                control: control.to_vec(),
+            }),
+        }
+        self.len += 1;
+    }
+
+    /// Replaces the plan by `plan`.
+    pub fn assign(&mut self, plan: &[Segment]) {
+        self.clear();
+        for seg in plan {
+            self.push(seg.duration, &seg.control);
+        }
+    }
+
+    /// The plan as an owned vector.
+    pub fn to_vec(&self) -> Vec<Segment> {
+        self.segments().to_vec()
+    }
+}
+
 /// The first `horizon` seconds of `plan` (the last segment shortened); the
 /// plan ends early if it is shorter.
 pub fn truncate_plan(plan: &[Segment], horizon: f64) -> Vec<Segment> {
@@ -169,9 +230,27 @@ pub fn simulate_plan_with_cost_on<M: Dynamics, D: Design>(
     x0: &[f64],
     plan: &[Segment],
 ) -> Result<(Vec<f64>, f64), ModelError> {
+    let mut state = Vec::with_capacity(x0.len() + 1);
+    let cost = simulate_plan_with_cost_into(model, design, ode, t0, x0, plan, &mut state)?;
+    Ok((state, cost))
+}
+
+/// As [`simulate_plan_with_cost_on`], the final state written into
+/// `state` (resized to `x0`'s length; no allocation once its capacity is
+/// one more than that); returns the cost.
+pub fn simulate_plan_with_cost_into<M: Dynamics, D: Design>(
+    model: &M,
+    design: &D,
+    ode: &mut DormandPrince,
+    t0: f64,
+    x0: &[f64],
+    plan: &[Segment],
+    state: &mut Vec<f64>,
+) -> Result<f64, ModelError> {
     let nx = model.nx();
-    let mut z = x0.to_vec();
-    z.push(0.0);
+    state.clear();
+    state.extend_from_slice(x0);
+    state.push(0.0);
     let mut t = t0;
     for seg in plan {
         ode.integrate(
@@ -181,11 +260,11 @@ pub fn simulate_plan_with_cost_on<M: Dynamics, D: Design>(
             },
             t,
             t + seg.duration,
-            &mut z,
+            state,
         )?;
         t += seg.duration;
     }
-    let cost = z[nx];
-    z.truncate(nx);
-    Ok((z, cost))
+    let cost = state[nx];
+    state.truncate(nx);
+    Ok(cost)
 }

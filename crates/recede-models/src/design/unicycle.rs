@@ -5,7 +5,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use rand::{Rng, RngCore};
 
-use crate::design::{BranchInfo, Design, Segment, TerminalSet};
+use crate::design::{BranchInfo, Design, PlanBuffer, Segment, TerminalSet};
 use crate::error::{ModelError, check_vector};
 use crate::models::Unicycle;
 use crate::scalar::{Scalar, atan2, smooth_abs, smooth_norm2, wrap, wrap_angle};
@@ -295,38 +295,37 @@ impl Design for UnicycleDesign {
     }
 
     fn auxiliary_plan(&self, x: &[f64]) -> Result<Vec<Segment>, ModelError> {
+        let mut plan = PlanBuffer::default();
+        self.auxiliary_plan_into(x, &mut plan)?;
+        Ok(plan.to_vec())
+    }
+
+    fn auxiliary_plan_into(&self, x: &[f64], plan: &mut PlanBuffer) -> Result<(), ModelError> {
         check_vector("state", x, 3)?;
         let u = self.model.umax();
         let rate = 2.0 * u; // |θ̇| when turning, speed when driving
-        let turn = |angle: f64| Segment {
-            duration: angle.abs() / rate,
-            // θ̇ = u1 − u2: anticlockwise (u, −u) increases θ.
-            control: if angle > 0.0 {
-                vec![u, -u]
-            } else {
-                vec![-u, u]
-            },
+        // θ̇ = u1 − u2: anticlockwise (u, −u) increases θ.
+        let turn = |plan: &mut PlanBuffer, angle: f64| {
+            let control = if angle > 0.0 { [u, -u] } else { [-u, u] };
+            plan.push(angle.abs() / rate, &control);
         };
-        let mut plan = Vec::new();
+        plan.clear();
         let rho = x[0].hypot(x[1]);
         let mut heading = x[2];
         if rho > POSITION_DEADBAND {
             let e = wrap(x[2] - phi(x[0], x[1]));
             // A heading error at round-off level is no reason to turn.
             if e.abs() > HEADING_DEADBAND {
-                plan.push(turn(-e));
+                turn(plan, -e);
                 heading -= e;
             }
-            plan.push(Segment {
-                duration: rho / rate,
-                control: vec![u, u],
-            });
+            plan.push(rho / rate, &[u, u]);
         }
         let final_turn = wrap(heading);
         if final_turn.abs() > HEADING_DEADBAND {
-            plan.push(turn(-final_turn));
+            turn(plan, -final_turn);
         }
-        Ok(plan)
+        Ok(())
     }
 }
 
