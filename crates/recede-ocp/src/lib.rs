@@ -32,7 +32,7 @@ mod solve;
 mod transcription;
 
 pub use error::{BranchOutcome, OcpError};
-pub use nlp::{Feedback, OcpNlp, Trajectory};
+pub use nlp::{Feedback, GuessWorkspace, OcpNlp, Trajectory};
 pub use ocp::{Obstacle, Ocp};
 pub use radau::Radau;
 pub use solve::{OcpSolution, solve_ocp};

@@ -197,6 +197,22 @@ pub struct Trajectory {
     pub controls: Vec<Vec<f64>>,
 }
 
+/// Buffers of an [`OcpNlp`]'s point building (rollouts, shifts), from
+/// [`OcpNlp::guess_workspace`], so that a closed loop builds its shifted
+/// plans without allocating.
+#[derive(Debug, Clone, Default)]
+pub struct GuessWorkspace {
+    /// Node states of the last rollout, flattened.
+    states: Vec<f64>,
+    /// The controls the last rollout applied (clamped), flattened.
+    used: Vec<f64>,
+    /// Controls to roll out.
+    controls: Vec<f64>,
+    rk4: Vec<f64>,
+    u: Vec<f64>,
+    x: Vec<f64>,
+}
+
 /// One terminal branch of an [`Ocp`] from `(t0, x0)`, transcribed.
 ///
 /// Variables: single shooting `z = (u_0, …, u_{N−1})`; multiple shooting
@@ -661,6 +677,19 @@ impl<'a, D: Design> OcpNlp<'a, D> {
     /// terminal parameters at the end state — how a plan moves to the
     /// branch its end state lies on.
     pub fn from_sibling(&self, z: &[f64]) -> Result<Vec<f64>, OcpError> {
+        let mut out = vec![0.0; self.dims.n];
+        self.from_sibling_into(z, &mut self.guess_workspace(), &mut out)?;
+        Ok(out)
+    }
+
+    /// [`OcpNlp::from_sibling`] into `out` (of this NLP's length), with
+    /// `ws` from [`OcpNlp::guess_workspace`]: no allocation.
+    pub fn from_sibling_into(
+        &self,
+        z: &[f64],
+        ws: &mut GuessWorkspace,
+        out: &mut [f64],
+    ) -> Result<(), OcpError> {
         let l = self.layout;
         if z.len() < l.n() {
             return Err(OcpError::DimensionMismatch {
@@ -669,71 +698,90 @@ impl<'a, D: Design> OcpNlp<'a, D> {
                 got: z.len(),
             });
         }
-        let mut out = z[..l.n()].to_vec();
-        out.resize(self.dims.n, 0.0);
+        check_vector("point", out, self.dims.n)?;
+        out[..l.n()].copy_from_slice(&z[..l.n()]);
+        out[l.n()..].fill(0.0);
         if self.dims.n > l.n() {
-            let end = if l.states_per_interval == 0 {
-                let controls = self.controls(&out);
-                let states = self.rollout(&controls, None).0;
-                states.last().cloned().unwrap_or_else(|| self.x0.clone())
-            } else {
-                let k = l.node(l.intervals - 1);
-                out[k..k + l.nx].to_vec()
-            };
+            let nx = l.nx;
+            let states = self.states_into(out, ws)?;
+            let end = &states[states.len() - nx..];
             let set = self.ocp.design().terminal_set();
-            set.parameters_at(self.branch, &end, &mut out[l.n()..]);
+            set.parameters_at(self.branch, end, &mut out[l.n()..]);
         }
-        Ok(out)
+        Ok(())
+    }
+
+    /// Buffers for building points without allocating
+    /// ([`OcpNlp::shifted_guess_into`], [`OcpNlp::from_sibling_into`],
+    /// [`OcpNlp::states_into`]): sized for this NLP once.
+    pub fn guess_workspace(&self) -> GuessWorkspace {
+        let l = self.layout;
+        GuessWorkspace {
+            states: vec![0.0; (l.intervals + 1) * l.nx],
+            used: vec![0.0; l.intervals * l.nu],
+            controls: vec![0.0; l.intervals * l.nu],
+            rk4: vec![0.0; rk4_scratch_len(l.nx)],
+            u: vec![0.0; l.nu],
+            x: vec![0.0; l.nx],
+        }
     }
 
     /// The controls `u_0..u_{N−1}`, flattened.
     pub fn controls(&self, z: &[f64]) -> Vec<f64> {
-        let nu = self.layout.nu;
-        (0..self.layout.intervals)
-            .flat_map(|k| {
-                z[self.layout.control(k)..self.layout.control(k) + nu]
-                    .iter()
-                    .copied()
-            })
-            .collect()
+        let mut out = vec![0.0; self.layout.intervals * self.layout.nu];
+        self.controls_into(z, &mut out);
+        out
     }
 
-    /// RK4 rollout (the transcriptions' own integrator) of flattened
-    /// controls from `(t0, x0)`, clamped to `U`; returns the node states.
-    fn rollout(
+    fn controls_into(&self, z: &[f64], out: &mut [f64]) {
+        let nu = self.layout.nu;
+        for (k, u) in out.chunks_mut(nu).enumerate() {
+            u.copy_from_slice(self.control(z, k));
+        }
+    }
+
+    /// `u_k` in `z`.
+    pub fn control<'z>(&self, z: &'z [f64], k: usize) -> &'z [f64] {
+        let at = self.layout.control(k);
+        &z[at..at + self.layout.nu]
+    }
+
+    /// RK4 rollout (the transcriptions' own integrator) from `(t0, x0)` of
+    /// `controls` (flattened; past their end `feedback`'s, or the last
+    /// control repeated), clamped to `U`: the node states into
+    /// `ws.states`, the controls used into `ws.used`.
+    fn rollout_into(
         &self,
         controls: &[f64],
         mut feedback: Option<&mut Feedback<'_>>,
-    ) -> (Vec<Vec<f64>>, Vec<f64>) {
+        ws: &mut GuessWorkspace,
+    ) {
         let (nx, nu) = (self.layout.nx, self.layout.nu);
         let steps = self.ocp.substeps();
         let h = self.ocp.interval_length();
-        let mut scratch = vec![0.0; rk4_scratch_len(nx)];
-        let mut x = self.x0.clone();
-        let mut states = vec![x.clone()];
-        let mut used = Vec::with_capacity(controls.len());
-        let mut u = vec![0.0; nu];
+        let GuessWorkspace {
+            states,
+            used,
+            rk4,
+            u,
+            ..
+        } = ws;
+        u.fill(0.0);
+        states[..nx].copy_from_slice(&self.x0);
         for k in 0..self.layout.intervals {
             let t = self.t0 + h * k as f64;
+            let (done, next) = states.split_at_mut((k + 1) * nx);
+            let x = &mut next[..nx];
+            x.copy_from_slice(&done[k * nx..]);
             match (feedback.as_deref_mut(), controls.get(k * nu..(k + 1) * nu)) {
                 (_, Some(c)) => u.copy_from_slice(c),
-                (Some(f), None) => f(t, &x, &mut u),
+                (Some(f), None) => f(t, &done[k * nx..], u),
                 (None, None) => {}
             }
-            self.ocp.model().input_bounds().clamp(&mut u);
-            used.extend_from_slice(&u);
-            rk4_steps(
-                self.ocp.model(),
-                t,
-                h / steps as f64,
-                steps,
-                &mut x,
-                &u,
-                &mut scratch,
-            );
-            states.push(x.clone());
+            self.ocp.model().input_bounds().clamp(u);
+            used[k * nu..(k + 1) * nu].copy_from_slice(u);
+            rk4_steps(self.ocp.model(), t, h / steps as f64, steps, x, u, rk4);
         }
-        (states, used)
     }
 
     /// An NLP point from flattened controls (`N · nu`), states filled by RK4
@@ -741,28 +789,39 @@ impl<'a, D: Design> OcpNlp<'a, D> {
     /// RK4 over the partial interval.
     pub fn encode_controls(&self, controls: &[f64]) -> Result<Vec<f64>, OcpError> {
         check_vector("controls", controls, self.layout.intervals * self.layout.nu)?;
-        let (states, used) = self.rollout(controls, None);
-        Ok(self.encode(&states, &used))
+        let mut ws = self.guess_workspace();
+        self.rollout_into(controls, None, &mut ws);
+        let mut z = vec![0.0; self.dims.n];
+        self.encode_into(&mut ws, &mut z);
+        Ok(z)
     }
 
-    /// An NLP point from node states and controls; the terminal parameters
-    /// (if any) are those of the branch point nearest the last state.
-    fn encode(&self, states: &[Vec<f64>], controls: &[f64]) -> Vec<f64> {
+    /// The NLP point of the rollout in `ws` (its node states and controls)
+    /// into `z`; the terminal parameters (if any) are those of the branch
+    /// point nearest the last state.
+    fn encode_into(&self, ws: &mut GuessWorkspace, z: &mut [f64]) {
         let l = self.layout;
-        let mut z = vec![0.0; self.dims.n];
-        if let Some(end) = states.last().filter(|_| self.dims.n > l.n()) {
+        let GuessWorkspace {
+            states,
+            used,
+            rk4,
+            x,
+            ..
+        } = ws;
+        z.fill(0.0);
+        if self.dims.n > l.n() {
             let set = self.ocp.design().terminal_set();
-            set.parameters_at(self.branch, end, &mut z[l.n()..]);
+            set.parameters_at(self.branch, &states[l.intervals * l.nx..], &mut z[l.n()..]);
         }
         let h = self.ocp.interval_length();
-        let mut scratch = vec![0.0; rk4_scratch_len(l.nx)];
         for k in 0..l.intervals {
-            let u = &controls[k * l.nu..(k + 1) * l.nu];
+            let u = &used[k * l.nu..(k + 1) * l.nu];
             z[l.control(k)..l.control(k) + l.nu].copy_from_slice(u);
+            let start = &states[k * l.nx..(k + 1) * l.nx];
             match &self.radau {
                 Some(r) => {
                     for (i, &tau) in r.nodes.iter().enumerate() {
-                        let mut x = states[k].clone();
+                        x.copy_from_slice(start);
                         let steps = self.ocp.substeps();
                         let t = self.t0 + h * k as f64;
                         rk4_steps(
@@ -770,20 +829,20 @@ impl<'a, D: Design> OcpNlp<'a, D> {
                             t,
                             tau * h / steps as f64,
                             steps,
-                            &mut x,
+                            x,
                             u,
-                            &mut scratch,
+                            rk4,
                         );
-                        z[l.state(k, i)..l.state(k, i) + l.nx].copy_from_slice(&x);
+                        z[l.state(k, i)..l.state(k, i) + l.nx].copy_from_slice(x);
                     }
                 }
                 None if l.states_per_interval == 1 => {
-                    z[l.node(k)..l.node(k) + l.nx].copy_from_slice(&states[k + 1]);
+                    z[l.node(k)..l.node(k) + l.nx]
+                        .copy_from_slice(&states[(k + 1) * l.nx..(k + 2) * l.nx]);
                 }
                 None => {}
             }
         }
-        z
     }
 
     /// A guess from a piecewise-constant plan with its own switching times
@@ -809,8 +868,11 @@ impl<'a, D: Design> OcpNlp<'a, D> {
     /// A guess from a feedback `k(t, x)` (e.g. the auxiliary strategy)
     /// applied at the start of each interval, clamped to `U`.
     pub fn guess_from_feedback(&self, feedback: &mut Feedback<'_>) -> Vec<f64> {
-        let (states, used) = self.rollout(&[], Some(feedback));
-        self.encode(&states, &used)
+        let mut ws = self.guess_workspace();
+        self.rollout_into(&[], Some(feedback), &mut ws);
+        let mut z = vec![0.0; self.dims.n];
+        self.encode_into(&mut ws, &mut z);
+        z
     }
 
     /// The warm start of the stability proof: the previous solution `prev`
@@ -824,7 +886,24 @@ impl<'a, D: Design> OcpNlp<'a, D> {
         delta: f64,
         tail: Option<&mut Feedback<'_>>,
     ) -> Result<Vec<f64>, OcpError> {
+        let mut z = vec![0.0; self.dims.n];
+        self.shifted_guess_into(prev, delta, tail, &mut self.guess_workspace(), &mut z)?;
+        Ok(z)
+    }
+
+    /// [`OcpNlp::shifted_guess`] into `z` (of this NLP's length), with `ws`
+    /// from [`OcpNlp::guess_workspace`]: no allocation (a closed loop
+    /// shifts its plan at every step).
+    pub fn shifted_guess_into(
+        &self,
+        prev: &[f64],
+        delta: f64,
+        tail: Option<&mut Feedback<'_>>,
+        ws: &mut GuessWorkspace,
+        z: &mut [f64],
+    ) -> Result<(), OcpError> {
         check_vector("previous solution", prev, self.dims.n)?;
+        check_vector("point", z, self.dims.n)?;
         if !(delta.is_finite() && delta >= 0.0) {
             return Err(OcpError::InvalidParameter {
                 name: "delta",
@@ -832,50 +911,72 @@ impl<'a, D: Design> OcpNlp<'a, D> {
                 reason: "must be finite and >= 0",
             });
         }
-        let old = self.controls(prev);
         let (nu, n_int) = (self.layout.nu, self.layout.intervals);
         let h = self.ocp.interval_length();
-        let mut shifted = Vec::with_capacity(n_int * nu);
+        let mut controls = std::mem::take(&mut ws.controls);
+        // The old control in force at the midpoint of each new interval,
+        // while there is one.
+        let mut kept = 0;
         for j in 0..n_int {
-            // The old control in force at the midpoint of new interval j.
             let k = ((delta + (j as f64 + 0.5) * h) / h).floor() as usize;
-            if k < n_int {
-                shifted.extend_from_slice(&old[k * nu..(k + 1) * nu]);
-            } else {
+            if k >= n_int {
                 break;
             }
+            controls[j * nu..(j + 1) * nu].copy_from_slice(self.control(prev, k));
+            kept += 1;
         }
-        let last: Vec<f64> = old[(n_int - 1) * nu..].to_vec();
-        let (states, used) = match tail {
-            Some(f) => self.rollout(&shifted, Some(f)),
+        match tail {
+            Some(f) => self.rollout_into(&controls[..kept * nu], Some(f), ws),
             None => {
-                while shifted.len() < n_int * nu {
-                    shifted.extend_from_slice(&last);
+                let last = self.control(prev, n_int - 1);
+                for u in controls[kept * nu..].chunks_mut(nu) {
+                    u.copy_from_slice(last);
                 }
-                self.rollout(&shifted, None)
+                self.rollout_into(&controls, None, ws);
             }
-        };
-        Ok(self.encode(&states, &used))
+        }
+        ws.controls = controls;
+        self.encode_into(ws, z);
+        Ok(())
+    }
+
+    /// The node states `x_0..x_N` of `z`, flattened, in `ws` (single
+    /// shooting rolls them out): no allocation.
+    pub fn states_into<'w>(
+        &self,
+        z: &[f64],
+        ws: &'w mut GuessWorkspace,
+    ) -> Result<&'w [f64], OcpError> {
+        check_vector("z", z, self.dims.n)?;
+        let l = self.layout;
+        if l.states_per_interval == 0 {
+            let mut controls = std::mem::take(&mut ws.controls);
+            self.controls_into(z, &mut controls);
+            self.rollout_into(&controls, None, ws);
+            ws.controls = controls;
+        } else {
+            ws.states[..l.nx].copy_from_slice(&self.x0);
+            for k in 0..l.intervals {
+                ws.states[(k + 1) * l.nx..(k + 2) * l.nx]
+                    .copy_from_slice(&z[l.node(k)..l.node(k) + l.nx]);
+            }
+        }
+        Ok(&ws.states)
     }
 
     /// Decodes `z` into node times, states and controls (single shooting
     /// rolls the states out).
     pub fn trajectory(&self, z: &[f64]) -> Result<Trajectory, OcpError> {
-        check_vector("z", z, self.dims.n)?;
         let l = self.layout;
         let h = self.ocp.interval_length();
-        let controls = self.controls(z);
-        let states = if l.states_per_interval == 0 {
-            self.rollout(&controls, None).0
-        } else {
-            let mut s = vec![self.x0.clone()];
-            s.extend((0..l.intervals).map(|k| z[l.node(k)..l.node(k) + l.nx].to_vec()));
-            s
-        };
+        let mut ws = self.guess_workspace();
+        let states = self.states_into(z, &mut ws)?;
         Ok(Trajectory {
             times: (0..=l.intervals).map(|k| self.t0 + h * k as f64).collect(),
-            states,
-            controls: controls.chunks(l.nu).map(<[f64]>::to_vec).collect(),
+            states: states.chunks(l.nx).map(<[f64]>::to_vec).collect(),
+            controls: (0..l.intervals)
+                .map(|k| self.control(z, k).to_vec())
+                .collect(),
         })
     }
 }

@@ -74,3 +74,51 @@ fn evaluations_do_not_allocate() {
         );
     }
 }
+
+#[test]
+fn point_building_into_a_workspace_does_not_allocate_and_matches_the_owned_forms() {
+    let ocp = paper::car(12).unwrap();
+    for t in [
+        Transcription::SingleShooting,
+        Transcription::MultipleShooting,
+        Transcription::COLLOCATION,
+    ] {
+        // Branch 2 has terminal parameters: moving a point to it sets them.
+        let mut nlp = OcpNlp::new(&ocp, t, 2, 0.0, &[-1.0, -2.0, 1.0]).unwrap();
+        let sibling = OcpNlp::new(&ocp, t, 0, 0.0, &[-1.0, -2.0, 1.0]).unwrap();
+        let prev = nlp.current_guess().to_vec();
+        nlp.set_initial_state(0.1, &[-0.9, -2.0, 1.0]).unwrap();
+        let mut ws = nlp.guess_workspace();
+        let n = prev.len();
+        let (mut shifted, mut moved) = (vec![0.0; n], vec![0.0; n]);
+        let mut tail = |_t: f64, x: &[f64], u: &mut [f64]| {
+            u[0] = 1.0;
+            u[1] = -x[2].sin();
+        };
+        let mut states_end = [0.0; 3];
+        let count = allocations_during(|| {
+            nlp.shifted_guess_into(&prev, 0.35, Some(&mut tail), &mut ws, &mut shifted)
+                .unwrap();
+            nlp.from_sibling_into(sibling.current_guess(), &mut ws, &mut moved)
+                .unwrap();
+            let states = nlp.states_into(&shifted, &mut ws).unwrap();
+            states_end.copy_from_slice(&states[states.len() - 3..]);
+        });
+        assert_eq!(count, 0, "{}", t.name());
+        let mut tail = |_t: f64, x: &[f64], u: &mut [f64]| {
+            u[0] = 1.0;
+            u[1] = -x[2].sin();
+        };
+        assert_eq!(
+            shifted,
+            nlp.shifted_guess(&prev, 0.35, Some(&mut tail)).unwrap(),
+            "{}",
+            t.name()
+        );
+        assert_eq!(moved, nlp.from_sibling(sibling.current_guess()).unwrap());
+        let traj = nlp.trajectory(&shifted).unwrap();
+        assert_eq!(traj.states.last().unwrap().as_slice(), states_end);
+        // The shift is a different point with the tail's controls at its end.
+        assert_ne!(shifted, prev, "{}", t.name());
+    }
+}
