@@ -1233,6 +1233,18 @@ impl Solver for SqpSolver {
         warm_start: Option<&WarmStart>,
         limits: SolveLimits,
     ) -> Result<Solution, SolveError> {
+        let mut out = Solution::default();
+        self.solve_within_into(nlp, warm_start, limits, &mut out)?;
+        Ok(out)
+    }
+
+    fn solve_within_into(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        warm_start: Option<&WarmStart>,
+        limits: SolveLimits,
+        out: &mut Solution,
+    ) -> Result<(), SolveError> {
         let start = Instant::now();
         self.prepared = None;
         let (data, work) = set_up(
@@ -1261,7 +1273,7 @@ impl Solver for SqpSolver {
         let outcome = run.iterate(warm_start);
         let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
         let status = self.status_of(outcome)?;
-        self.solution(status, objective, iterations, counts, start)
+        self.write_solution(out, status, objective, iterations, counts, start)
     }
 
     fn splits_real_time_iteration(&self) -> bool {
@@ -1313,6 +1325,12 @@ impl Solver for SqpSolver {
     /// prepared Hessian kept. The QP is the staged one where it solves,
     /// else Clarabel's convexified model, as in [`Solver::solve`].
     fn feedback(&mut self, nlp: &mut dyn Nlp) -> Result<Solution, SolveError> {
+        let mut out = Solution::default();
+        self.feedback_into(nlp, &mut out)?;
+        Ok(out)
+    }
+
+    fn feedback_into(&mut self, nlp: &mut dyn Nlp, out: &mut Solution) -> Result<(), SolveError> {
         let start = Instant::now();
         let not_prepared = SolveError::NotPrepared {
             backend: crate::NAME,
@@ -1331,7 +1349,7 @@ impl Solver for SqpSolver {
             } => (objective, qp_solved),
             Preparation::Failed(status) => {
                 let counts = Default::default();
-                return self.solution(status, f64::NAN, 0, counts, start);
+                return self.write_solution(out, status, f64::NAN, 0, counts, start);
             }
         };
         self.history.clear();
@@ -1351,7 +1369,7 @@ impl Solver for SqpSolver {
         let outcome = run.feedback_step();
         let (iterations, counts, objective) = (run.iterations, run.nlp.counts, run.objective);
         let status = self.status_of(outcome)?;
-        self.solution(status, objective, iterations, counts, start)
+        self.write_solution(out, status, objective, iterations, counts, start)
     }
 }
 
@@ -1377,35 +1395,40 @@ impl SqpSolver {
         }
     }
 
-    /// The solution at the workspace's current point.
-    fn solution(
+    /// The solution at the workspace's current point, into `out` (its
+    /// vectors reused).
+    fn write_solution(
         &self,
+        out: &mut Solution,
         status: Status,
         objective: f64,
         iterations: usize,
         evaluations: EvalCounts,
         start: Instant,
-    ) -> Result<Solution, SolveError> {
+    ) -> Result<(), SolveError> {
         let (Some(v), Some(data)) = (work_vectors(&self.work), self.data.current()) else {
             return Err(SolveError::Backend {
                 backend: crate::NAME,
                 message: "workspace missing".to_string(),
             });
         };
-        Ok(Solution {
-            status,
-            z: v.z.clone(),
-            lambda: v.lambda.clone(),
-            z_lower_multipliers: v.lower.clone(),
-            z_upper_multipliers: v.upper.clone(),
-            objective,
-            max_violation: data.max_violation(&v.z, &v.g),
-            stats: SolverStats {
-                iterations,
-                solve_time: start.elapsed(),
-                evaluations,
-            },
-        })
+        let copy = |to: &mut Vec<f64>, from: &[f64]| {
+            to.clear();
+            to.extend_from_slice(from);
+        };
+        out.status = status;
+        copy(&mut out.z, &v.z);
+        copy(&mut out.lambda, &v.lambda);
+        copy(&mut out.z_lower_multipliers, &v.lower);
+        copy(&mut out.z_upper_multipliers, &v.upper);
+        out.objective = objective;
+        out.max_violation = data.max_violation(&v.z, &v.g);
+        out.stats = SolverStats {
+            iterations,
+            solve_time: start.elapsed(),
+            evaluations,
+        };
+        Ok(())
     }
 }
 

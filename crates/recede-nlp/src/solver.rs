@@ -206,6 +206,23 @@ pub struct Solution {
     pub stats: SolverStats,
 }
 
+impl Default for Solution {
+    /// No iterate yet (empty vectors, NaN objective and violation): the
+    /// buffer a caller passes to [`Solver::solve_within_into`].
+    fn default() -> Self {
+        Self {
+            status: Status::MaxIterations,
+            z: Vec::new(),
+            lambda: Vec::new(),
+            z_lower_multipliers: Vec::new(),
+            z_upper_multipliers: Vec::new(),
+            objective: f64::NAN,
+            max_violation: f64::NAN,
+            stats: SolverStats::default(),
+        }
+    }
+}
+
 /// A nonlinear-programming backend.
 ///
 /// ```
@@ -241,6 +258,22 @@ pub trait Solver: Send {
         warm_start: Option<&WarmStart>,
         limits: SolveLimits,
     ) -> Result<Solution, SolveError>;
+    /// [`Solver::solve_within`] with the solution written into `out`, whose
+    /// vectors are reused: a backend that implements it allocates nothing
+    /// per solve once `out` has held a solution of the same NLP (a
+    /// controller's steady state). By default `out` is replaced by
+    /// [`Solver::solve_within`]'s solution. On an error `out` is unchanged
+    /// or holds a partial result; it is no solution.
+    fn solve_within_into(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        warm_start: Option<&WarmStart>,
+        limits: SolveLimits,
+        out: &mut Solution,
+    ) -> Result<(), SolveError> {
+        *out = self.solve_within(nlp, warm_start, limits)?;
+        Ok(())
+    }
     /// An independent backend with the same settings, for solving other
     /// NLPs at the same time on another thread; `None` when the backend
     /// cannot run beside itself (a system library with global state).
@@ -277,6 +310,12 @@ pub trait Solver: Send {
             backend: self.name(),
             what: "a prepared real-time iteration",
         })
+    }
+    /// [`Solver::feedback`] with the solution written into `out`, as
+    /// [`Solver::solve_within_into`] does.
+    fn feedback_into(&mut self, nlp: &mut dyn Nlp, out: &mut Solution) -> Result<(), SolveError> {
+        *out = self.feedback(nlp)?;
+        Ok(())
     }
 }
 
