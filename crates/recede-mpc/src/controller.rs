@@ -15,16 +15,19 @@
 use std::time::{Duration, Instant};
 
 use recede_models::Dynamics;
-use recede_models::design::{Design, Segment, TerminalSet, plan_average, skip_plan, truncate_plan};
+use recede_models::design::{
+    Design, PlanBuffer, Segment, TerminalSet, plan_average, skip_plan, truncate_plan,
+};
 use recede_models::integrate::DormandPrince;
 use recede_nlp::guard::panic_message;
 use recede_nlp::{
     Nlp, NlpProblemData, Solution, SolveError, SolveLimits, Solver, Status, WarmStart,
 };
-use recede_ocp::{Ocp, OcpNlp};
+use recede_ocp::{GuessWorkspace, Ocp, OcpError, OcpNlp};
 
 use crate::error::{MpcError, check_state};
 use crate::faults::{Fault, FaultInjector};
+use crate::pool::VecPool;
 use crate::record::{PlanSource, StepRecord, wrapped_norm};
 use crate::settings::MpcSettings;
 
@@ -83,11 +86,11 @@ struct Restart {
 }
 
 impl Candidate {
-    /// The warm start of its own branch's solve.
-    fn warm_start(&self) -> WarmStart {
+    /// The warm start of its own branch's solve, into `warm`.
+    fn fill_warm_start(&self, warm: &mut WarmStart, pool: &mut VecPool) {
         match &self.restart {
-            Some(r) => warm_start(&r.z, r.duals.as_ref()),
-            None => warm_start(&self.z, self.duals.as_ref()),
+            Some(r) => fill_warm_start(warm, &r.z, r.duals.as_ref(), pool),
+            None => fill_warm_start(warm, &self.z, self.duals.as_ref(), pool),
         }
     }
 
@@ -112,20 +115,56 @@ struct Solved {
     duals: Duals,
 }
 
-impl Solved {
-    /// A solve's start from this plan and its multipliers.
-    fn warm_start(&self) -> WarmStart {
-        warm_start(&self.z, Some(&self.duals))
+/// A solve's start from `z` and, where there are some, its multipliers,
+/// written into `warm` (its vectors reused; those it no longer needs go
+/// back to `pool`).
+fn fill_warm_start(warm: &mut WarmStart, z: &[f64], duals: Option<&Duals>, pool: &mut VecPool) {
+    copy_into(&mut warm.z, z);
+    match duals {
+        Some(d) => {
+            copy_into(warm.lambda.get_or_insert_with(|| pool.take()), &d.lambda);
+            let (lower, upper) = warm
+                .bound_multipliers
+                .get_or_insert_with(|| (pool.take(), pool.take()));
+            copy_into(lower, &d.lower);
+            copy_into(upper, &d.upper);
+        }
+        None => {
+            if let Some(lambda) = warm.lambda.take() {
+                pool.give(lambda);
+            }
+            if let Some((lower, upper)) = warm.bound_multipliers.take() {
+                pool.give(lower);
+                pool.give(upper);
+            }
+        }
     }
 }
 
-/// A solve's start from `z` and, where there are some, its multipliers.
-fn warm_start(z: &[f64], duals: Option<&Duals>) -> WarmStart {
-    WarmStart {
-        z: z.to_vec(),
-        lambda: duals.map(|d| d.lambda.clone()),
-        bound_multipliers: duals.map(|d| (d.lower.clone(), d.upper.clone())),
+/// `to` becomes a copy of `from` (no allocation within its capacity).
+fn copy_into(to: &mut Vec<f64>, from: &[f64]) {
+    to.clear();
+    to.extend_from_slice(from);
+}
+
+/// `segments` becomes the `(duration, control)` pairs of `items`, its
+/// entries reused.
+fn write_segments<'c>(segments: &mut Vec<Segment>, items: impl Iterator<Item = (f64, &'c [f64])>) {
+    let mut len = 0;
+    for (duration, control) in items {
+        match segments.get_mut(len) {
+            Some(s) => {
+                s.duration = duration;
+                copy_into(&mut s.control, control);
+            }
+            None => segments.push(Segment {
+                duration,
+                control: control.to_vec(),
+            }),
+        }
+        len += 1;
     }
+    segments.truncate(len);
 }
 
 /// What the solves of a step gave.
@@ -147,13 +186,16 @@ struct Attempts {
 }
 
 /// The plan a step applies.
-#[derive(Debug)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Choice {
-    /// A plan of a branch NLP, kept for the next step's candidate.
-    Plan(Plan, f64),
+    /// The candidate, kept for the next step's shift with its solved part
+    /// ending at `solved_until`.
+    Candidate { solved_until: f64 },
+    /// The best solved plan, kept for the next step's shift.
+    Solved,
     /// The previous plan itself, where it left off (its shift could not be
     /// evaluated).
-    Stale(Plan),
+    Stale,
     /// The auxiliary strategy from the measured state.
     Auxiliary,
     /// The rest control (the state stays).
@@ -170,26 +212,6 @@ struct Decision {
     status: Option<Status>,
 }
 
-/// The controls a decision applies, the plan kept for the next step and
-/// its value.
-#[derive(Debug)]
-struct Application {
-    segments: Vec<Segment>,
-    plan: Option<Plan>,
-    value: Option<f64>,
-}
-
-impl Application {
-    /// Controls that come from no plan (a fallback strategy).
-    fn unplanned(segments: Vec<Segment>) -> Self {
-        Self {
-            segments,
-            plan: None,
-            value: None,
-        }
-    }
-}
-
 /// What a step returns: the controls for `[t, t + δ)` and the record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControlStep {
@@ -202,6 +224,40 @@ pub struct ControlStep {
     pub predicted_state: Option<Vec<f64>>,
     /// The step's record.
     pub record: StepRecord,
+}
+
+impl Default for ControlStep {
+    /// No controls yet: the buffer [`Controller::step_into`] fills (its
+    /// record is a placeholder until then).
+    fn default() -> Self {
+        Self {
+            segments: Vec::new(),
+            predicted_state: None,
+            record: StepRecord {
+                step: 0,
+                t: f64::NAN,
+                state: Vec::new(),
+                control: Vec::new(),
+                source: PlanSource::FallbackHold,
+                branch: None,
+                status: None,
+                solver_error: None,
+                iterations: 0,
+                solve_ms: 0.0,
+                preparation_ms: None,
+                step_ms: 0.0,
+                value: None,
+                candidate_value: None,
+                candidate_violation: None,
+                running_cost: f64::NAN,
+                lyapunov_decrease: None,
+                lyapunov_margin: None,
+                injected_faults: 0,
+                pruned_branches: 0,
+                disturbance: Vec::new(),
+            },
+        }
+    }
 }
 
 impl ControlStep {
@@ -278,6 +334,88 @@ pub struct Controller<'a, D: Design> {
     prepared: Option<Prepared>,
     /// The last step's real-time iterate when the step fell back.
     refused: Option<Plan>,
+    /// Buffers of the steps, so that a step in steady state allocates
+    /// nothing.
+    work: StepWork,
+}
+
+/// A controller's buffers: vectors recycled between steps, one warm start
+/// and one solution per branch, and scratch for shifting plans.
+#[derive(Debug)]
+struct StepWork {
+    pool: VecPool,
+    guess: GuessWorkspace,
+    /// The auxiliary plan completing a shift.
+    aux: PlanBuffer,
+    /// A control (the rest control after the auxiliary plan).
+    u: Vec<f64>,
+    warm: Vec<WarmStart>,
+    solutions: Vec<Solution>,
+    order: Vec<usize>,
+    jobs: Vec<Job>,
+    outcomes: Vec<Result<(), SolveError>>,
+}
+
+impl StepWork {
+    fn recycle_duals(&mut self, duals: Option<Duals>) {
+        if let Some(d) = duals {
+            self.pool.give(d.lambda);
+            self.pool.give(d.lower);
+            self.pool.give(d.upper);
+        }
+    }
+
+    fn recycle_plan(&mut self, plan: Option<Plan>) {
+        if let Some(p) = plan {
+            self.pool.give(p.z);
+            self.recycle_duals(p.duals);
+        }
+    }
+
+    fn recycle_solved(&mut self, solved: Option<Solved>) {
+        if let Some(s) = solved {
+            self.pool.give(s.z);
+            self.recycle_duals(Some(s.duals));
+        }
+    }
+
+    fn recycle_candidate(&mut self, candidate: Option<Candidate>) {
+        if let Some(c) = candidate {
+            self.pool.give(c.z);
+            self.recycle_duals(c.duals);
+            if let Some(r) = c.restart {
+                self.pool.give(r.z);
+                self.recycle_duals(r.duals);
+            }
+        }
+    }
+
+    fn copy_duals(&mut self, duals: &Duals) -> Duals {
+        Duals {
+            lambda: self.pool.copy(&duals.lambda),
+            lower: self.pool.copy(&duals.lower),
+            upper: self.pool.copy(&duals.upper),
+        }
+    }
+
+    /// The plan and multipliers of `sol` (the solution buffer of `branch`),
+    /// its vectors swapped for pooled ones.
+    fn take_solved(&mut self, branch: usize) -> Solved {
+        let pool = &mut self.pool;
+        let sol = &mut self.solutions[branch];
+        let mut swap = |v: &mut Vec<f64>| std::mem::replace(v, pool.take());
+        Solved {
+            branch,
+            value: sol.objective,
+            status: sol.status,
+            duals: Duals {
+                lambda: swap(&mut sol.lambda),
+                lower: swap(&mut sol.z_lower_multipliers),
+                upper: swap(&mut sol.z_upper_multipliers),
+            },
+            z: swap(&mut sol.z),
+        }
+    }
 }
 
 /// A backend's preparation of a step's solve.
@@ -315,6 +453,25 @@ impl<'a, D: Design> Controller<'a, D> {
         } else {
             Vec::new()
         };
+        let capacity = data
+            .iter()
+            .map(|d| d.dims.n.max(d.dims.m))
+            .fold(nx, usize::max);
+        let branches = nlps.len();
+        let work = StepWork {
+            pool: VecPool::new(capacity, 32 * branches),
+            guess: nlps
+                .first()
+                .map(|n| n.guess_workspace())
+                .unwrap_or_default(),
+            aux: PlanBuffer::default(),
+            u: vec![0.0; ocp.model().nu()],
+            warm: vec![WarmStart::default(); branches],
+            solutions: vec![Solution::default(); branches],
+            order: Vec::with_capacity(branches),
+            jobs: Vec::with_capacity(branches),
+            outcomes: Vec::with_capacity(branches),
+        };
         Ok(Self {
             ocp,
             solver,
@@ -333,6 +490,7 @@ impl<'a, D: Design> Controller<'a, D> {
             prediction: None,
             prepared: None,
             refused: None,
+            work,
         })
     }
 
@@ -409,20 +567,22 @@ impl<'a, D: Design> Controller<'a, D> {
             return None;
         }
         let start = Instant::now();
-        let (t, x) = self.prediction.clone()?;
-        let previous = self.previous.take()?;
-        let candidate = self.prepared_candidate(&previous, t, &x);
-        self.previous = Some(previous);
+        let (t, x) = self.prediction.take()?;
+        let previous = self.previous.take();
+        let candidate = previous
+            .as_ref()
+            .and_then(|p| self.prepared_candidate(p, t, &x));
+        self.previous = previous;
+        self.prediction = Some((t, x));
         let c = candidate?;
+        let branch = c.branch;
+        c.fill_warm_start(&mut self.work.warm[branch], &mut self.work.pool);
+        self.work.recycle_candidate(Some(c));
         self.solver
-            .prepare(&mut self.nlps[c.branch], &c.warm_start())
+            .prepare(&mut self.nlps[branch], &self.work.warm[branch])
             .ok()?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        self.prepared = Some(Prepared {
-            t,
-            branch: c.branch,
-            ms,
-        });
+        self.prepared = Some(Prepared { t, branch, ms });
         Some(ms)
     }
 
@@ -452,13 +612,20 @@ impl<'a, D: Design> Controller<'a, D> {
         let Some(refused) = self.refused.take() else {
             return;
         };
-        if let Some(r) = self.shifted_candidate(&refused, t)
-            && r.branch == c.branch
-        {
-            c.restart = Some(Restart {
-                z: r.z,
-                duals: r.duals,
-            });
+        let shifted = self.shifted_candidate(&refused, t);
+        self.work.recycle_plan(Some(refused));
+        match shifted {
+            Some(r) if r.branch == c.branch => {
+                let old = c.restart.replace(Restart {
+                    z: r.z,
+                    duals: r.duals,
+                });
+                if let Some(old) = old {
+                    self.work.pool.give(old.z);
+                    self.work.recycle_duals(old.duals);
+                }
+            }
+            other => self.work.recycle_candidate(other),
         }
     }
 
@@ -466,7 +633,36 @@ impl<'a, D: Design> Controller<'a, D> {
     /// controls for `[t, t + δ)`, where they came from, and the record. The
     /// step's time budget (`budget_fraction · δ`) counts from this call;
     /// the step returns within it with the best usable plan found so far.
+    /// [`Controller::step_into`] is the same step into a caller's buffer.
     pub fn step(&mut self, t: f64, x: &[f64]) -> Result<ControlStep, MpcError> {
+        let mut out = ControlStep::default();
+        self.step_into(t, x, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Controller::step`] into `out`, whose vectors are reused: in steady
+    /// state (a warm step whose plan is solved or kept, with a backend
+    /// that writes its solutions in place, as the SQP does) the step and
+    /// [`Controller::prepare`] allocate nothing. Cold steps, fallbacks and
+    /// solve errors may. On an error `out` holds no step.
+    ///
+    /// ```
+    /// use recede_clarabel::SqpSolver;
+    /// use recede_mpc::{ControlStep, Controller, MpcSettings};
+    /// use recede_ocp::paper;
+    /// let ocp = paper::unicycle_quadratic(20).unwrap();
+    /// let settings = MpcSettings { budget_fraction: None, ..MpcSettings::default() };
+    /// let mut controller = Controller::new(&ocp, Box::new(SqpSolver::default()), settings).unwrap();
+    /// let mut step = ControlStep::default();
+    /// let mut x = vec![1.0, 1.0, 0.0];
+    /// for i in 0..3 {
+    ///     controller.step_into(0.1 * i as f64, &x, &mut step).unwrap();
+    ///     // The plant: here the controller's own prediction.
+    ///     x.copy_from_slice(step.predicted_state.as_deref().unwrap());
+    /// }
+    /// assert_eq!(step.record.step, 2);
+    /// ```
+    pub fn step_into(&mut self, t: f64, x: &[f64], out: &mut ControlStep) -> Result<(), MpcError> {
         let start = Instant::now();
         self.check_state(t, x)?;
         let i = self.steps;
@@ -492,7 +688,7 @@ impl<'a, D: Design> Controller<'a, D> {
         }
         .map(|seconds| start + Duration::from_secs_f64(seconds));
 
-        let previous = self.previous.take();
+        let mut previous = self.previous.take();
         // Without an evaluable shift (no previous plan, or a model that
         // returned NaN along it) the step is cold: a feasible default guess
         // bounds what is accepted, and every manoeuvre is tried.
@@ -504,7 +700,8 @@ impl<'a, D: Design> Controller<'a, D> {
             self.restart_from_refused(&mut c, t);
             c
         });
-        self.refused = None;
+        let refused = self.refused.take();
+        self.work.recycle_plan(refused);
         let mut candidate = match shifted {
             Some(c) => Some(c),
             None => self.feasible_default_guess(t),
@@ -517,25 +714,73 @@ impl<'a, D: Design> Controller<'a, D> {
         let at_rest = candidate
             .as_ref()
             .is_some_and(|c| c.at_rest(self.settings.value_tolerance));
-        let attempts = if at_rest {
+        let mut attempts = if at_rest {
             Attempts::default()
         } else {
             self.attempts(t, x, candidate.as_ref(), cold, deadline, prepared)?
         };
         let candidate_value = candidate.as_ref().map(|c| c.value);
-        let decision = self.decide(t, x, attempts.best.clone(), candidate, previous);
+        let mut best = attempts.best.take();
+        let decision = self.decide(t, x, best.as_ref(), candidate.as_ref(), previous.as_ref());
         let status = decision.status.or(attempts.first_status);
-        let Application {
-            segments,
-            plan,
-            value,
-        } = self.application(t, x, decision.choice)?;
+        // The plan kept for the next step's shift, and its value.
+        let horizon = self.ocp.horizon();
+        let (plan, value) = match decision.choice {
+            Choice::Candidate { solved_until } => match candidate.take() {
+                Some(c) => {
+                    let value = c.value;
+                    let plan = Plan {
+                        branch: c.branch,
+                        z: c.z,
+                        t,
+                        solved_until,
+                        duals: None,
+                    };
+                    self.work.recycle_duals(c.duals);
+                    if let Some(r) = c.restart {
+                        self.work.pool.give(r.z);
+                        self.work.recycle_duals(r.duals);
+                    }
+                    (Some(plan), Some(value))
+                }
+                None => (None, None),
+            },
+            Choice::Solved => match best.take() {
+                Some(b) => {
+                    let value = b.value;
+                    let plan = Plan {
+                        branch: b.branch,
+                        z: b.z,
+                        t,
+                        solved_until: t + horizon,
+                        duals: Some(b.duals),
+                    };
+                    (Some(plan), Some(value))
+                }
+                None => (None, None),
+            },
+            // A stale plan stays the previous one: the next shift starts
+            // from it.
+            Choice::Stale => (previous.take(), None),
+            Choice::Auxiliary | Choice::Rest | Choice::Hold => (None, None),
+        };
+        self.work.recycle_solved(best);
+        self.work.recycle_candidate(candidate);
+        self.work.recycle_plan(previous);
+        self.application(t, x, decision.choice, plan.as_ref(), &mut out.segments)?;
         // A model that fails along the applied controls leaves the step
         // without a prediction (and the next without a decrease check), not
         // without its controls.
-        let (predicted_state, running_cost) = match self.predict(t, x, &segments) {
-            Ok((state, cost)) => (Some(state), cost),
-            Err(_) => (None, f64::NAN),
+        let mut predicted = out
+            .predicted_state
+            .take()
+            .unwrap_or_else(|| Vec::with_capacity(x.len() + 1));
+        let running_cost = match self.predict(t, x, &out.segments, &mut predicted) {
+            Ok(cost) => {
+                out.predicted_state = Some(predicted);
+                cost
+            }
+            Err(_) => f64::NAN,
         };
 
         let vtol = |v: f64| self.settings.value_tolerance * (1.0 + v.abs());
@@ -551,53 +796,58 @@ impl<'a, D: Design> Controller<'a, D> {
             .filter(|_| !source.is_fallback() && running_cost.is_finite())
             .map(|v| (v, running_cost));
         let branch = plan.as_ref().map(|p| p.branch);
-        self.refused = attempts
-            .iterate
-            .filter(|_| source.is_fallback())
-            .map(|s| Plan {
-                branch: s.branch,
-                z: s.z,
-                t,
-                solved_until: t + self.ocp.horizon(),
-                duals: Some(s.duals),
-            });
+        match attempts.iterate.take() {
+            Some(s) if source.is_fallback() => {
+                self.refused = Some(Plan {
+                    branch: s.branch,
+                    z: s.z,
+                    t,
+                    solved_until: t + horizon,
+                    duals: Some(s.duals),
+                });
+            }
+            other => self.work.recycle_solved(other),
+        }
         self.previous = plan;
-        self.prediction = predicted_state
-            .clone()
-            .map(|state| (t + self.settings.delta, state));
-        self.last_control = segments.first().map(|s| s.control.clone());
+        let next_t = t + self.settings.delta;
+        match (&mut self.prediction, &out.predicted_state) {
+            (Some((at, state)), Some(predicted)) => {
+                *at = next_t;
+                copy_into(state, predicted);
+            }
+            (slot, predicted) => *slot = predicted.as_ref().map(|p| (next_t, p.clone())),
+        }
+        match (&mut self.last_control, out.segments.first()) {
+            (Some(last), Some(s)) => copy_into(last, &s.control),
+            (slot, first) => *slot = first.map(|s| s.control.clone()),
+        }
         self.steps += 1;
-        let record = StepRecord {
-            step: i,
-            t,
-            state: x.to_vec(),
-            control: segments
-                .first()
-                .map(|s| s.control.clone())
-                .unwrap_or_default(),
-            source,
-            branch,
-            status,
-            solver_error: attempts.first_error,
-            iterations: attempts.iterations,
-            solve_ms: attempts.solve_ms,
-            preparation_ms: attempts.fed_back.then(|| prepared.map(|p| p.ms)).flatten(),
-            step_ms: start.elapsed().as_secs_f64() * 1e3,
-            value,
-            candidate_value,
-            candidate_violation,
-            running_cost,
-            lyapunov_decrease,
-            lyapunov_margin,
-            injected_faults: attempts.injected,
-            pruned_branches: attempts.pruned,
-            disturbance: Vec::new(),
-        };
-        Ok(ControlStep {
-            segments,
-            predicted_state,
-            record,
-        })
+        let record = &mut out.record;
+        record.step = i;
+        record.t = t;
+        copy_into(&mut record.state, x);
+        copy_into(
+            &mut record.control,
+            out.segments.first().map_or(&[], |s| &s.control),
+        );
+        record.source = source;
+        record.branch = branch;
+        record.status = status;
+        record.solver_error = attempts.first_error;
+        record.iterations = attempts.iterations;
+        record.solve_ms = attempts.solve_ms;
+        record.preparation_ms = attempts.fed_back.then(|| prepared.map(|p| p.ms)).flatten();
+        record.step_ms = start.elapsed().as_secs_f64() * 1e3;
+        record.value = value;
+        record.candidate_value = candidate_value;
+        record.candidate_violation = candidate_violation;
+        record.running_cost = running_cost;
+        record.lyapunov_decrease = lyapunov_decrease;
+        record.lyapunov_margin = lyapunov_margin;
+        record.injected_faults = attempts.injected;
+        record.pruned_branches = attempts.pruned;
+        record.disturbance.clear();
+        Ok(())
     }
 
     /// A measured state of the model's dimension, finite; a finite time.
@@ -626,50 +876,78 @@ impl<'a, D: Design> Controller<'a, D> {
     /// when the shift cannot be evaluated (a model that returned NaN).
     fn shifted_candidate(&mut self, prev: &Plan, t: f64) -> Option<Candidate> {
         let design: &'a D = self.ocp.design();
-        let duals = prev.duals.clone().filter(|_| self.settings.dual_warm_start);
         // Averaging the auxiliary plan over each new interval, instead of
         // sampling the feedback k_aux, keeps a heading error at the
         // terminal tolerance from turning for a whole interval out of S.
         let h = self.ocp.interval_length();
         let horizon = self.ocp.horizon();
-        let mut aux_plan: Option<(f64, Vec<Segment>)> = None;
+        let StepWork {
+            pool,
+            guess,
+            aux,
+            u: rest,
+            ..
+        } = &mut self.work;
+        // When the auxiliary plan starts: at the first state of the tail
+        // where it is defined (before, the last control is repeated).
+        let mut aux_start: Option<f64> = None;
         let mut tail = |t: f64, x: &[f64], u: &mut [f64]| {
-            if aux_plan.is_none() {
-                aux_plan = design.auxiliary_plan(x).ok().map(|mut p| {
-                    // Then rest: an interval across the plan's end averages
-                    // the two.
-                    if let Some(last) = p.last().map(|s| s.control.clone()) {
-                        let mut rest = vec![0.0; last.len()];
-                        design.rest_control(&last, &mut rest);
-                        p.push(Segment {
-                            duration: horizon,
-                            control: rest,
-                        });
-                    }
-                    (t, p)
-                });
+            if aux_start.is_none() && design.auxiliary_plan_into(x, aux).is_ok() {
+                // Then rest: an interval across the plan's end averages
+                // the two.
+                if let Some(last) = aux.segments().last() {
+                    design.rest_control(&last.control, rest);
+                    aux.push(horizon, rest);
+                }
+                aux_start = Some(t);
             }
-            if let Some((t_start, plan)) = &aux_plan {
-                plan_average(plan, t - t_start, t - t_start + h, u);
+            if let Some(t_start) = aux_start {
+                plan_average(aux.segments(), t - t_start, t - t_start + h, u);
             }
         };
-        let z = self.nlps[prev.branch]
-            .shifted_guess(&prev.z, t - prev.t, Some(&mut tail))
-            .ok()?;
+        let n = self.nlps[prev.branch].dims().n;
+        let mut z = pool.zeros(n);
+        let shift = self.nlps[prev.branch].shifted_guess_into(
+            &prev.z,
+            t - prev.t,
+            Some(&mut tail),
+            guess,
+            &mut z,
+        );
+        if shift.is_err() {
+            pool.give(z);
+            return None;
+        }
         // The auxiliary strategy keeps the state in S, not on one branch
         // (the car's S3 runs into S2): the candidate belongs to the branch
         // its end state lies on.
         let branch = self.branch_of_end(prev.branch, &z);
-        let (z, mut duals) = if branch == prev.branch {
-            (z, duals)
+        let z = if branch == prev.branch {
+            z
         } else {
-            (self.nlps[branch].from_sibling(&z).ok()?, None)
+            let mut moved = self.work.pool.zeros(self.nlps[branch].dims().n);
+            let ok = self.nlps[branch]
+                .from_sibling_into(&z, &mut self.work.guess, &mut moved)
+                .is_ok();
+            self.work.pool.give(z);
+            if !ok {
+                self.work.pool.give(moved);
+                return None;
+            }
+            moved
         };
-        if !z.iter().all(|v| v.is_finite()) {
+        let value = self.nlps[branch].objective(&z).ok();
+        let Some(value) = value.filter(|v| v.is_finite() && z.iter().all(|v| v.is_finite())) else {
+            self.work.pool.give(z);
             return None;
-        }
-        let value = self.nlps[branch].objective(&z).ok()?;
-        // The multipliers go with the start the solve will use.
+        };
+        // The multipliers go with the start the solve will use; they are
+        // of the previous plan's branch.
+        let mut duals = prev
+            .duals
+            .as_ref()
+            .filter(|_| self.settings.dual_warm_start && branch == prev.branch)
+            .map(|d| self.work.copy_duals(d));
         let restart = if self.settings.iterations_per_step.is_none() {
             self.plain_shift(prev, t, branch).map(|z| Restart {
                 z,
@@ -678,7 +956,7 @@ impl<'a, D: Design> Controller<'a, D> {
         } else {
             None
         };
-        value.is_finite().then_some(Candidate {
+        Some(Candidate {
             branch,
             z,
             value,
@@ -701,16 +979,38 @@ impl<'a, D: Design> Controller<'a, D> {
     /// (full-state); the SQP's 38 / 8 → 7 / 6 (full-state; 2.5 and 1.6× less
     /// time) and 5 / 3 → 4 / 3 (quadratic; 11 % more iterations in all from
     /// (1, 1, 0), 2 % fewer from (2, −1, π)).
-    fn plain_shift(&self, prev: &Plan, t: f64, branch: usize) -> Option<Vec<f64>> {
-        let z = self.nlps[prev.branch]
-            .shifted_guess(&prev.z, t - prev.t, None)
-            .ok()?;
-        let z = if branch == prev.branch {
-            z
+    fn plain_shift(&mut self, prev: &Plan, t: f64, branch: usize) -> Option<Vec<f64>> {
+        let work = &mut self.work;
+        let mut z = work.pool.zeros(self.nlps[prev.branch].dims().n);
+        let shifted = self.nlps[prev.branch]
+            .shifted_guess_into(&prev.z, t - prev.t, None, &mut work.guess, &mut z)
+            .is_ok();
+        let z = match shifted {
+            true if branch == prev.branch => Some(z),
+            true => {
+                let mut moved = work.pool.zeros(self.nlps[branch].dims().n);
+                let ok = self.nlps[branch]
+                    .from_sibling_into(&z, &mut work.guess, &mut moved)
+                    .is_ok();
+                work.pool.give(z);
+                if ok {
+                    Some(moved)
+                } else {
+                    work.pool.give(moved);
+                    None
+                }
+            }
+            false => {
+                work.pool.give(z);
+                None
+            }
+        }?;
+        if z.iter().all(|v| v.is_finite()) {
+            Some(z)
         } else {
-            self.nlps[branch].from_sibling(&z).ok()?
-        };
-        z.iter().all(|v| v.is_finite()).then_some(z)
+            work.pool.give(z);
+            None
+        }
     }
 
     /// On a cold step, the best default guess that is feasible (within the
@@ -772,12 +1072,16 @@ impl<'a, D: Design> Controller<'a, D> {
         let own_branch = candidate.map_or(0, |c| c.branch);
         let horizon = self.ocp.horizon();
         let n_branches = self.nlps.len();
-        let order: Vec<usize> = std::iter::once(own_branch)
-            .chain((0..n_branches).filter(|&b| b != own_branch))
-            .filter(|&b| {
-                candidate.is_some_and(|c| c.branch == b) || design.branch_reachable(b, x, horizon)
-            })
-            .collect();
+        let mut order = std::mem::take(&mut self.work.order);
+        order.clear();
+        order.extend(
+            std::iter::once(own_branch)
+                .chain((0..n_branches).filter(|&b| b != own_branch))
+                .filter(|&b| {
+                    candidate.is_some_and(|c| c.branch == b)
+                        || design.branch_reachable(b, x, horizon)
+                }),
+        );
         out.pruned = n_branches - order.len();
         // Real-time iteration caps the warm solves only.
         let rti = self.settings.iterations_per_step.is_some() && !cold;
@@ -834,15 +1138,25 @@ impl<'a, D: Design> Controller<'a, D> {
             if deadline.is_some_and(|d| Instant::now() >= d) {
                 break;
             }
-            let mut jobs = match out.iterate.as_ref().filter(|_| correction) {
-                Some(it) => vec![Job {
-                    branch: it.branch,
-                    feedback: false,
-                    fault: None,
-                    warm: it.warm_start(),
-                }],
-                None => self.pass_jobs(i, pass, &order, candidate, cold, &out, fed_back),
-            };
+            let mut jobs = std::mem::take(&mut self.work.jobs);
+            jobs.clear();
+            match out.iterate.as_ref().filter(|_| correction) {
+                Some(it) => {
+                    let work = &mut self.work;
+                    fill_warm_start(
+                        &mut work.warm[it.branch],
+                        &it.z,
+                        Some(&it.duals),
+                        &mut work.pool,
+                    );
+                    jobs.push(Job {
+                        branch: it.branch,
+                        feedback: false,
+                        fault: None,
+                    });
+                }
+                None => self.pass_jobs(&mut jobs, i, pass, &order, candidate, cold, &out, fed_back),
+            }
             out.injected += jobs.iter().filter(|j| j.fault.is_some()).count();
             jobs.retain(|j| j.fault != Some(Fault::Skip));
             // In a fallback pass of a warm step the first usable plan ends
@@ -858,28 +1172,36 @@ impl<'a, D: Design> Controller<'a, D> {
             } else {
                 limits
             };
-            let results = self.run_jobs(&jobs, pass_limits, first_usable.then_some(&solved_branch));
-            for (job, result) in jobs.iter().zip(results) {
+            let mut outcomes = std::mem::take(&mut self.work.outcomes);
+            self.run_jobs(
+                &jobs,
+                pass_limits,
+                first_usable.then_some(&solved_branch),
+                &mut outcomes,
+            );
+            let mut invalid = None;
+            for (job, result) in jobs.iter().zip(outcomes.drain(..)) {
                 out.fed_back |= job.feedback;
+                let sol = &mut self.work.solutions[job.branch];
                 let result = match (result, job.fault) {
-                    (Ok(_), Some(Fault::Error)) => Err(SolveError::Backend {
+                    (Ok(()), Some(Fault::Error)) => Err(SolveError::Backend {
                         backend: "fault-injection",
                         message: "injected solver error".into(),
                     }),
-                    (Ok(mut sol), Some(Fault::Corrupt)) => {
+                    (Ok(()), Some(Fault::Corrupt)) => {
                         if let Some(v) = sol.z.first_mut() {
                             *v = f64::NAN;
                         }
                         sol.status = Status::Solved;
-                        Ok(sol)
+                        Ok(())
                     }
                     (r, _) => r,
                 };
                 match result {
-                    Ok(sol) => {
+                    Ok(()) => {
                         out.iterations += sol.stats.iterations;
                         out.first_status.get_or_insert(sol.status);
-                        let usable = solved_branch(&sol);
+                        let usable = solved_branch(sol);
                         // A real-time iterate of the candidate's branch
                         // that is not usable is kept: the next step (or
                         // this step's retry) starts from it.
@@ -890,40 +1212,42 @@ impl<'a, D: Design> Controller<'a, D> {
                             && sol.z.iter().all(|v| v.is_finite());
                         let better = out.best.as_ref().is_none_or(|b| sol.objective < b.value);
                         if (usable && better) || refused_iterate {
-                            let solved = Solved {
-                                branch: job.branch,
-                                value: sol.objective,
-                                status: sol.status,
-                                duals: Duals {
-                                    lambda: sol.lambda,
-                                    lower: sol.z_lower_multipliers,
-                                    upper: sol.z_upper_multipliers,
-                                },
-                                z: sol.z,
-                            };
-                            if usable {
-                                out.best = Some(solved);
+                            let solved = self.work.take_solved(job.branch);
+                            let replaced = if usable {
+                                out.best.replace(solved)
                             } else {
-                                out.iterate = Some(solved);
-                            }
+                                out.iterate.replace(solved)
+                            };
+                            self.work.recycle_solved(replaced);
                         }
                     }
-                    Err(SolveError::InvalidProblem(p)) => return Err(MpcError::Nlp(p)),
+                    Err(SolveError::InvalidProblem(p)) => {
+                        invalid.get_or_insert(p);
+                    }
                     Err(e) => {
                         out.first_error.get_or_insert_with(|| e.to_string());
                     }
                 }
             }
+            self.work.outcomes = outcomes;
+            self.work.jobs = jobs;
+            if let Some(p) = invalid {
+                self.work.order = order;
+                return Err(MpcError::Nlp(p));
+            }
         }
+        self.work.order = order;
         out.solve_ms = start.elapsed().as_secs_f64() * 1e3;
         Ok(out)
     }
 
-    /// The solves of one pass: per branch in `order`, its start point and
-    /// warm start, and the fault injected into it.
+    /// The solves of one pass into `jobs`: per branch in `order`, its start
+    /// point and warm start (into the branch's warm-start buffer), and the
+    /// fault injected into it.
     #[allow(clippy::too_many_arguments)]
     fn pass_jobs(
         &mut self,
+        jobs: &mut Vec<Job>,
         i: usize,
         pass: usize,
         order: &[usize],
@@ -931,8 +1255,7 @@ impl<'a, D: Design> Controller<'a, D> {
         cold: bool,
         out: &Attempts,
         fed_back: Option<usize>,
-    ) -> Vec<Job> {
-        let mut jobs = Vec::new();
+    ) {
         for &b in order {
             if out.best.is_some() && pass > 0 && !cold {
                 break;
@@ -941,88 +1264,112 @@ impl<'a, D: Design> Controller<'a, D> {
             let own = candidate.filter(|c| pass == 0 && c.branch == b);
             // A feedback starts from its preparation: no warm start to copy.
             let feedback = own.is_some() && fed_back == Some(b);
-            let warm = match own {
-                Some(_) if feedback => Ok(WarmStart::default()),
-                Some(c) => Ok(c.warm_start()),
-                None => match pass {
-                    0 => self.nlps[b].default_guess(),
-                    p => self.nlps[b].guess_from_plan(&self.manoeuvres[p - 1]),
+            let work = &mut self.work;
+            let warm = &mut work.warm[b];
+            match own {
+                Some(_) if feedback => {}
+                Some(c) => c.fill_warm_start(warm, &mut work.pool),
+                None => {
+                    let guess = match pass {
+                        0 => self.nlps[b].default_guess(),
+                        p => self.nlps[b].guess_from_plan(&self.manoeuvres[p - 1]),
+                    };
+                    // A guess built through a model that returned NaN is no
+                    // start.
+                    match guess {
+                        Ok(z) if z.iter().all(|v| v.is_finite()) => {
+                            *warm = WarmStart {
+                                z,
+                                ..WarmStart::default()
+                            };
+                        }
+                        _ => continue,
+                    }
                 }
-                .map(|z| WarmStart {
-                    z,
-                    ..WarmStart::default()
-                }),
-            };
-            // A guess built through a model that returned NaN is no start.
-            let Some(warm) = warm.ok().filter(|w| w.z.iter().all(|v| v.is_finite())) else {
+            }
+            if !feedback && !warm.z.iter().all(|v| v.is_finite()) {
                 continue;
-            };
+            }
             jobs.push(Job {
                 branch: b,
                 feedback,
                 fault,
-                warm,
             });
         }
-        jobs
     }
 
     /// Runs `jobs` (one per branch), side by side when the backend forks;
     /// in turn otherwise, until the deadline or, with `stop_when`, the
-    /// first result it accepts. One result per job run, in order.
+    /// first result it accepts. One outcome per job run, in order, into
+    /// `outcomes`; the solutions into the branches' solution buffers.
     fn run_jobs(
         &mut self,
         jobs: &[Job],
         limits: SolveLimits,
         stop_when: Option<&dyn Fn(&Solution) -> bool>,
-    ) -> Vec<Result<Solution, SolveError>> {
+        outcomes: &mut Vec<Result<(), SolveError>>,
+    ) {
+        outcomes.clear();
+        let work = &mut self.work;
         if jobs.len() > 1 && self.forks.len() + 1 >= jobs.len() && stop_when.is_none() {
-            // Each branch NLP and each backend is used by one thread only.
-            let mut nlps: Vec<Option<&mut OcpNlp<'a, D>>> =
-                self.nlps.iter_mut().map(Some).collect();
+            // Each branch NLP, solution buffer and backend is used by one
+            // thread only.
+            let mut nlps: Vec<Option<(&mut OcpNlp<'a, D>, &mut Solution)>> = self
+                .nlps
+                .iter_mut()
+                .zip(work.solutions.iter_mut())
+                .map(Some)
+                .collect();
             let solvers = std::iter::once(&mut self.solver).chain(self.forks.iter_mut());
-            let work: Vec<_> = jobs
+            let work_items: Vec<_> = jobs
                 .iter()
                 .zip(solvers)
-                .filter_map(|(job, solver)| nlps[job.branch].take().map(|nlp| (job, solver, nlp)))
+                .filter_map(|(job, solver)| {
+                    nlps.get_mut(job.branch)
+                        .and_then(Option::take)
+                        .map(|(nlp, sol)| (job, solver, nlp, sol, &work.warm[job.branch]))
+                })
                 .collect();
-            if work.len() == jobs.len() {
-                return std::thread::scope(|scope| {
-                    let handles: Vec<_> = work
+            if work_items.len() == jobs.len() {
+                std::thread::scope(|scope| {
+                    let handles: Vec<_> = work_items
                         .into_iter()
-                        .map(|(job, solver, nlp)| {
-                            scope.spawn(move || run_job(job, &mut **solver, nlp, limits))
+                        .map(|(job, solver, nlp, sol, warm)| {
+                            scope.spawn(move || run_job(job, &mut **solver, nlp, warm, limits, sol))
                         })
                         .collect();
-                    handles
-                        .into_iter()
-                        .filter_map(|h| {
-                            h.join().unwrap_or_else(|p| {
-                                Some(Err(SolveError::CallbackPanicked {
-                                    backend: "controller",
-                                    message: panic_message(&*p),
-                                }))
-                            })
+                    outcomes.extend(handles.into_iter().filter_map(|h| {
+                        h.join().unwrap_or_else(|p| {
+                            Some(Err(SolveError::CallbackPanicked {
+                                backend: "controller",
+                                message: panic_message(&*p),
+                            }))
                         })
-                        .collect()
+                    }));
                 });
+                return;
             }
         }
-        let mut results = Vec::with_capacity(jobs.len());
         for job in jobs {
-            let Some(result) = run_job(job, &mut *self.solver, &mut self.nlps[job.branch], limits)
-            else {
+            let sol = &mut work.solutions[job.branch];
+            let warm = &work.warm[job.branch];
+            let Some(result) = run_job(
+                job,
+                &mut *self.solver,
+                &mut self.nlps[job.branch],
+                warm,
+                limits,
+                sol,
+            ) else {
                 break;
             };
-            let done = stop_when.is_some_and(|f| result.as_ref().is_ok_and(f));
-            results.push(result);
+            let done = stop_when.is_some_and(|f| result.is_ok() && f(sol));
+            outcomes.push(result);
             if done {
                 break;
             }
         }
-        results
     }
-
     /// The acceptance rule (a solved plan only if no worse than the
     /// candidate) and the fallback chain when no solve gave a usable plan:
     /// the shifted plan while its solved part lasts (within the rest radius
@@ -1033,60 +1380,37 @@ impl<'a, D: Design> Controller<'a, D> {
         &self,
         t: f64,
         x: &[f64],
-        best: Option<Solved>,
-        candidate: Option<Candidate>,
-        previous: Option<Plan>,
+        best: Option<&Solved>,
+        candidate: Option<&Candidate>,
+        previous: Option<&Plan>,
     ) -> Decision {
-        let candidate_feasible = candidate.as_ref().is_some_and(|c| c.feasible);
-        let at_rest = candidate
-            .as_ref()
-            .is_some_and(|c| c.at_rest(self.settings.value_tolerance));
+        let candidate_feasible = candidate.is_some_and(|c| c.feasible);
+        let at_rest = candidate.is_some_and(|c| c.at_rest(self.settings.value_tolerance));
         let vtol = |v: f64| self.settings.value_tolerance * (1.0 + v.abs());
         let horizon = self.ocp.horizon();
         let delta = self.settings.delta;
         let lasts = |until: f64| lasts_over_step(t, delta, until);
-        let keep = |c: Candidate, solved_until: f64| {
-            let value = c.value;
-            Choice::Plan(
-                Plan {
-                    branch: c.branch,
-                    z: c.z,
-                    t,
-                    solved_until,
-                    duals: None,
-                },
-                value,
-            )
+        let keep = Choice::Candidate {
+            solved_until: t + horizon,
         };
-        if at_rest {
-            if let Some(c) = candidate {
-                return Decision {
-                    source: PlanSource::CandidateOptimal,
-                    choice: keep(c, t + horizon),
-                    status: None,
-                };
-            }
+        if at_rest && candidate.is_some() {
+            return Decision {
+                source: PlanSource::CandidateOptimal,
+                choice: keep,
+                status: None,
+            };
         }
         match (best, candidate) {
             (Some(b), Some(c)) if candidate_feasible && b.value > c.value + vtol(c.value) => {
                 Decision {
                     source: PlanSource::CandidateKept,
-                    choice: keep(c, t + horizon),
+                    choice: keep,
                     status: Some(b.status),
                 }
             }
             (Some(b), _) => Decision {
                 source: PlanSource::Solved,
-                choice: Choice::Plan(
-                    Plan {
-                        branch: b.branch,
-                        z: b.z,
-                        t,
-                        solved_until: t + horizon,
-                        duals: Some(b.duals),
-                    },
-                    b.value,
-                ),
+                choice: Choice::Solved,
                 status: Some(b.status),
             },
             (None, candidate) => {
@@ -1106,15 +1430,17 @@ impl<'a, D: Design> Controller<'a, D> {
                 // A guess bounds what is accepted but is no fallback.
                 let shifted = candidate.filter(|c| !c.is_guess);
                 match (shifted, previous) {
-                    (Some(c), _) if lasts(c.solved_until) && stays(c.branch, &c.z) => {
-                        let until = c.solved_until;
-                        fallback(PlanSource::FallbackShifted, keep(c, until))
-                    }
+                    (Some(c), _) if lasts(c.solved_until) && stays(c.branch, &c.z) => fallback(
+                        PlanSource::FallbackShifted,
+                        Choice::Candidate {
+                            solved_until: c.solved_until,
+                        },
+                    ),
                     // No evaluable shift: the previous plan itself, where it
                     // left off (not within the rest radius: its states are
                     // not checked).
                     (None, Some(prev)) if !resting && lasts(prev.solved_until) => {
-                        fallback(PlanSource::FallbackShifted, Choice::Stale(prev))
+                        fallback(PlanSource::FallbackShifted, Choice::Stale)
                     }
                     _ if resting => fallback(PlanSource::FallbackRest, Choice::Rest),
                     _ if design.auxiliary_plan(x).is_ok() => {
@@ -1146,33 +1472,38 @@ impl<'a, D: Design> Controller<'a, D> {
             .all(|(_, x)| wrapped_norm(x, angles) <= radius)
     }
 
-    /// The controls on `[t, t + δ)` for `choice`, the plan to keep and its
-    /// value.
-    fn application(&self, t: f64, x: &[f64], choice: Choice) -> Result<Application, MpcError> {
+    /// The controls on `[t, t + δ)` for `choice` (of `plan` for a planned
+    /// choice), written into `segments`.
+    fn application(
+        &self,
+        t: f64,
+        x: &[f64],
+        choice: Choice,
+        plan: Option<&Plan>,
+        segments: &mut Vec<Segment>,
+    ) -> Result<(), MpcError> {
         let design: &'a D = self.ocp.design();
         let delta = self.settings.delta;
         let h = self.ocp.interval_length();
         let nu = self.ocp.model().nu();
-        Ok(match choice {
-            Choice::Plan(plan, value) => {
-                let traj = self.nlps[plan.branch].trajectory(&plan.z)?;
-                let segments = traj
-                    .controls
-                    .iter()
-                    .enumerate()
-                    .take_while(|(k, _)| (*k as f64) * h < delta - 1e-12 * delta)
-                    .map(|(k, u)| Segment {
-                        duration: h.min(delta - k as f64 * h),
-                        control: u.clone(),
-                    })
-                    .collect();
-                Application {
-                    segments,
-                    plan: Some(plan),
-                    value: Some(value),
+        match (choice, plan) {
+            (Choice::Candidate { .. } | Choice::Solved, Some(plan)) => {
+                let nlp = &self.nlps[plan.branch];
+                let n = nlp.dims().n;
+                if plan.z.len() != n {
+                    return Err(OcpError::DimensionMismatch {
+                        what: "plan",
+                        expected: n,
+                        got: plan.z.len(),
+                    }
+                    .into());
                 }
+                let items = (0..self.ocp.intervals())
+                    .take_while(|&k| (k as f64) * h < delta - 1e-12 * delta)
+                    .map(|k| (h.min(delta - k as f64 * h), nlp.control(&plan.z, k)));
+                write_segments(segments, items);
             }
-            Choice::Stale(prev) => {
+            (Choice::Stale, Some(prev)) => {
                 let traj = self.nlps[prev.branch].trajectory(&prev.z)?;
                 let plan: Vec<Segment> = traj
                     .controls
@@ -1182,16 +1513,9 @@ impl<'a, D: Design> Controller<'a, D> {
                         control: u.clone(),
                     })
                     .collect();
-                let segments = truncate_plan(&skip_plan(&plan, t - prev.t), delta);
-                // A stale plan stays the previous one: the next shift
-                // starts from it.
-                Application {
-                    segments,
-                    plan: Some(prev),
-                    value: None,
-                }
+                *segments = truncate_plan(&skip_plan(&plan, t - prev.t), delta);
             }
-            Choice::Auxiliary => {
+            (Choice::Auxiliary, _) => {
                 let mut plan = design
                     .auxiliary_plan(x)
                     .map(|p| truncate_plan(&p, delta))
@@ -1209,38 +1533,50 @@ impl<'a, D: Design> Controller<'a, D> {
                         control: rest,
                     });
                 }
-                Application::unplanned(plan)
+                *segments = plan;
             }
-            Choice::Rest => {
+            (Choice::Rest, _) => {
                 let last = self.last_control.clone().unwrap_or_else(|| vec![0.0; nu]);
                 let mut rest = vec![0.0; nu];
                 design.rest_control(&last, &mut rest);
-                Application::unplanned(vec![Segment {
+                *segments = vec![Segment {
                     duration: delta,
                     control: rest,
-                }])
+                }];
             }
-            Choice::Hold => {
+            // A planned choice always comes with its plan; the held input
+            // is what remains.
+            (Choice::Hold | Choice::Candidate { .. } | Choice::Solved | Choice::Stale, _) => {
                 let mut hold = vec![0.0; nu];
                 self.ocp.model().input_bounds().clamp(&mut hold);
-                Application::unplanned(vec![Segment {
+                *segments = vec![Segment {
                     duration: delta,
                     control: hold,
-                }])
+                }];
             }
-        })
+        }
+        Ok(())
     }
 
-    /// The model from `x` under `segments`: the state at the end and
-    /// `∫ L dt`.
+    /// The model from `x` under `segments`: the state at the end (into
+    /// `state`) and `∫ L dt`.
     fn predict(
         &mut self,
         t: f64,
         x: &[f64],
         segments: &[Segment],
-    ) -> Result<(Vec<f64>, f64), MpcError> {
+        state: &mut Vec<f64>,
+    ) -> Result<f64, MpcError> {
         let design: &'a D = self.ocp.design();
-        crate::mpc::simulate_guarded(design.model(), design, &mut self.predictor, t, x, segments)
+        crate::mpc::simulate_guarded_into(
+            design.model(),
+            design,
+            &mut self.predictor,
+            t,
+            x,
+            segments,
+            state,
+        )
     }
 
     /// Manoeuvres for the later passes, as plans over the horizon: each
@@ -1307,11 +1643,12 @@ impl<'a, D: Design> Controller<'a, D> {
 
     /// The branch nearest the end state of `z` (a point of branch
     /// `branch`'s NLP); `branch` itself when it is as near as any.
-    fn branch_of_end(&self, branch: usize, z: &[f64]) -> usize {
-        let Ok(traj) = self.nlps[branch].trajectory(z) else {
+    fn branch_of_end(&mut self, branch: usize, z: &[f64]) -> usize {
+        let nx = self.ocp.model().nx();
+        let Ok(states) = self.nlps[branch].states_into(z, &mut self.work.guess) else {
             return branch;
         };
-        let Some(end) = traj.states.last() else {
+        let Some(end) = states.len().checked_sub(nx).map(|at| &states[at..]) else {
             return branch;
         };
         let set = self.ocp.design().terminal_set();
@@ -1321,26 +1658,27 @@ impl<'a, D: Design> Controller<'a, D> {
     }
 }
 
-/// One branch solve of a pass.
-#[derive(Debug)]
+/// One branch solve of a pass (its warm start is the branch's buffer).
+#[derive(Debug, Clone, Copy)]
 struct Job {
     branch: usize,
     /// Run the backend's feedback phase (its preparation is of this
     /// branch's NLP) instead of a solve.
     feedback: bool,
     fault: Option<Fault>,
-    warm: WarmStart,
 }
 
-/// Runs one branch solve: an injected stall first (a stalled solver that
-/// still honours the step's deadline), then the backend; `None` when the
-/// deadline has passed before the solve could start.
+/// Runs one branch solve into `sol`: an injected stall first (a stalled
+/// solver that still honours the step's deadline), then the backend;
+/// `None` when the deadline has passed before the solve could start.
 fn run_job(
     job: &Job,
     solver: &mut dyn Solver,
     nlp: &mut dyn Nlp,
+    warm: &WarmStart,
     limits: SolveLimits,
-) -> Option<Result<Solution, SolveError>> {
+    sol: &mut Solution,
+) -> Option<Result<(), SolveError>> {
     if let Some(Fault::Stall(d)) = job.fault {
         let d = limits.deadline.map_or(d, |end| {
             d.min(end.saturating_duration_since(Instant::now()))
@@ -1351,7 +1689,7 @@ fn run_job(
         return None;
     }
     if job.feedback {
-        return Some(solver.feedback(nlp));
+        return Some(solver.feedback_into(nlp, sol));
     }
-    Some(solver.solve_within(nlp, Some(&job.warm), limits))
+    Some(solver.solve_within_into(nlp, Some(warm), limits, sol))
 }

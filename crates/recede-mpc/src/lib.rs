@@ -34,6 +34,7 @@ mod controller;
 mod error;
 pub mod faults;
 mod mpc;
+mod pool;
 mod record;
 mod settings;
 

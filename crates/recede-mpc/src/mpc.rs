@@ -3,7 +3,7 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use recede_models::Dynamics;
-use recede_models::design::{Design, Segment, simulate_plan_with_cost_on};
+use recede_models::design::{Design, Segment, simulate_plan_with_cost_into};
 use recede_models::integrate::DormandPrince;
 use recede_nlp::Solver;
 use recede_nlp::guard::panic_message;
@@ -199,8 +199,24 @@ pub(crate) fn simulate_guarded<D: Design>(
     x: &[f64],
     segments: &[Segment],
 ) -> Result<(Vec<f64>, f64), MpcError> {
+    let mut state = Vec::with_capacity(x.len() + 1);
+    let cost = simulate_guarded_into(model, design, integrator, t0, x, segments, &mut state)?;
+    Ok((state, cost))
+}
+
+/// [`simulate_guarded`] with the final state written into `state`;
+/// returns `∫ L dt`.
+pub(crate) fn simulate_guarded_into<D: Design>(
+    model: &D::Model,
+    design: &D,
+    integrator: &mut DormandPrince,
+    t0: f64,
+    x: &[f64],
+    segments: &[Segment],
+    state: &mut Vec<f64>,
+) -> Result<f64, MpcError> {
     match catch_unwind(AssertUnwindSafe(|| {
-        simulate_plan_with_cost_on(model, design, integrator, t0, x, segments)
+        simulate_plan_with_cost_into(model, design, integrator, t0, x, segments, state)
     })) {
         Ok(r) => Ok(r?),
         Err(p) => Err(MpcError::PlantPanicked(panic_message(&*p))),

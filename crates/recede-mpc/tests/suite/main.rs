@@ -7,3 +7,10 @@ mod concurrency;
 mod controller;
 mod faults;
 mod instrumented;
+mod steady_state;
+
+// Counts only the allocations of a thread inside `allocations_during`: the
+// other tests of the binary are not affected.
+#[global_allocator]
+static ALLOCATOR: recede_testkit::alloc::CountingAllocator =
+    recede_testkit::alloc::CountingAllocator;
