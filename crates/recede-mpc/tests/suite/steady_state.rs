@@ -1,8 +1,8 @@
 //! The controller's steady state allocates nothing: warm steps into a
 //! caller's `ControlStep` and the preparations between them, on the
 //! bench's fastest configuration (the quadratic unicycle through multiple
-//! shooting, the SQP's real-time iteration in two phases on the Riccati
-//! QP), counted by the global allocator.
+//! shooting, the SQP's real-time iteration on the Riccati QP, in two phases
+//! or capped at three iterations in one), counted by the global allocator.
 
 use recede_clarabel::SqpSolver;
 use recede_mpc::{ControlStep, Controller, MpcSettings, PlanSource};
@@ -36,13 +36,23 @@ fn steady_loop(x0: &[f64], settings: MpcSettings) -> (Vec<usize>, Vec<PlanSource
 
 #[test]
 fn warm_real_time_iterations_allocate_nothing() {
-    let settings = MpcSettings {
+    let prepared = MpcSettings {
         budget_fraction: None,
         iterations_per_step: Some(1),
         prepared_feedback: true,
         ..MpcSettings::default()
     };
-    for x0 in [[1.0, 1.0, 0.0], [2.0, -1.0, std::f64::consts::PI]] {
+    // Three iterations per warm step, in one phase.
+    let capped = MpcSettings {
+        iterations_per_step: Some(3),
+        prepared_feedback: false,
+        ..prepared.clone()
+    };
+    for (settings, x0) in [
+        (&prepared, [1.0, 1.0, 0.0]),
+        (&prepared, [2.0, -1.0, std::f64::consts::PI]),
+        (&capped, [1.0, 1.0, 0.0]),
+    ] {
         let (counts, sources, x) = steady_loop(&x0, settings.clone());
         // The cold first step builds the workspaces: the counter sees it.
         assert!(counts[0] > 0, "{counts:?}");
