@@ -8,7 +8,8 @@
 //! Each step: the previous plan shifted by δ (its last control repeated) and
 //! the previous multipliers warm-start the solve from the measured state;
 //! the plan's first δ is applied to the plant (RK4, 1 ms steps) whatever the
-//! solve's status, as an OpEn user would. Printed per tolerance setting:
+//! solve's status, unless the solve ended in an error (then the shifted
+//! plan it started from). Printed per tolerance setting:
 //! median and p95 step time, solves not converged, time to the 0.05 ball
 //! (angles wrapped) and the final ‖x‖, as Markdown table rows.
 //!
@@ -163,6 +164,7 @@ fn run(
         if i > 0 && budget {
             optimizer = optimizer.with_max_duration(Duration::from_secs_f64(0.5 * DELTA));
         }
+        let shifted = u.clone();
         let status = optimizer.solve(&mut u);
         step_ms.push(start.elapsed().as_secs_f64() * 1e3);
         match status {
@@ -171,11 +173,24 @@ fn run(
                     not_converged += 1;
                 }
                 inner.push(s.num_inner_iterations());
+                // Multipliers that are not finite would poison every
+                // later solve: the next starts from zero instead.
                 if let Some(l) = s.lagrange_multipliers() {
-                    y.copy_from_slice(l);
+                    if l.iter().all(|v| v.is_finite()) {
+                        y.copy_from_slice(l);
+                    } else {
+                        y.fill(0.0);
+                    }
                 }
             }
-            Err(_) => not_converged += 1,
+            // A solve that ends in an error leaves its iterate anywhere
+            // (a non-finite line-search candidate is not projected on the
+            // box): the shifted plan is applied instead, as a user
+            // checking the status would.
+            Err(_) => {
+                not_converged += 1;
+                u.copy_from_slice(&shifted);
+            }
         }
         // Apply the plan's first δ: interval by interval, RK4 at 1 ms.
         let mut elapsed = 0.0;

@@ -641,10 +641,12 @@ impl<'a, D: Design> Controller<'a, D> {
     }
 
     /// [`Controller::step`] into `out`, whose vectors are reused: in steady
-    /// state (a warm step whose plan is solved or kept, with a backend
-    /// that writes its solutions in place, as the SQP does) the step and
-    /// [`Controller::prepare`] allocate nothing. Cold steps, fallbacks and
-    /// solve errors may. On an error `out` holds no step.
+    /// state (a warm step whose plan is solved or kept, by a backend that
+    /// writes its solutions in place and allocates nothing itself, as the
+    /// SQP's real-time iteration on the Riccati QP) the step and
+    /// [`Controller::prepare`] allocate nothing. Cold steps, fallbacks,
+    /// solve errors and branches solved side by side may. On an error
+    /// `out` holds no step.
     ///
     /// ```
     /// use recede_clarabel::SqpSolver;

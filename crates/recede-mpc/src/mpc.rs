@@ -166,8 +166,16 @@ impl<'a, D: Design> Mpc<'a, D> {
         let mut record = control.record;
         let design: &'a D = self.controller.ocp().design();
         let model = self.plant_model.as_ref().unwrap_or(design.model());
-        let (mut next, running_cost) =
-            simulate_guarded(model, design, &mut self.plant, t, x, &control.segments)?;
+        let mut next = Vec::with_capacity(x.len() + 1);
+        let running_cost = simulate_guarded_into(
+            model,
+            design,
+            &mut self.plant,
+            t,
+            x,
+            &control.segments,
+            &mut next,
+        )?;
         record.running_cost = running_cost;
         if let Some(d) = self.disturbance.as_mut() {
             let before = next.clone();
@@ -188,24 +196,9 @@ impl<'a, D: Design> Mpc<'a, D> {
     }
 }
 
-/// `model` from `x` over `segments`, with `∫ L dt` as an extra state; a
-/// panic of the (user's) model becomes an error, so the run's records
-/// survive it.
-pub(crate) fn simulate_guarded<D: Design>(
-    model: &D::Model,
-    design: &D,
-    integrator: &mut DormandPrince,
-    t0: f64,
-    x: &[f64],
-    segments: &[Segment],
-) -> Result<(Vec<f64>, f64), MpcError> {
-    let mut state = Vec::with_capacity(x.len() + 1);
-    let cost = simulate_guarded_into(model, design, integrator, t0, x, segments, &mut state)?;
-    Ok((state, cost))
-}
-
-/// [`simulate_guarded`] with the final state written into `state`;
-/// returns `∫ L dt`.
+/// `model` from `x` over `segments`, with `∫ L dt` as an extra state: the
+/// final state into `state`, the cost returned; a panic of the (user's)
+/// model becomes an error, so the run's records survive it.
 pub(crate) fn simulate_guarded_into<D: Design>(
     model: &D::Model,
     design: &D,
