@@ -593,7 +593,18 @@ impl<'a, D: Design> Controller<'a, D> {
         }
         let mut c = self.shifted_candidate(previous, t)?;
         self.restart_from_refused(&mut c, t);
-        (!c.at_rest(self.settings.value_tolerance)).then_some(c)
+        // A candidate at rest (feasible, value ~0) is kept by the step
+        // without a solve; its violation is measured only when its value
+        // is that small.
+        if c.value <= self.settings.value_tolerance {
+            c.violation = self.violation(c.branch, &c.z);
+            c.feasible = c.violation <= self.settings.candidate_tolerance;
+        }
+        if c.at_rest(self.settings.value_tolerance) {
+            self.work.recycle_candidate(Some(c));
+            return None;
+        }
+        Some(c)
     }
 
     /// Real-time iteration: when the last step refused its iterate (too

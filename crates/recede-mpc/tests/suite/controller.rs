@@ -272,6 +272,32 @@ fn at_rest_at_the_origin_a_step_needs_no_solve() {
     }
 }
 
+/// At rest there is nothing to prepare: the next step keeps the candidate
+/// without a solve. Away from it the preparation runs.
+#[test]
+fn a_candidate_at_rest_is_not_prepared() {
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let settings = MpcSettings {
+        iterations_per_step: Some(1),
+        prepared_feedback: true,
+        ..untimed()
+    };
+    let mut controller = Controller::new(
+        &ocp,
+        Box::new(recede_clarabel::SqpSolver::default()),
+        settings,
+    )
+    .unwrap();
+    for i in 0..3 {
+        let step = controller.step(0.1 * i as f64, &[0.0, 0.0, 0.0]).unwrap();
+        assert_eq!(step.source(), PlanSource::CandidateOptimal, "step {i}");
+        assert_eq!(controller.prepare(), None, "step {i}");
+    }
+    let step = controller.step(0.3, &[0.5, 0.2, 0.1]).unwrap();
+    assert_ne!(step.source(), PlanSource::CandidateOptimal);
+    assert!(controller.prepare().is_some());
+}
+
 #[test]
 fn bad_measurements_are_errors() {
     let ocp = paper::unicycle(20).unwrap();
