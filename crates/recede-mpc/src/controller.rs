@@ -935,20 +935,7 @@ impl<'a, D: Design> Controller<'a, D> {
         // (the car's S3 runs into S2): the candidate belongs to the branch
         // its end state lies on.
         let branch = self.branch_of_end(prev.branch, &z);
-        let z = if branch == prev.branch {
-            z
-        } else {
-            let mut moved = self.work.pool.zeros(self.nlps[branch].dims().n);
-            let ok = self.nlps[branch]
-                .from_sibling_into(&z, &mut self.work.guess, &mut moved)
-                .is_ok();
-            self.work.pool.give(z);
-            if !ok {
-                self.work.pool.give(moved);
-                return None;
-            }
-            moved
-        };
+        let z = self.on_branch(z, prev.branch, branch)?;
         let value = self.nlps[branch].objective(&z).ok();
         let Some(value) = value.filter(|v| v.is_finite() && z.iter().all(|v| v.is_finite())) else {
             self.work.pool.give(z);
@@ -995,33 +982,43 @@ impl<'a, D: Design> Controller<'a, D> {
     fn plain_shift(&mut self, prev: &Plan, t: f64, branch: usize) -> Option<Vec<f64>> {
         let work = &mut self.work;
         let mut z = work.pool.zeros(self.nlps[prev.branch].dims().n);
-        let shifted = self.nlps[prev.branch]
-            .shifted_guess_into(&prev.z, t - prev.t, None, &mut work.guess, &mut z)
-            .is_ok();
-        let z = match shifted {
-            true if branch == prev.branch => Some(z),
-            true => {
-                let mut moved = work.pool.zeros(self.nlps[branch].dims().n);
-                let ok = self.nlps[branch]
-                    .from_sibling_into(&z, &mut work.guess, &mut moved)
-                    .is_ok();
-                work.pool.give(z);
-                if ok {
-                    Some(moved)
-                } else {
-                    work.pool.give(moved);
-                    None
-                }
-            }
-            false => {
-                work.pool.give(z);
-                None
-            }
-        }?;
+        let shifted = self.nlps[prev.branch].shifted_guess_into(
+            &prev.z,
+            t - prev.t,
+            None,
+            &mut work.guess,
+            &mut z,
+        );
+        if shifted.is_err() {
+            work.pool.give(z);
+            return None;
+        }
+        let z = self.on_branch(z, prev.branch, branch)?;
         if z.iter().all(|v| v.is_finite()) {
             Some(z)
         } else {
-            work.pool.give(z);
+            self.work.pool.give(z);
+            None
+        }
+    }
+
+    /// `z`, a point of branch `from`'s NLP, as a point of branch `to`'s
+    /// ([`OcpNlp::from_sibling_into`] when they differ); `None` when that
+    /// fails. The vectors it no longer needs go back to the pool.
+    fn on_branch(&mut self, z: Vec<f64>, from: usize, to: usize) -> Option<Vec<f64>> {
+        if from == to {
+            return Some(z);
+        }
+        let work = &mut self.work;
+        let mut moved = work.pool.zeros(self.nlps[to].dims().n);
+        let ok = self.nlps[to]
+            .from_sibling_into(&z, &mut work.guess, &mut moved)
+            .is_ok();
+        work.pool.give(z);
+        if ok {
+            Some(moved)
+        } else {
+            work.pool.give(moved);
             None
         }
     }
