@@ -383,10 +383,14 @@ impl StepWork {
         if let Some(c) = candidate {
             self.pool.give(c.z);
             self.recycle_duals(c.duals);
-            if let Some(r) = c.restart {
-                self.pool.give(r.z);
-                self.recycle_duals(r.duals);
-            }
+            self.recycle_restart(c.restart);
+        }
+    }
+
+    fn recycle_restart(&mut self, restart: Option<Restart>) {
+        if let Some(r) = restart {
+            self.pool.give(r.z);
+            self.recycle_duals(r.duals);
         }
     }
 
@@ -631,10 +635,7 @@ impl<'a, D: Design> Controller<'a, D> {
                     z: r.z,
                     duals: r.duals,
                 });
-                if let Some(old) = old {
-                    self.work.pool.give(old.z);
-                    self.work.recycle_duals(old.duals);
-                }
+                self.work.recycle_restart(old);
             }
             other => self.work.recycle_candidate(other),
         }
@@ -750,10 +751,7 @@ impl<'a, D: Design> Controller<'a, D> {
                         duals: None,
                     };
                     self.work.recycle_duals(c.duals);
-                    if let Some(r) = c.restart {
-                        self.work.pool.give(r.z);
-                        self.work.recycle_duals(r.duals);
-                    }
+                    self.work.recycle_restart(c.restart);
                     (Some(plan), Some(value))
                 }
                 None => (None, None),
