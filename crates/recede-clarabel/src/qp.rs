@@ -11,6 +11,7 @@
 //! and is the l1-penalty model of the merit function.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -57,6 +58,8 @@ pub enum QpStatus {
     Infeasible,
     /// Iteration limit, numerical trouble, or lack of progress.
     Failed,
+    /// The deadline set by [`Qp::set_deadline`] passed during the solve.
+    OutOfTime,
 }
 
 /// One QP: its layout, data and Clarabel solver.
@@ -80,6 +83,8 @@ pub struct Qp {
     pub y: Vec<f64>,
     /// Clarabel iterations of the last solve.
     pub iterations: u32,
+    /// Clarabel stops at its next iteration after this instant.
+    deadline: Option<Instant>,
 }
 
 fn csc_from_entries<T: Copy>(
@@ -235,6 +240,7 @@ impl Qp {
             x: vec![0.0; nvar],
             y: vec![0.0; nrows],
             iterations: 0,
+            deadline: None,
         })
     }
 
@@ -269,6 +275,12 @@ impl Qp {
                 Row::ElasticSign => 0.0,
             };
         }
+    }
+
+    /// The instant after which a solve stops (at the end of Clarabel's
+    /// iteration in progress) with [`QpStatus::OutOfTime`]; `None`: no limit.
+    pub fn set_deadline(&mut self, deadline: Option<Instant>) {
+        self.deadline = deadline;
     }
 
     /// Solves with the data set; on the first call (or when Clarabel
@@ -319,6 +331,10 @@ impl Qp {
         let Some(solver) = self.solver.as_mut() else {
             return Ok((QpStatus::Failed, updated));
         };
+        match self.deadline {
+            Some(deadline) => solver.set_termination_callback(move |_| Instant::now() >= deadline),
+            None => solver.unset_termination_callback(),
+        }
         // Clarabel is Rust, but a panic inside it must not end the solve
         // without a status; the solver is rebuilt next time.
         if catch_unwind(AssertUnwindSafe(|| solver.solve())).is_err() {
@@ -332,6 +348,7 @@ impl Qp {
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                 QpStatus::Infeasible
             }
+            SolverStatus::CallbackTerminated => QpStatus::OutOfTime,
             _ => QpStatus::Failed,
         };
         if status == QpStatus::Solved {
@@ -379,5 +396,52 @@ impl Qp {
                 Row::ElasticSign => {}
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests fail by panicking
+
+    use std::time::{Duration, Instant};
+
+    use recede_nlp::NlpProblemData;
+    use recede_nlp::examples::Hs071;
+
+    use super::{Qp, QpStatus};
+    use crate::blocks::BlockHessian;
+    use crate::qp_hessian::QpHessian;
+
+    /// HS071's QP at its starting point with `P = I`.
+    fn hs071_qp() -> Qp {
+        let nlp = Hs071::new();
+        let data = NlpProblemData::read(&nlp).unwrap();
+        let mut blocks = BlockHessian::new(data.dims.n, &data.hess_rows, &data.hess_cols);
+        blocks.set_identity(1.0);
+        let mut hessian = QpHessian::new(&data, &blocks);
+        let jac = vec![1.0; data.dims.nnz_jacobian];
+        hessian.assemble(&blocks, &jac, 0.0, 0.0);
+        let mut qp = Qp::new(&data, &hessian, false, 1e-9, 100).unwrap();
+        let grad = vec![1.0; data.dims.n];
+        qp.set_matrices(&hessian, &grad, &jac, 0.0);
+        // g = (25, 40) at z0 = (1, 5, 5, 1): the linearisation is consistent.
+        qp.set_rhs(&data, &data.z0, &[25.0, 40.0]);
+        qp
+    }
+
+    #[test]
+    fn a_passed_deadline_stops_clarabel_and_a_later_one_does_not() {
+        let mut qp = hs071_qp();
+        assert_eq!(qp.solve().unwrap(), QpStatus::Solved);
+        let iterations = qp.iterations;
+        assert!(iterations > 1, "{iterations}");
+        qp.set_deadline(Some(Instant::now()));
+        assert_eq!(qp.solve().unwrap(), QpStatus::OutOfTime);
+        assert_eq!(qp.iterations, 0, "stopped at its first check");
+        qp.set_deadline(Some(Instant::now() + Duration::from_secs(3600)));
+        assert_eq!(qp.solve().unwrap(), QpStatus::Solved);
+        qp.set_deadline(None);
+        assert_eq!(qp.solve().unwrap(), QpStatus::Solved);
+        assert_eq!(qp.iterations, iterations);
     }
 }

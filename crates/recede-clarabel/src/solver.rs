@@ -293,11 +293,23 @@ enum Stop {
     Panic(String),
     /// Clarabel could not be set up.
     Backend(SolveError),
+    /// The deadline passed inside an iteration: the solve ends at the last
+    /// accepted iterate.
+    TimeLimit,
 }
 
 impl From<CallbackPanic> for Stop {
     fn from(p: CallbackPanic) -> Self {
         Stop::Panic(p.0)
+    }
+}
+
+/// A QP stopped at the deadline ends the solve.
+fn out_of_time(status: QpStatus) -> Result<(), Stop> {
+    if status == QpStatus::OutOfTime {
+        Err(Stop::TimeLimit)
+    } else {
+        Ok(())
     }
 }
 
@@ -404,6 +416,10 @@ impl<'a> Run<'a> {
         observer: Option<&'a mut Box<dyn SqpObserver>>,
         limits: RunLimits,
     ) -> Self {
+        w.normal.set_deadline(limits.deadline);
+        if let Some(qp) = w.elastic.as_mut() {
+            qp.set_deadline(limits.deadline);
+        }
         Self {
             s,
             data,
@@ -424,6 +440,18 @@ impl<'a> Run<'a> {
 }
 
 impl Run<'_> {
+    /// `Err(Stop::TimeLimit)` once the deadline has passed: checked before
+    /// each QP model and each backtracking trial, so that one iteration
+    /// (on the car, up to four models with Clarabel's QPs and their line
+    /// searches, tens of milliseconds) does not run past it.
+    fn check_time(&self) -> Result<(), Stop> {
+        if self.deadline.is_some_and(|d| Instant::now() >= d) {
+            Err(Stop::TimeLimit)
+        } else {
+            Ok(())
+        }
+    }
+
     fn record(&mut self, stats: IterationStats) {
         self.history.push(stats);
         if let Some(o) = self.observer.as_mut() {
@@ -578,7 +606,10 @@ impl Run<'_> {
                     return Ok(failed);
                 };
                 match self.line_search(&step, &mut stats, model)? {
-                    Search::TryMirrored => model = model.next(),
+                    Search::TryMirrored => {
+                        self.check_time()?;
+                        model = model.next();
+                    }
                     found => break (step, found),
                 }
             };
@@ -688,6 +719,7 @@ impl Run<'_> {
         w.normal.set_rhs(data, &v.z, &v.g);
         let mut status = w.normal.solve().map_err(Stop::Backend)?;
         stats.qp_iterations += w.normal.iterations;
+        out_of_time(status)?;
         // A QP Clarabel cannot solve (not: proves infeasible) is usually one
         // with too little curvature for its scale: stiffen P by δ I,
         // δ = 1e-2, 1, 1e2 × max(1, |P|), and solve again.
@@ -696,6 +728,7 @@ impl Run<'_> {
             w.normal.set_matrices(&w.hessian, &v.grad, &v.jac, 0.0);
             status = w.normal.solve().map_err(Stop::Backend)?;
             stats.qp_iterations += w.normal.iterations;
+            out_of_time(status)?;
         }
         let mut linear_violation = 0.0;
         let qp = if status == QpStatus::Solved {
@@ -703,8 +736,9 @@ impl Run<'_> {
         } else {
             stats.elastic = true;
             if w.elastic.is_none() {
-                let qp = Qp::new(data, &w.hessian, true, s.qp_tolerance, s.qp_max_iterations)
+                let mut qp = Qp::new(data, &w.hessian, true, s.qp_tolerance, s.qp_max_iterations)
                     .map_err(Stop::Backend)?;
+                qp.set_deadline(self.deadline);
                 w.elastic = Some(qp);
             }
             let Some(qp) = w.elastic.as_mut() else {
@@ -721,10 +755,12 @@ impl Run<'_> {
             qp.set_rhs(data, &v.z, &v.g);
             let mut status = qp.solve().map_err(Stop::Backend)?;
             stats.qp_iterations += qp.iterations;
+            out_of_time(status)?;
             while status == QpStatus::Failed && stiffening.next(&mut w.hessian) {
                 qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
                 status = qp.solve().map_err(Stop::Backend)?;
                 stats.qp_iterations += qp.iterations;
+                out_of_time(status)?;
             }
             if status != QpStatus::Solved {
                 stats.hessian_shift += stiffening.total;
@@ -899,6 +935,7 @@ impl Run<'_> {
                 if alpha < MIN_STEP {
                     return Ok(Search::Failed);
                 }
+                self.check_time()?;
                 continue;
             };
             let merit_trial = f_trial + self.penalty * viol_trial;
@@ -970,6 +1007,7 @@ impl Run<'_> {
                 alpha = 1.0;
                 tried_correction = false;
             }
+            self.check_time()?;
         }
     }
 
@@ -1128,6 +1166,7 @@ impl Run<'_> {
         };
         qp.set_rhs(data, &v.z, &v.g_soc);
         let status = qp.solve().map_err(Stop::Backend)?;
+        out_of_time(status)?;
         if status != QpStatus::Solved {
             return Ok(None);
         }
@@ -1381,6 +1420,7 @@ impl SqpSolver {
         match outcome {
             Ok(status) => Ok(status),
             Err(Stop::Eval) => Ok(Status::EvaluationError),
+            Err(Stop::TimeLimit) => Ok(Status::TimeLimit),
             Err(Stop::Backend(e)) => {
                 self.work = None;
                 Err(e)

@@ -226,3 +226,96 @@ fn limits_and_settings() {
         Err(SolveError::InvalidSetting { .. })
     ));
 }
+
+/// `min √(1 + z²)` on `|z| ≤ 100` from `z = 2`: the Newton step (to
+/// `z = −10`) raises `f`, so the line search backtracks. Every objective
+/// evaluation after the first takes `pause`.
+struct SlowPseudoHuber {
+    pause: std::time::Duration,
+    objective_calls: usize,
+}
+
+impl recede_nlp::Nlp for SlowPseudoHuber {
+    fn dims(&self) -> recede_nlp::NlpDims {
+        recede_nlp::NlpDims {
+            n: 1,
+            m: 0,
+            nnz_jacobian: 0,
+            nnz_hessian: 1,
+        }
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower[0] = -100.0;
+        upper[0] = 100.0;
+    }
+    fn constraint_bounds(&self, _: &mut [f64], _: &mut [f64]) {}
+    fn initial_point(&self, z: &mut [f64]) {
+        z[0] = 2.0;
+    }
+    fn jacobian_structure(&self, _: &mut [usize], _: &mut [usize]) {}
+    fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        rows[0] = 0;
+        cols[0] = 0;
+    }
+    fn objective(&mut self, z: &[f64]) -> Result<f64, recede_nlp::EvalError> {
+        self.objective_calls += 1;
+        if self.objective_calls > 1 {
+            std::thread::sleep(self.pause);
+        }
+        Ok((1.0 + z[0] * z[0]).sqrt())
+    }
+    fn gradient(&mut self, z: &[f64], grad: &mut [f64]) -> Result<(), recede_nlp::EvalError> {
+        grad[0] = z[0] / (1.0 + z[0] * z[0]).sqrt();
+        Ok(())
+    }
+    fn constraints(&mut self, _: &[f64], _: &mut [f64]) -> Result<(), recede_nlp::EvalError> {
+        Ok(())
+    }
+    fn jacobian_values(&mut self, _: &[f64], _: &mut [f64]) -> Result<(), recede_nlp::EvalError> {
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        z: &[f64],
+        sigma: f64,
+        _: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), recede_nlp::EvalError> {
+        values[0] = sigma * (1.0 + z[0] * z[0]).powf(-1.5);
+        Ok(())
+    }
+}
+
+#[test]
+fn a_deadline_inside_a_line_search_ends_the_solve_at_the_last_iterate() {
+    use std::time::{Duration, Instant};
+    // Without a deadline the first iteration backtracks.
+    let mut nlp = SlowPseudoHuber {
+        pause: Duration::ZERO,
+        objective_calls: 0,
+    };
+    let mut solver = sqp(HessianModel::Exact);
+    let sol = solver.solve(&mut nlp, None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+    assert!(sol.z[0].abs() < 1e-6, "{:?}", sol.z);
+    let first = solver.history()[1];
+    assert!(first.step_length < 1.0, "{first:?}");
+    // With every trial slower than the budget the solve stops after the
+    // first trial, at the starting point, instead of finishing the search.
+    let mut nlp = SlowPseudoHuber {
+        pause: Duration::from_millis(30),
+        objective_calls: 0,
+    };
+    let limits =
+        recede_nlp::SolveLimits::default().with_deadline(Instant::now() + Duration::from_millis(5));
+    let sol = solver.solve_within(&mut nlp, None, limits).unwrap();
+    assert_eq!(sol.status, Status::TimeLimit);
+    assert_eq!(sol.stats.iterations, 0);
+    assert!(
+        nlp.objective_calls <= 2,
+        "{} objective calls",
+        nlp.objective_calls
+    );
+    assert_eq!(sol.z, vec![2.0]);
+    assert!((sol.objective - 5f64.sqrt()).abs() < 1e-15);
+}
