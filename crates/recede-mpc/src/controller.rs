@@ -212,6 +212,13 @@ struct Decision {
     status: Option<Status>,
 }
 
+/// The share of a step's budget its solvers leave unused: a solver stops
+/// at the first check after its deadline (between QP iterations, line
+/// search trials, Ipopt iterations), so it returns a little after it
+/// (measured on the car's SQP, three branches side by side on two cores:
+/// up to 0.45 ms past a 157 ms deadline).
+const DEADLINE_MARGIN: f64 = 0.01;
+
 /// What a step returns: the controls for `[t, t + δ)` and the record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControlStep {
@@ -693,12 +700,15 @@ impl<'a, D: Design> Controller<'a, D> {
             nlp.set_initial_state(t_nlp, x)?;
         }
         let warm_up = self.settings.warm_up && i == 0;
+        // The solvers' deadline keeps a margin of the budget for what a
+        // solver does between its last check and its return (a QP
+        // iteration, an evaluation, joining the branches' threads).
         let deadline = if warm_up {
             self.settings.warm_up_limit
         } else {
             self.settings
                 .budget_fraction
-                .map(|f| f * self.settings.delta)
+                .map(|f| (1.0 - DEADLINE_MARGIN) * f * self.settings.delta)
         }
         .map(|seconds| start + Duration::from_secs_f64(seconds));
 

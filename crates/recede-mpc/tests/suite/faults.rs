@@ -153,7 +153,7 @@ fn faults_at_a_random_rate_fall_back_exactly_where_they_hit() {
     }
 }
 
-/// A stalled solver under a budget: steps 2 and 5 start 60 ms late with a
+/// A stalled solver under a budget: steps 2 and 5 stall for 60 ms with a
 /// 50 ms budget, so no solve runs and the shifted plan is applied; the
 /// stall shows in the recorded step time.
 #[test]
@@ -175,8 +175,9 @@ fn a_stalled_solver_runs_out_of_its_budget_and_falls_back() {
         let s = &r.steps[k];
         assert_eq!(s.source, PlanSource::FallbackShifted, "{s:?}");
         assert_eq!(s.iterations, 0, "{s:?}");
-        // The stall runs to the step's deadline (50 ms from the call).
-        assert!(s.step_ms >= 50.0, "{s:?}");
+        // The stall runs to the solvers' deadline, 1 % of the 50 ms budget
+        // before the step's end.
+        assert!(s.step_ms >= 49.5, "{s:?}");
     }
     report("ipopt: 60 ms stall at steps 2 and 5, 50 ms budget", &r, 10);
 }
