@@ -470,6 +470,18 @@ fn closed_loop<D: Design>(
     let mut times: Vec<f64> = run.steps.iter().map(|s| s.solve_ms).collect();
     let mut preparations: Vec<f64> = run.steps.iter().filter_map(|s| s.preparation_ms).collect();
     let preparation_ms_median = (!preparations.is_empty()).then(|| median_p95(&mut preparations).0);
+    // The car's first step is its warm-up, with a limit of its own.
+    let budget_ms = 1e3 * settings.budget_fraction * delta;
+    let over_budget = times
+        .iter()
+        .skip(usize::from(car))
+        .filter(|&&t| t > budget_ms)
+        .count();
+    let step_ms_max_after_warm_up = times
+        .iter()
+        .skip(usize::from(car))
+        .copied()
+        .fold(0.0, f64::max);
     let max = times.iter().copied().fold(0.0, f64::max);
     let (median, p95) = median_p95(&mut times);
     // Whole steps (candidate, solves, decision) once in the ball.
@@ -512,6 +524,8 @@ fn closed_loop<D: Design>(
             in_ball_step_ms_median,
             in_ball_fallbacks,
             preparation_ms_median,
+            over_budget: Some(over_budget),
+            step_ms_max_after_warm_up: Some(step_ms_max_after_warm_up),
         }),
     }])
 }

@@ -180,16 +180,16 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
     writeln!(out, "## Closed loop\n")?;
     writeln!(
         out,
-        "δ = {} s for the unicycle, T/N for the car (each row's δ is in its own column), {} s simulated (the car 20 s, 25 s from its unseen states), solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`); step times are the wall time of a step's solves. `real-time factor` = step time / the row's δ. `in the ball` is the median wall time of a whole step (candidate, solves, decision) from the first step in the 0.05 ball on, and the fallbacks there. `sqp-serial` is `sqp` with the car's branches solved one after the other (the default solves them side by side, one backend each). `sqp-rti3` caps each warm solve at three SQP iterations; `sqp-rti1-prepared` is real-time iteration in two phases: its step time is the feedback phase (first derivatives at the measured state and one QP, warm-started from the prediction's), and `preparation` the median of the phase before the measurement (the Hessian and the QP at the shifted plan). In both, a refused iterate is solved from within the budget before the step falls back.\n",
+        "δ = {} s for the unicycle, T/N for the car (each row's δ is in its own column), {} s simulated (the car 20 s, 25 s from its unseen states), solve budget {} δ per step (a step over budget or failed applies the fallback and counts in `failed`; `over budget` counts the steps after the car's warm-up whose solves took longer than the budget, with the longest of those steps in brackets: each solver stops at its deadline, 1 % of the budget before the step's end); step times are the wall time of a step's solves. `real-time factor` = step time / the row's δ. `in the ball` is the median wall time of a whole step (candidate, solves, decision) from the first step in the 0.05 ball on, and the fallbacks there. `sqp-serial` is `sqp` with the car's branches solved one after the other (the default solves them side by side, one backend each). `sqp-rti3` caps each warm solve at three SQP iterations; `sqp-rti1-prepared` is real-time iteration in two phases: its step time is the feedback phase (first derivatives at the measured state and one QP, warm-started from the prediction's), and `preparation` the median of the phase before the measurement (the Hessian and the QP at the shifted plan). In both, a refused iterate is solved from within the budget before the step falls back.\n",
         s.delta, s.duration_s, s.budget_fraction
     )?;
     writeln!(
         out,
-        "| model | start | transcription | solver | δ (s) | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | in the ball: step ms / fallbacks | total cost | preparation ms median |"
+        "| model | start | transcription | solver | δ (s) | converged | ball at (s) | final ‖x‖ | step ms median / p95 / max | real-time factor median / max | failed | over budget | in the ball: step ms / fallbacks | total cost | preparation ms median |"
     )?;
     writeln!(
         out,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     )?;
     for r in &results.records {
         let Some(c) = &r.closed_loop else { continue };
@@ -201,7 +201,7 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
         };
         writeln!(
             out,
-            "| {}/{} | {} | {} | {} | {:.3}{mark} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {} | {:.4} | {} |",
+            "| {}/{} | {} | {} | {} | {:.3}{mark} | {} | {} | {:.1e} | {} / {} / {} | {:.2} / {:.2} | {} / {} | {} | {} | {:.4} | {} |",
             r.model,
             r.variant,
             x0(r),
@@ -219,6 +219,10 @@ fn closed_table(out: &mut String, results: &Results) -> std::fmt::Result {
             c.step_ms_max / (1e3 * delta),
             c.failed_solves,
             c.steps,
+            match (c.over_budget, c.step_ms_max_after_warm_up) {
+                (Some(n), Some(worst)) => format!("{n} ({})", ms(worst)),
+                _ => "–".to_string(),
+            },
             match (c.in_ball_step_ms_median, c.in_ball_fallbacks) {
                 (Some(m), Some(f)) => format!("{} / {f}", ms(m)),
                 _ => "–".to_string(),

@@ -137,6 +137,13 @@ pub struct ClosedLoopRecord {
     /// Fallback steps from the first step in the ball on.
     #[serde(default)]
     pub in_ball_fallbacks: Option<usize>,
+    /// Steps after the warm-up whose solves took longer than the budget;
+    /// absent in older files.
+    #[serde(default)]
+    pub over_budget: Option<usize>,
+    /// The longest step after the warm-up (ms); absent in older files.
+    #[serde(default)]
+    pub step_ms_max_after_warm_up: Option<f64>,
     /// Median wall time of the preparations of the steps whose solve was a
     /// prepared feedback (ms), before their measurement; `None` without.
     #[serde(default)]
