@@ -116,17 +116,26 @@ impl Nlp for Flaky {
     }
 }
 
+/// Solves `nlp` once with `solver`, which is dropped (with the Ipopt
+/// problem it keeps) before the result is returned.
+fn once(
+    solver: Result<IpoptSolver, recede_nlp::SolveError>,
+    nlp: &mut Flaky,
+    warm: Option<&WarmStart>,
+) -> String {
+    match solver.and_then(|mut s| s.solve(nlp, warm)) {
+        Ok(s) => format!("{:?}", s.status),
+        Err(e) => format!("error: {e}"),
+    }
+}
+
 /// Runs every path; returns `(path, how it ended, live problems after)`.
 #[allow(dead_code)] // tests/suite/basics.rs uses only Flaky
 pub fn run_every_path() -> Vec<(&'static str, String, usize)> {
     let mut out = Vec::new();
     let mut record = |path: &'static str, ended: String| out.push((path, ended, live_problems()));
-    let status = |r: Result<recede_nlp::Solution, recede_nlp::SolveError>| match r {
-        Ok(s) => format!("{:?}", s.status),
-        Err(e) => format!("error: {e}"),
-    };
-    let quiet = || IpoptSolver::default();
-    record("solved", status(quiet().solve(&mut Flaky::default(), None)));
+    let quiet = || Ok(IpoptSolver::default());
+    record("solved", once(quiet(), &mut Flaky::default(), None));
     let warm = WarmStart {
         z: vec![0.1],
         lambda: Some(vec![0.0, 0.0]),
@@ -134,47 +143,60 @@ pub fn run_every_path() -> Vec<(&'static str, String, usize)> {
     };
     record(
         "solved from a warm start",
-        status(quiet().solve(&mut Flaky::default(), Some(&warm))),
+        once(quiet(), &mut Flaky::default(), Some(&warm)),
     );
     let mut nlp = Flaky {
         infeasible: true,
         ..Flaky::default()
     };
-    record("infeasible", status(quiet().solve(&mut nlp, None)));
+    record("infeasible", once(quiet(), &mut nlp, None));
     let mut nlp = Flaky {
         nan_after: Some(2),
         ..Flaky::default()
     };
-    record("NaN from a callback", status(quiet().solve(&mut nlp, None)));
+    record("NaN from a callback", once(quiet(), &mut nlp, None));
     let mut nlp = Flaky {
         panic_after: Some(2),
         ..Flaky::default()
     };
-    record("panicking callback", status(quiet().solve(&mut nlp, None)));
+    record("panicking callback", once(quiet(), &mut nlp, None));
     let bad_option =
         IpoptSolver::new(IpoptSettings::default().option("no_such_option", OptionValue::Int(1)));
     record(
         "unknown option",
-        status(bad_option.and_then(|mut s| s.solve(&mut Flaky::default(), None))),
+        once(bad_option, &mut Flaky::default(), None),
     );
-    let mut limited = quiet();
+    let mut limited = IpoptSolver::default();
     limited.settings_mut().time_limit = Some(Duration::from_millis(20));
     let mut nlp = Flaky {
         slow: true,
         ..Flaky::default()
     };
-    record("time limit", status(limited.solve(&mut nlp, None)));
-    let mut solver = quiet();
+    record("time limit", once(Ok(limited), &mut nlp, None));
+    let solver = IpoptSolver::default();
     let mut nlp = Flaky {
         cancel_after: Some((2, solver.cancel_handle())),
         ..Flaky::default()
     };
-    record("cancelled", status(solver.solve(&mut nlp, None)));
+    record("cancelled", once(Ok(solver), &mut nlp, None));
     let mut nlp = Flaky {
         inverted: true,
         ..Flaky::default()
     };
-    record("inverted bounds", status(quiet().solve(&mut nlp, None)));
+    record("inverted bounds", once(quiet(), &mut nlp, None));
+    // A solver kept across solves holds one problem, reused, and frees it
+    // when dropped.
+    let mut kept = IpoptSolver::default();
+    let first = kept.solve(&mut Flaky::default(), None).map(|s| s.status);
+    let second = kept
+        .solve(&mut Flaky::default(), Some(&warm))
+        .map(|s| s.status);
+    let live_while_kept = live_problems();
+    drop(kept);
+    record(
+        "kept across two solves",
+        format!("{first:?} {second:?}, {live_while_kept} alive while kept"),
+    );
     out
 }
 

@@ -12,8 +12,9 @@
 //! - a wall-clock time limit and cancellation through the intermediate
 //!   callback;
 //! - no panic crosses the FFI boundary: callbacks catch panics and
-//!   evaluation errors and make Ipopt stop; the problem is freed on every
-//!   path; `./ipopt.opt` is never read (`option_file_name` is set to empty);
+//!   evaluation errors and make Ipopt stop; a solver keeps one Ipopt
+//!   problem for its next solve of an NLP of the same sizes and bounds and
+//!   frees it when dropped or after an error; `./ipopt.opt` is never read (`option_file_name` is set to empty);
 //!   output is silent by default.
 
 mod settings;

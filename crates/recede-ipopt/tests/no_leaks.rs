@@ -11,7 +11,7 @@ mod every_path;
 #[test]
 fn every_path_frees_its_ipopt_problem() {
     let paths = every_path::run_every_path();
-    assert_eq!(paths.len(), 9);
+    assert_eq!(paths.len(), 10);
     for (path, ended, live) in &paths {
         assert_eq!(*live, 0, "{path}: {ended}");
     }
@@ -32,6 +32,10 @@ fn every_path_frees_its_ipopt_problem() {
     );
     assert!(ended("unknown option").contains("no_such_option"));
     assert_eq!(ended("time limit"), "TimeLimit");
+    assert_eq!(
+        ended("kept across two solves"),
+        "Ok(Solved) Ok(Solved), 1 alive while kept"
+    );
     assert!(
         ended("inverted bounds").contains("bounds"),
         "{}",

@@ -225,3 +225,53 @@ fn solver_is_send_and_named() {
     is_send(&s);
     assert_eq!(s.name(), "ipopt");
 }
+
+/// One solver, its Ipopt problem kept between solves: a cold solve after a
+/// warm one is the fresh solver's cold solve (the warm start's options do
+/// not linger), and NLPs of other sizes or bounds get problems of their own.
+#[test]
+fn a_kept_problem_solves_as_a_fresh_one() {
+    let fresh = |nlp: &mut dyn Nlp, warm: Option<&WarmStart>| {
+        IpoptSolver::default().solve(nlp, warm).unwrap()
+    };
+    let mut kept = IpoptSolver::default();
+    let cold = kept.solve(&mut Hs071::new(), None).unwrap();
+    let warm = WarmStart {
+        z: cold.z.clone(),
+        lambda: Some(cold.lambda.clone()),
+        bound_multipliers: Some((
+            cold.z_lower_multipliers.clone(),
+            cold.z_upper_multipliers.clone(),
+        )),
+    };
+    let kept_warm = kept.solve(&mut Hs071::new(), Some(&warm)).unwrap();
+    let fresh_warm = fresh(&mut Hs071::new(), Some(&warm));
+    assert_eq!(kept_warm.stats.iterations, fresh_warm.stats.iterations);
+    assert_eq!(kept_warm.z, fresh_warm.z);
+    assert!(kept_warm.stats.iterations < cold.stats.iterations);
+    let again = kept.solve(&mut Hs071::new(), None).unwrap();
+    let fresh_cold = fresh(&mut Hs071::new(), None);
+    assert_eq!(again.stats.iterations, cold.stats.iterations);
+    assert_eq!(again.stats.iterations, fresh_cold.stats.iterations);
+    assert_eq!(again.z, fresh_cold.z);
+    assert_eq!(again.lambda, fresh_cold.lambda);
+    // Other NLPs in turn through the same solver: each as a fresh solver
+    // solves it (the HS set has other sizes and bounds).
+    for mut p in hock_schittkowski().into_iter().take(6) {
+        let a = kept.solve(&mut p, None).unwrap();
+        let b = fresh(&mut p, None);
+        assert_eq!(
+            (a.status, a.stats.iterations),
+            (b.status, b.stats.iterations)
+        );
+        assert_eq!(a.z, b.z);
+    }
+    // A time limit set for one solve does not stay for the next.
+    kept.settings_mut().time_limit = Some(Duration::from_nanos(1));
+    let limited = kept.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(limited.status, Status::TimeLimit);
+    kept.settings_mut().time_limit = None;
+    let unlimited = kept.solve(&mut Hs071::new(), None).unwrap();
+    assert_eq!(unlimited.status, Status::Solved);
+    assert_eq!(unlimited.z, fresh_cold.z);
+}
