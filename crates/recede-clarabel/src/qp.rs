@@ -85,6 +85,9 @@ pub struct Qp {
     pub iterations: u32,
     /// Clarabel stops at its next iteration after this instant.
     deadline: Option<Instant>,
+    /// The deadline the solver's termination callback holds (set again
+    /// only when it changes: the callback is boxed).
+    installed: Option<Instant>,
 }
 
 fn csc_from_entries<T: Copy>(
@@ -241,6 +244,7 @@ impl Qp {
             y: vec![0.0; nrows],
             iterations: 0,
             deadline: None,
+            installed: None,
         })
     }
 
@@ -331,10 +335,16 @@ impl Qp {
         let Some(solver) = self.solver.as_mut() else {
             return Ok((QpStatus::Failed, updated));
         };
-        match self.deadline {
-            Some(deadline) => solver.set_termination_callback(move |_| Instant::now() >= deadline),
-            None => solver.unset_termination_callback(),
+        // A solver just built has no callback.
+        if (updated && self.installed != self.deadline) || (!updated && self.deadline.is_some()) {
+            match self.deadline {
+                Some(deadline) => {
+                    solver.set_termination_callback(move |_| Instant::now() >= deadline);
+                }
+                None => solver.unset_termination_callback(),
+            }
         }
+        self.installed = self.deadline;
         // Clarabel is Rust, but a panic inside it must not end the solve
         // without a status; the solver is rebuilt next time.
         if catch_unwind(AssertUnwindSafe(|| solver.solve())).is_err() {
@@ -443,5 +453,9 @@ mod tests {
         qp.set_deadline(None);
         assert_eq!(qp.solve().unwrap(), QpStatus::Solved);
         assert_eq!(qp.iterations, iterations);
+        // A rebuilt solver gets the deadline again.
+        qp.reset();
+        qp.set_deadline(Some(Instant::now()));
+        assert_eq!(qp.solve().unwrap(), QpStatus::OutOfTime);
     }
 }
