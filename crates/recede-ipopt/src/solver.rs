@@ -381,13 +381,13 @@ impl std::fmt::Debug for IpoptSolver {
     }
 }
 
-/// A clone has the same settings and its own cancel flag; it creates its
-/// own Ipopt problem at its first solve.
+/// A clone has the same settings and shares the cancel flag; it creates
+/// its own Ipopt problem at its first solve.
 impl Clone for IpoptSolver {
     fn clone(&self) -> Self {
         Self {
             settings: self.settings.clone(),
-            cancel: Arc::new(AtomicBool::new(self.cancel.load(Ordering::Relaxed))),
+            cancel: Arc::clone(&self.cancel),
             kept: None,
         }
     }
