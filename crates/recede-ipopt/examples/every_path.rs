@@ -192,10 +192,35 @@ pub fn run_every_path() -> Vec<(&'static str, String, usize)> {
         .solve(&mut Flaky::default(), Some(&warm))
         .map(|s| s.status);
     let live_while_kept = live_problems();
+    // Other NLPs through the same solver: a problem each, at most four,
+    // the least recently used freed first.
+    let mut nlp = Flaky {
+        infeasible: true,
+        ..Flaky::default()
+    };
+    let other = kept.solve(&mut nlp, None).map(|s| s.status);
+    let live_with_two = live_problems();
+    let mut statuses = Vec::new();
+    for mut p in recede_nlp::examples::hock_schittkowski()
+        .into_iter()
+        .take(5)
+    {
+        statuses.push(kept.solve(&mut p, None).map(|s| s.status));
+    }
+    let live_at_most = live_problems();
     drop(kept);
     record(
         "kept across two solves",
         format!("{first:?} {second:?}, {live_while_kept} alive while kept"),
+    );
+    record(
+        "kept for several NLPs",
+        format!(
+            "{other:?}, {live_with_two} alive with two NLPs, {live_at_most} after five more, all solved: {}",
+            statuses
+                .iter()
+                .all(|s| matches!(s, Ok(recede_nlp::Status::Solved)))
+        ),
     );
     out
 }

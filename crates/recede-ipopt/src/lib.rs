@@ -12,10 +12,10 @@
 //! - a wall-clock time limit and cancellation through the intermediate
 //!   callback;
 //! - no panic crosses the FFI boundary: callbacks catch panics and
-//!   evaluation errors and make Ipopt stop; a solver keeps one Ipopt
-//!   problem for its next solve of an NLP of the same sizes and bounds and
-//!   frees it when dropped or after an error; `./ipopt.opt` is never read (`option_file_name` is set to empty);
-//!   output is silent by default.
+//!   evaluation errors and make Ipopt stop; a solver keeps the Ipopt
+//!   problems of its last few NLPs for their next solves and frees them
+//!   when dropped (a problem, after an error); `./ipopt.opt` is never read
+//!   (`option_file_name` is set to empty); output is silent by default.
 
 mod settings;
 mod solver;

@@ -330,10 +330,10 @@ impl Problem {
 // every use (solve, options, free) holds `IPOPT_LOCK`.
 unsafe impl Send for Problem {}
 
-/// The Ipopt problem of the last NLP solved, kept for the next solve of
-/// an NLP with the same sizes and bounds (what `CreateIpoptProblem`
-/// copies): creating a problem registers all of Ipopt's options, about
-/// 0.2 ms with Debian's Ipopt 3.11 — 2–3 % of a warm closed-loop step.
+/// An Ipopt problem kept for the next solve of an NLP with the same sizes
+/// and bounds (what `CreateIpoptProblem` copies): creating a problem
+/// registers all of Ipopt's options, about 0.2 ms with Debian's Ipopt
+/// 3.11 — 2–3 % of a warm closed-loop step.
 struct KeptProblem {
     problem: Problem,
     dims: recede_nlp::NlpDims,
@@ -353,9 +353,13 @@ impl KeptProblem {
     }
 }
 
-/// The Ipopt backend. It keeps the Ipopt problem of the NLP it last
-/// solved and solves the next NLP of the same sizes and bounds with it
-/// (every option is set again each solve).
+/// Problems a solver keeps: one per NLP of a closed loop's terminal
+/// branches (the car has three), the least recently used dropped first.
+const KEPT_PROBLEMS: usize = 4;
+
+/// The Ipopt backend. It keeps the Ipopt problems of the last four NLPs
+/// it solved and solves an NLP of the same sizes and bounds as one of them
+/// with its problem (every option is set again each solve).
 ///
 /// ```
 /// use recede_ipopt::IpoptSolver;
@@ -369,14 +373,15 @@ impl KeptProblem {
 pub struct IpoptSolver {
     settings: IpoptSettings,
     cancel: Arc<AtomicBool>,
-    kept: Option<KeptProblem>,
+    /// Most recently used last.
+    kept: Vec<KeptProblem>,
 }
 
 impl std::fmt::Debug for IpoptSolver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("IpoptSolver")
             .field("settings", &self.settings)
-            .field("keeps_a_problem", &self.kept.is_some())
+            .field("kept_problems", &self.kept.len())
             .finish_non_exhaustive()
     }
 }
@@ -388,19 +393,19 @@ impl Clone for IpoptSolver {
         Self {
             settings: self.settings.clone(),
             cancel: Arc::clone(&self.cancel),
-            kept: None,
+            kept: Vec::new(),
         }
     }
 }
 
 impl Drop for IpoptSolver {
     fn drop(&mut self) {
-        if let Some(kept) = self.kept.take() {
+        if !self.kept.is_empty() {
             // Freeing a problem ends its MUMPS instance: under the lock.
             let _guard = IPOPT_LOCK
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
-            drop(kept);
+            self.kept.clear();
         }
     }
 }
@@ -412,7 +417,7 @@ impl IpoptSolver {
         Ok(Self {
             settings,
             cancel: Arc::default(),
-            kept: None,
+            kept: Vec::new(),
         })
     }
 
@@ -574,10 +579,13 @@ impl Solver for IpoptSolver {
             .copied()
             .collect();
         // A solve that ends in an error drops it: the next one starts afresh.
-        let kept = match self.kept.take() {
-            Some(kept) if kept.fits(data.dims, &bounds) => kept,
-            old => {
-                drop(old);
+        let found = self.kept.iter().position(|k| k.fits(data.dims, &bounds));
+        let kept = match found {
+            Some(i) => self.kept.remove(i),
+            None => {
+                if self.kept.len() >= KEPT_PROBLEMS {
+                    self.kept.remove(0);
+                }
                 // SAFETY: bounds are arrays of n and m numbers, copied by
                 // Ipopt; the callbacks have the declared signatures.
                 let raw = unsafe {
@@ -687,7 +695,7 @@ impl Solver for IpoptSolver {
             (None, false, true) => Status::Interrupted,
             (None, false, false) => map_status(code)?,
         };
-        self.kept = Some(kept);
+        self.kept.push(kept);
         let counts = cb.counts;
         let iterations = cb.iterations;
         // Objective and violation measured by the NLP itself at the point

@@ -11,7 +11,7 @@ mod every_path;
 #[test]
 fn every_path_frees_its_ipopt_problem() {
     let paths = every_path::run_every_path();
-    assert_eq!(paths.len(), 10);
+    assert_eq!(paths.len(), 11);
     for (path, ended, live) in &paths {
         assert_eq!(*live, 0, "{path}: {ended}");
     }
@@ -35,6 +35,10 @@ fn every_path_frees_its_ipopt_problem() {
     assert_eq!(
         ended("kept across two solves"),
         "Ok(Solved) Ok(Solved), 1 alive while kept"
+    );
+    assert_eq!(
+        ended("kept for several NLPs"),
+        "Ok(Infeasible), 2 alive with two NLPs, 4 after five more, all solved: true"
     );
     assert!(
         ended("inverted bounds").contains("bounds"),
