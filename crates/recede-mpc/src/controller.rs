@@ -216,7 +216,8 @@ struct Decision {
 /// at the first check after its deadline (between QP iterations, line
 /// search trials, Ipopt iterations), so it returns a little after it
 /// (measured on the car's SQP, three branches side by side on two cores:
-/// up to 0.45 ms past a 157 ms deadline).
+/// up to 0.45 ms past a 157 ms deadline on a quiet machine, 2.2 ms with a
+/// build running beside it).
 const DEADLINE_MARGIN: f64 = 0.01;
 
 /// What a step returns: the controls for `[t, t + δ)` and the record.
