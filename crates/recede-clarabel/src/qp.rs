@@ -336,7 +336,10 @@ impl Qp {
             return Ok((QpStatus::Failed, updated));
         };
         // A solver just built has no callback.
-        if (updated && self.installed != self.deadline) || (!updated && self.deadline.is_some()) {
+        if !updated {
+            self.installed = None;
+        }
+        if self.installed != self.deadline {
             match self.deadline {
                 Some(deadline) => {
                     solver.set_termination_callback(move |_| Instant::now() >= deadline);

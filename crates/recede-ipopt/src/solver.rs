@@ -342,14 +342,16 @@ struct KeptProblem {
 }
 
 impl KeptProblem {
-    fn fits(&self, dims: recede_nlp::NlpDims, bounds: &[f64]) -> bool {
+    /// Whether the problem was created for `dims` and these bounds (bit
+    /// for bit, in the order `zl, zu, gl, gu`).
+    fn fits(&self, dims: recede_nlp::NlpDims, bounds: [&[f64]; 4]) -> bool {
+        let mut kept = self.bounds.iter();
         self.dims == dims
-            && self.bounds.len() == bounds.len()
-            && self
-                .bounds
-                .iter()
-                .zip(bounds)
-                .all(|(a, b)| a.to_bits() == b.to_bits())
+            && self.bounds.len() == bounds.iter().map(|b| b.len()).sum::<usize>()
+            && bounds
+                .into_iter()
+                .flatten()
+                .all(|b| kept.next().is_some_and(|a| a.to_bits() == b.to_bits()))
     }
 }
 
@@ -573,13 +575,9 @@ impl Solver for IpoptSolver {
         for v in zu.iter_mut().chain(gu.iter_mut()) {
             *v = v.min(1e20);
         }
-        let bounds: Vec<f64> = [&zl, &zu, &gl, &gu]
-            .into_iter()
-            .flatten()
-            .copied()
-            .collect();
         // A solve that ends in an error drops it: the next one starts afresh.
-        let found = self.kept.iter().position(|k| k.fits(data.dims, &bounds));
+        let bounds = [&zl[..], &zu[..], &gl[..], &gu[..]];
+        let found = self.kept.iter().position(|k| k.fits(data.dims, bounds));
         let kept = match found {
             Some(i) => self.kept.remove(i),
             None => {
@@ -615,7 +613,7 @@ impl Solver for IpoptSolver {
                 KeptProblem {
                     problem: Problem::new(raw),
                     dims: data.dims,
-                    bounds,
+                    bounds: [&zl[..], &zu[..], &gl[..], &gu[..]].concat(),
                 }
             }
         };
