@@ -41,8 +41,7 @@ use crate::settings::{RiccatiSettings, WarmStartSettings};
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
-    Forward, StageWork, factor, inf_norm, residuals as stage_residuals, rollout, sweep_backward,
-    sweep_forward,
+    StageWork, factor, residuals as stage_residuals, rollout, sweep_backward, sweep_forward,
 };
 
 /// Smallest step length before the iteration is declared stuck.
@@ -108,8 +107,6 @@ struct Norms {
     inequality: f64,
     /// Mean complementarity (the barrier parameter).
     mu: f64,
-    /// Sum of the complementarity products.
-    complementarity_sum: f64,
     /// Largest complementarity product.
     complementarity: f64,
     /// Largest multiplier `|π|`, `λ`.
@@ -270,7 +267,7 @@ impl RiccatiSolver {
             w.rows.build(qp.stage(k));
             w.weight.fill(0.0);
         }
-        if self.factor_pass(qp, 0.0, false) {
+        if self.backward(qp, 0.0) {
             return Ok(Some(0.0));
         }
         let (mut delta, growth) = if previous > 0.0 {
@@ -279,7 +276,7 @@ impl RiccatiSolver {
             (self.settings.regularisation, 100.0)
         };
         while delta <= 1e40 {
-            if self.factor_pass(qp, delta, false) {
+            if self.backward(qp, delta) {
                 return Ok(Some(delta));
             }
             delta *= growth;
@@ -319,10 +316,8 @@ impl RiccatiSolver {
         let mut status = QpStatus::MaxIterations;
         let mut norms;
         let mut iterations = 0;
-        // The step of the last iteration, taken by the next residual pass.
-        let mut step = None;
         loop {
-            norms = self.residuals(qp, step.take());
+            norms = self.residuals(qp);
             let finite = norms.stationarity.is_finite()
                 && norms.equality.is_finite()
                 && norms.inequality.is_finite()
@@ -353,34 +348,84 @@ impl RiccatiSolver {
                 break;
             }
             iterations += 1;
-            // Predictor: the affine-scaling direction, its backward sweep
-            // run with the factorisation.
             if !self.factorise(qp) {
                 status = QpStatus::Indefinite;
                 break;
             }
-            let predictor = self.forward(qp);
-            let mut ratio = predictor.ratio;
+            // Predictor: the affine-scaling direction.
+            for w in &mut self.stages {
+                let ni = w.rows.ni;
+                for ((rm, l), t) in w.rm[..ni].iter_mut().zip(&w.lam[..ni]).zip(&w.t[..ni]) {
+                    *rm = l * t;
+                }
+                if w.rows.soft > 0 {
+                    for i in w.rows.soft_rows() {
+                        w.rms[i] = w.mu[i] * w.s[i];
+                    }
+                }
+            }
+            let mut ratio = self.direction(qp);
+            let alpha_aff = ratio.min(1.0);
             if scales.rows > 0 {
-                let alpha_aff = ratio.min(1.0);
-                let mu_aff = (norms.complementarity_sum
-                    + alpha_aff * (predictor.linear + alpha_aff * predictor.quadratic))
-                    / scales.rows as f64;
+                let mut mu_aff = 0.0;
+                for w in &self.stages {
+                    let ni = w.rows.ni;
+                    let (lam, dlam) = (&w.lam[..ni], &w.dlam[..ni]);
+                    let (t, dt) = (&w.t[..ni], &w.dt[..ni]);
+                    for i in 0..ni {
+                        mu_aff += (lam[i] + alpha_aff * dlam[i]) * (t[i] + alpha_aff * dt[i]);
+                    }
+                    if w.rows.soft > 0 {
+                        for i in w.rows.soft_rows() {
+                            mu_aff +=
+                                (w.mu[i] + alpha_aff * w.dmu[i]) * (w.s[i] + alpha_aff * w.ds[i]);
+                        }
+                    }
+                }
+                mu_aff /= scales.rows as f64;
                 let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
                 // Never aim below a tenth of the tolerance: a smaller μ only
                 // makes Λ/T larger, and with it the rounding errors of the
                 // recovered multipliers.
                 let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
                 // Corrector: centring and the second-order term.
-                self.backward(qp, sigma_mu);
-                ratio = self.forward(qp).ratio;
+                for w in &mut self.stages {
+                    std::mem::swap(&mut w.dt, &mut w.dt_aff);
+                    std::mem::swap(&mut w.dlam, &mut w.dlam_aff);
+                    let ni = w.rows.ni;
+                    let (lam, dlam) = (&w.lam[..ni], &w.dlam_aff[..ni]);
+                    let (t, dt, rm) = (&w.t[..ni], &w.dt_aff[..ni], &mut w.rm[..ni]);
+                    for i in 0..ni {
+                        rm[i] = lam[i] * t[i] + dlam[i] * dt[i] - sigma_mu;
+                    }
+                    if w.rows.soft > 0 {
+                        std::mem::swap(&mut w.ds, &mut w.ds_aff);
+                        std::mem::swap(&mut w.dmu, &mut w.dmu_aff);
+                        for i in w.rows.soft_rows() {
+                            w.rms[i] = w.mu[i] * w.s[i] + w.dmu_aff[i] * w.ds_aff[i] - sigma_mu;
+                        }
+                    }
+                }
+                ratio = self.direction(qp);
             }
             let alpha = (s.fraction_to_boundary * ratio).min(1.0);
             if alpha < MIN_STEP {
                 status = QpStatus::NumericalError;
                 break;
             }
-            step = Some(alpha);
+            for w in &mut self.stages {
+                axpy(alpha, &w.dv, &mut w.v);
+                axpy(alpha, &w.dpi, &mut w.pi);
+                let ni = w.rows.ni;
+                axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
+                axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
+                if w.rows.soft > 0 {
+                    for i in w.rows.soft_rows() {
+                        w.s[i] += alpha * w.ds[i];
+                        w.mu[i] += alpha * w.dmu[i];
+                    }
+                }
+            }
         }
         self.info.iterations = iterations;
         self.info.stationarity = norms.stationarity;
@@ -478,39 +523,45 @@ impl RiccatiSolver {
             && n.soft <= tol
     }
 
-    /// Takes `step` (the last iteration's step length, if any), then the
-    /// residuals of the KKT conditions at the iterate, the affine target
-    /// and the rows' weights: one pass from the last stage to the first
-    /// (a stage's residuals need its successor's updated iterate).
-    fn residuals(&mut self, qp: &OcpQp, step: Option<f64>) -> Norms {
+    /// The residuals of the KKT conditions at the current iterate.
+    fn residuals(&mut self, qp: &OcpQp) -> Norms {
         let n = self.dims.horizon();
         let mut norms = Norms::default();
+        let mut comp = 0.0;
         let mut rows = 0usize;
-        for k in (0..=n).rev() {
+        for k in 0..=n {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
             let next = tail.first();
             let s = qp.stage(k);
-            let stage = with_shape!(sh = (w.nu, w.nx, w.nx1) =>
-                stage_residuals(sh, w, next, s, k > 0, step));
-            norms.stationarity = norms.stationarity.max(stage.stationarity);
-            norms.equality = norms.equality.max(stage.equality);
-            norms.inequality = norms.inequality.max(stage.inequality);
-            norms.dual = norms.dual.max(stage.dual);
-            norms.complementarity_sum += stage.complementarity_sum;
-            norms.complementarity = norms.complementarity.max(stage.complementarity);
-            norms.soft = if stage.soft.is_nan() {
-                f64::NAN
-            } else {
-                norms.soft.max(stage.soft)
-            };
-            rows += w.rows.ni + w.rows.soft;
+            with_shape!(sh = (w.nu, w.nx, w.nx1) => stage_residuals(sh, w, next, s, k > 0));
+            let ni = w.rows.ni;
+            norms.stationarity = norms.stationarity.max(inf_norm(&w.rv));
+            norms.equality = norms.equality.max(inf_norm(&w.rb));
+            norms.inequality = norms.inequality.max(inf_norm(&w.rd[..ni]));
+            norms.dual = norms.dual.max(inf_norm(&w.pi)).max(inf_norm(&w.lam[..ni]));
+            for (l, t) in w.lam[..ni].iter().zip(&w.t[..ni]) {
+                let product = l * t;
+                comp += product;
+                norms.complementarity = norms.complementarity.max(product.abs());
+            }
+            if w.rows.soft > 0 {
+                for r in w.rows.soft_rows() {
+                    let product = w.mu[r] * w.s[r];
+                    comp += product;
+                    norms.complementarity = norms.complementarity.max(product.abs());
+                    let scaled = w.rs[r].abs() / w.rows.rho[r].max(1.0);
+                    // NaN propagates to the stop test through `mu`.
+                    norms.soft = if scaled.is_nan() {
+                        f64::NAN
+                    } else {
+                        norms.soft.max(scaled)
+                    };
+                }
+            }
+            rows += ni + w.rows.soft;
         }
-        norms.mu = if rows > 0 {
-            norms.complementarity_sum / rows as f64
-        } else {
-            0.0
-        };
+        norms.mu = if rows > 0 { comp / rows as f64 } else { 0.0 };
         norms
     }
 
@@ -568,15 +619,32 @@ impl RiccatiSolver {
         c > 0.0 && residual <= tol * c
     }
 
-    /// The Newton system's factorisation, with the predictor's backward
-    /// sweep in the same pass. When the recursion finds a stage not
-    /// positive definite, the whole Hessian is shifted by `δ I` and the
+    /// The Newton system's factorisation. When the recursion finds a stage
+    /// not positive definite, the whole Hessian is shifted by `δ I` and the
     /// recursion run again, `δ` chosen as Ipopt's inertia correction does
     /// (first 1e-4 or a third of the last `δ`, then ×100 or ×8 until it
     /// factors). `false` when a stage is not positive definite and
     /// regularisation is off, or no `δ` up to 1e40 helps.
     fn factorise(&mut self, qp: &OcpQp) -> bool {
-        if self.factor_pass(qp, 0.0, true) {
+        for w in &mut self.stages {
+            let ni = w.rows.ni;
+            let (t, lam) = (&w.t[..ni], &w.lam[..ni]);
+            let (tinv, laminv) = (&mut w.tinv[..ni], &mut w.laminv[..ni]);
+            let weight = &mut w.weight[..ni];
+            for i in 0..ni {
+                tinv[i] = 1.0 / t[i];
+                laminv[i] = 1.0 / lam[i];
+                weight[i] = lam[i] * tinv[i];
+            }
+            if w.rows.soft > 0 {
+                for i in w.rows.soft_rows() {
+                    w.sinv[i] = 1.0 / w.s[i];
+                    let (big_w, big_z) = (w.weight[i], w.mu[i] * w.sinv[i]);
+                    w.weight[i] = big_w * big_z / (big_w + big_z);
+                }
+            }
+        }
+        if self.backward(qp, 0.0) {
             self.delta = 0.0;
             return true;
         }
@@ -591,7 +659,7 @@ impl RiccatiSolver {
         };
         let growth = if self.last_delta == 0.0 { 100.0 } else { 8.0 };
         while delta <= 1e40 {
-            if self.factor_pass(qp, delta, true) {
+            if self.backward(qp, delta) {
                 self.delta = delta;
                 self.last_delta = delta;
                 self.info.max_regularisation = self.info.max_regularisation.max(delta);
@@ -604,17 +672,16 @@ impl RiccatiSolver {
 
     /// `Ĥ_k = H_k + δ I + Dᵀ(Λ/T)D` and the backward Riccati recursion on
     /// the matrices: `P_k`, the Cholesky factor `L_k` of `R̃_k` and
-    /// `Y_k = L_k⁻¹ S̃_k`; with `vector`, the affine direction's backward
-    /// sweep as well. `false` at the first stage not positive definite.
-    fn factor_pass(&mut self, qp: &OcpQp, delta: f64, vector: bool) -> bool {
+    /// `Y_k = L_k⁻¹ S̃_k`. `false` at the first stage not positive definite.
+    fn backward(&mut self, qp: &OcpQp, delta: f64) -> bool {
         let n = self.dims.horizon();
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
-            let next = tail.first();
+            let next_p = tail.first().map(|next| &next.p[..]);
             let s = qp.stage(k);
             let positive = with_shape!(sh = (w.nu, w.nx, w.nx1) =>
-                factor(sh, w, next, s, delta, k == 0, vector));
+                factor(sh, w, next_p, s, delta, k == 0));
             if !positive {
                 return false;
             }
@@ -622,25 +689,19 @@ impl RiccatiSolver {
         true
     }
 
-    /// The corrector's backward sweep on the factorisation in place, for
-    /// the target `r_m = λ t + Δλ Δt − σμ` (`centring = σμ`).
-    fn backward(&mut self, qp: &OcpQp, centring: f64) {
+    /// The Newton direction for the complementarity target in `rm`: the
+    /// vector pass of the recursion, the forward sweep, then `Δt`, `Δλ`.
+    /// Returns the largest step length that keeps every slack and
+    /// multiplier nonnegative (infinite when every length does).
+    fn direction(&mut self, qp: &OcpQp) -> f64 {
         let n = self.dims.horizon();
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
             let next = tail.first();
             let s = qp.stage(k);
-            with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_backward(sh, w, next, s, centring));
+            with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_backward(sh, w, next, s));
         }
-    }
-
-    /// The forward sweep of a Newton direction after its backward sweep,
-    /// then `Δt`, `Δλ`: the largest step length that keeps every slack and
-    /// multiplier nonnegative (infinite when every length does) and the
-    /// complementarity along the direction.
-    fn forward(&mut self, qp: &OcpQp) -> Forward {
-        let n = self.dims.horizon();
         {
             // A free x_0: Δx_0 = −P₀⁻¹ p₀.
             let w = &mut self.stages[0];
@@ -653,18 +714,17 @@ impl RiccatiSolver {
                 solve_lower_transposed(Dynamic(nx), &w.l0, &mut w.dv[nu..]);
             }
         }
-        let mut total = Forward::default();
+        let mut ratio = f64::INFINITY;
         for k in 0..=n {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
             let next = tail.first_mut();
             let s = qp.stage(k);
-            let stage = with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_forward(sh, w, next, s));
-            total.ratio = total.ratio.min(stage.ratio);
-            total.linear += stage.linear;
-            total.quadratic += stage.quadratic;
+            let stage_ratio =
+                with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_forward(sh, w, next, s));
+            ratio = ratio.min(stage_ratio);
         }
-        total
+        ratio
     }
 
     fn store_solution(&mut self) {
@@ -724,4 +784,22 @@ fn previous_multiplier(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
         (false, true) => sol.lam_lg[i],
         (false, false) => sol.lam_ug[i],
     }
+}
+
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// `max |v_i|`, NaN if an entry is NaN (the iteration stops on a
+/// non-finite residual).
+fn inf_norm(v: &[f64]) -> f64 {
+    let (mut m, mut nan) = (0.0f64, false);
+    for x in v {
+        let a = x.abs();
+        nan |= a.is_nan();
+        m = m.max(a);
+    }
+    if nan { f64::NAN } else { m }
 }

@@ -1,7 +1,6 @@
 //! One stage's memory and its part of each pass of the interior point:
-//! the step and the residuals (with the complementarity and the rows'
-//! weights), the Riccati factorisation with the predictor's backward
-//! sweep, the corrector's backward sweep and the forward sweeps. Each pass is generic over the stage's
+//! residuals, the Riccati factorisation, the backward and forward sweeps
+//! of a Newton direction. Each pass is generic over the stage's
 //! [`Shape`], so the solver runs it with the sizes as constants where
 //! it can ([`crate::shape::with_shape`]); a pass is one function per
 //! shape (not inlined into its callers: one call a stage costs nothing
@@ -196,9 +195,13 @@ pub(crate) struct StageWork {
     pub dpi: Vec<f64>,
     pub dt: Vec<f64>,
     pub dlam: Vec<f64>,
+    pub dt_aff: Vec<f64>,
+    pub dlam_aff: Vec<f64>,
     pub rm: Vec<f64>,
     pub ds: Vec<f64>,
     pub dmu: Vec<f64>,
+    pub ds_aff: Vec<f64>,
+    pub dmu_aff: Vec<f64>,
     /// A soft row's complementarity target residual (`μ s − target`).
     pub rms: Vec<f64>,
     // Riccati.
@@ -261,9 +264,13 @@ impl StageWork {
             dpi: z(nx),
             dt: z(ni),
             dlam: z(ni),
+            dt_aff: z(ni),
+            dlam_aff: z(ni),
             rm: z(ni),
             ds: z(ni),
             dmu: z(ni),
+            ds_aff: z(ni),
+            dmu_aff: z(ni),
             rms: z(ni),
             hh: z(nv * nv),
             gg: z(nv),
@@ -316,11 +323,7 @@ pub(crate) fn rollout<S: Shape>(sh: S, w: &StageWork, s: &StageData, x1: &mut [f
 
 /// The stage's residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
 /// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i (+ s_i)`,
-/// and a soft row's `r_s = ρ_i − λ_i − μ_i`; first the last iteration's
-/// step `α` when `step` has one (the pass runs from the last stage to the
-/// first, so the successor's iterate used here has taken it already). Then the affine target `r_m = λ t`,
-/// `1/t`, `1/λ` and the rows' weights for the Newton system, and the
-/// stage's norms.
+/// and a soft row's `r_s = ρ_i − λ_i − μ_i`.
 /// `has_pi`: the stage's states have a dynamics multiplier (`k > 0`).
 #[inline(never)]
 pub(crate) fn residuals<S: Shape>(
@@ -329,13 +332,9 @@ pub(crate) fn residuals<S: Shape>(
     next: Option<&StageWork>,
     s: &StageData,
     has_pi: bool,
-    step: Option<f64>,
-) -> StageNorms {
+) {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv) = (u.n(), x.n(), v.n());
-    if let Some(alpha) = step {
-        take_step(sh, w, alpha);
-    }
     let wv = &w.v[..nv];
     let rv = &mut w.rv[..nv];
     copy(v, &s.g, rv);
@@ -376,121 +375,21 @@ pub(crate) fn residuals<S: Shape>(
             w.rs[r] = w.rows.rho[r] - w.lam[r] - w.mu[r];
         }
     }
-    let mut norms = StageNorms {
-        stationarity: inf_norm(&w.rv[..nv]),
-        equality: inf_norm(&w.rb[..n1.n()]),
-        inequality: inf_norm(&w.rd[..ni]),
-        dual: inf_norm(&w.pi[..if has_pi { nx } else { 0 }]).max(inf_norm(&w.lam[..ni])),
-        ..StageNorms::default()
-    };
-    // The complementarity products, the affine target `r_m = λ t` and the
-    // rows' weights in the condensed Hessian.
-    let (t, lam) = (&w.t[..ni], &w.lam[..ni]);
-    let (rm, tinv, laminv) = (&mut w.rm[..ni], &mut w.tinv[..ni], &mut w.laminv[..ni]);
-    let weight = &mut w.weight[..ni];
-    for r in 0..ni {
-        let product = lam[r] * t[r];
-        rm[r] = product;
-        norms.complementarity_sum += product;
-        norms.complementarity = norms.complementarity.max(product.abs());
-        // One division for both inverses.
-        let inverse = 1.0 / product;
-        tinv[r] = lam[r] * inverse;
-        laminv[r] = t[r] * inverse;
-        weight[r] = lam[r] * tinv[r];
-    }
-    if w.rows.soft > 0 {
-        for r in w.rows.soft_rows() {
-            let product = w.mu[r] * w.s[r];
-            w.rms[r] = product;
-            norms.complementarity_sum += product;
-            norms.complementarity = norms.complementarity.max(product.abs());
-            let scaled = w.rs[r].abs() / w.rows.rho[r].max(1.0);
-            // NaN propagates to the stop test through `mu`.
-            norms.soft = if scaled.is_nan() {
-                f64::NAN
-            } else {
-                norms.soft.max(scaled)
-            };
-            w.sinv[r] = 1.0 / w.s[r];
-            let (big_w, big_z) = (w.weight[r], w.mu[r] * w.sinv[r]);
-            w.weight[r] = big_w * big_z / (big_w + big_z);
-        }
-    }
-    norms
-}
-
-/// One stage's residual norms and complementarity, from [`residuals`].
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct StageNorms {
-    pub stationarity: f64,
-    pub equality: f64,
-    pub inequality: f64,
-    /// Largest multiplier `|π|`, `λ`.
-    pub dual: f64,
-    /// Sum of the complementarity products.
-    pub complementarity_sum: f64,
-    /// Largest complementarity product.
-    pub complementarity: f64,
-    /// Largest `|ρ − λ − μ| / max(1, ρ)` of a soft row.
-    pub soft: f64,
-}
-
-/// `iterate += α · direction` for the stage's variables, multipliers and
-/// slacks.
-#[inline(always)]
-fn take_step<S: Shape>(sh: S, w: &mut StageWork, alpha: f64) {
-    let (nv, nx) = (sh.v().n(), sh.x().n());
-    axpy(alpha, &w.dv[..nv], &mut w.v[..nv]);
-    axpy(alpha, &w.dpi[..nx], &mut w.pi[..nx]);
-    let ni = w.rows.ni;
-    axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
-    axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
-    if w.rows.soft > 0 {
-        for r in w.rows.soft_rows() {
-            w.s[r] += alpha * w.ds[r];
-            w.mu[r] += alpha * w.dmu[r];
-        }
-    }
-}
-
-#[inline(always)]
-fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * xi;
-    }
-}
-
-/// `max |v_i|`, NaN if an entry is NaN (the iteration stops on a
-/// non-finite residual).
-#[inline(always)]
-pub(crate) fn inf_norm(v: &[f64]) -> f64 {
-    let (mut m, mut nan) = (0.0f64, false);
-    for x in v {
-        let a = x.abs();
-        nan |= a.is_nan();
-        m = m.max(a);
-    }
-    if nan { f64::NAN } else { m }
 }
 
 /// The stage's step of the backward recursion on the matrices:
 /// `Ĥ = H + δ I + Dᵀ W D` (`W` the rows' weights), `R̃ = R + BᵀP_{k+1}B = L Lᵀ`, `Y = L⁻¹ S̃`,
-/// `P = Q̃ − YᵀY`; with `first`, also `P₀ = L₀ L₀ᵀ` for a free `x_0`;
-/// with `vector`, then the predictor's backward sweep on the affine
-/// target (one pass over the stages for both).
+/// `P = Q̃ − YᵀY`; with `first`, also `P₀ = L₀ L₀ᵀ` for a free `x_0`.
 /// `false` when `R̃` (or `P₀`) is not positive definite.
 #[inline(never)]
 pub(crate) fn factor<S: Shape>(
     sh: S,
     w: &mut StageWork,
-    next: Option<&StageWork>,
+    next_p: Option<&[f64]>,
     s: &StageData,
     delta: f64,
     first: bool,
-    vector: bool,
 ) -> bool {
-    let next_p = next.map(|next| &next.p[..]);
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv, ng) = (u.n(), x.n(), v.n(), w.ng);
     let hh = &mut w.hh[..nv * nv];
@@ -564,9 +463,6 @@ pub(crate) fn factor<S: Shape>(
             return false;
         }
     }
-    if vector {
-        backward_vector(sh, w, next, s);
-    }
     true
 }
 
@@ -575,37 +471,13 @@ pub(crate) fn factor<S: Shape>(
 /// for a hard row (a soft row's `q` also eliminates its `Δs`, `Δμ`), then
 /// `y = L⁻¹(r̃ + Bᵀ m)` and `p = q̃ + Aᵀ m − Yᵀ y` with
 /// `m = p_{k+1} − P_{k+1} r_b`.
-///
-/// This is the corrector's sweep: its target, set first, is
-/// `r_m = λ t + Δλ Δt − σμ` (`centring = σμ`) from the predictor's
-/// direction still in `Δt`, `Δλ`. The predictor's sweep runs inside
-/// [`factor`], on the affine target `r_m = λ t` that [`residuals`] set.
 #[inline(never)]
 pub(crate) fn sweep_backward<S: Shape>(
     sh: S,
     w: &mut StageWork,
     next: Option<&StageWork>,
     s: &StageData,
-    centring: f64,
 ) {
-    let ni = w.rows.ni;
-    let (lam, dlam) = (&w.lam[..ni], &w.dlam[..ni]);
-    let (t, dt, rm) = (&w.t[..ni], &w.dt[..ni], &mut w.rm[..ni]);
-    for r in 0..ni {
-        rm[r] = lam[r] * t[r] + dlam[r] * dt[r] - centring;
-    }
-    if w.rows.soft > 0 {
-        for r in w.rows.soft_rows() {
-            w.rms[r] = w.mu[r] * w.s[r] + w.dmu[r] * w.ds[r] - centring;
-        }
-    }
-    backward_vector(sh, w, next, s);
-}
-
-/// The body of [`sweep_backward`] (also run by [`factor`] for the
-/// predictor, in the same pass over the stages).
-#[inline(always)]
-fn backward_vector<S: Shape>(sh: S, w: &mut StageWork, next: Option<&StageWork>, s: &StageData) {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv) = (u.n(), x.n(), v.n());
     let ni = w.rows.ni;
@@ -660,7 +532,7 @@ pub(crate) fn sweep_forward<S: Shape>(
     w: &mut StageWork,
     next: Option<&mut StageWork>,
     s: &StageData,
-) -> Forward {
+) -> f64 {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nv) = (u.n(), v.n());
     let dv = &mut w.dv[..nv];
@@ -691,7 +563,6 @@ pub(crate) fn sweep_forward<S: Shape>(
     let (dt, dlam) = (&mut w.dt[..ni], &mut w.dlam[..ni]);
     w.rows.times(dv, &w.cv, dt);
     let mut alpha = f64::INFINITY;
-    let mut out = Forward::default();
     if w.rows.soft > 0 {
         // A soft row's violation first: from r_s's equation,
         // Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z), then Δμ.
@@ -703,8 +574,6 @@ pub(crate) fn sweep_forward<S: Shape>(
             w.ds[r] = ds;
             w.dmu[r] = -(w.rms[r] + w.mu[r] * ds) * w.sinv[r];
             dt[r] += ds;
-            out.linear += w.mu[r] * ds + w.s[r] * w.dmu[r];
-            out.quadratic += w.dmu[r] * ds;
             if ds < 0.0 {
                 alpha = alpha.min(-w.s[r] / ds);
             }
@@ -718,7 +587,7 @@ pub(crate) fn sweep_forward<S: Shape>(
     // stored inverses and no branch (the signs are data, mispredicted half
     // the time).
     let mut fastest = 0.0f64;
-    let (rd, rm, lam, t) = (&w.rd[..ni], &w.rm[..ni], &w.lam[..ni], &w.t[..ni]);
+    let (rd, rm, lam) = (&w.rd[..ni], &w.rm[..ni], &w.lam[..ni]);
     let (tinv, laminv) = (&w.tinv[..ni], &w.laminv[..ni]);
     for r in 0..ni {
         let dtr = dt[r] + rd[r];
@@ -727,33 +596,9 @@ pub(crate) fn sweep_forward<S: Shape>(
         dlam[r] = dl;
         let decrease = (-dtr * tinv[r]).max(-dl * laminv[r]);
         fastest = fastest.max(decrease);
-        out.linear += lam[r] * dtr + t[r] * dl;
-        out.quadratic += dl * dtr;
     }
     if fastest > 0.0 {
         alpha = alpha.min(1.0 / fastest);
     }
-    out.ratio = alpha;
-    out
-}
-
-/// What a stage's forward sweep returns: the largest step length that
-/// keeps its slacks and multipliers nonnegative, and the coefficients of
-/// its complementarity along the direction,
-/// `Σ (λ + αΔλ)(t + αΔt) = Σ λt + α · linear + α² · quadratic`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Forward {
-    pub ratio: f64,
-    pub linear: f64,
-    pub quadratic: f64,
-}
-
-impl Default for Forward {
-    fn default() -> Self {
-        Self {
-            ratio: f64::INFINITY,
-            linear: 0.0,
-            quadratic: 0.0,
-        }
-    }
+    alpha
 }
