@@ -440,8 +440,9 @@ impl<'a> Run<'a> {
 }
 
 impl Run<'_> {
-    /// `Err(Stop::TimeLimit)` once the deadline has passed: checked before
-    /// each QP model and each backtracking trial, so that one iteration
+    /// `Err(Stop::TimeLimit)` once the deadline has passed: checked at the
+    /// top of each iteration and before each QP model after the first and
+    /// each backtracking trial, so that one iteration
     /// (on the car, up to four models with Clarabel's QPs and their line
     /// searches, tens of milliseconds) does not run past it.
     fn check_time(&self) -> Result<(), Stop> {
@@ -576,9 +577,7 @@ impl Run<'_> {
             {
                 return Ok(Status::MaxIterations);
             }
-            if self.deadline.is_some_and(|d| Instant::now() >= d) {
-                return Ok(Status::TimeLimit);
-            }
+            self.check_time()?;
             let acceptable = res.dual() <= s.acceptable_tolerance
                 && res.feasibility <= s.acceptable_tolerance.max(common.constraint_tolerance);
             acceptable_run = if acceptable { acceptable_run + 1 } else { 0 };
