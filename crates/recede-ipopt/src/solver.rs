@@ -269,9 +269,9 @@ struct Problem(sys::IpoptProblem);
 static LIVE_PROBLEMS: AtomicUsize = AtomicUsize::new(0);
 
 /// How many Ipopt problems are alive (created, not yet freed): one per
-/// [`IpoptSolver`] that keeps the problem of its last NLP, 0 once those
-/// solvers are dropped, whatever way their solves ended — the leak check
-/// of the tests (`tests/no_leaks.rs`).
+/// problem an [`IpoptSolver`] keeps (those of its last four NLPs), 0 once
+/// those solvers are dropped, whatever way their solves ended — the leak
+/// check of the tests (`tests/no_leaks.rs`).
 ///
 /// ```
 /// use recede_ipopt::{IpoptSolver, live_problems};
