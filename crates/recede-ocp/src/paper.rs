@@ -7,6 +7,8 @@ use recede_models::{CarLike, Unicycle};
 
 use crate::error::OcpError;
 use crate::ocp::Ocp;
+#[cfg(all(feature = "shared-instances", not(test)))]
+use crate::{OcpSolution, Transcription, solve_ocp};
 
 /// The unicycle (`umax = 1`, `T = π/2`) with the full-state design
 /// (`L = x² + y² + θ²`, `W` the auxiliary cost-to-go), on `intervals`.
@@ -49,3 +51,25 @@ pub fn car_curvature(intervals: usize) -> Result<Ocp<CarDesign>, OcpError> {
         intervals,
     )
 }
+
+/// [`solve_ocp`] for one design, as a function pointer.
+#[cfg(all(feature = "shared-instances", not(test)))]
+type SolveFn<D> = fn(
+    &Ocp<D>,
+    Transcription,
+    f64,
+    &[f64],
+    &mut dyn recede_nlp::Solver,
+) -> Result<OcpSolution, OcpError>;
+
+/// The branch solve of the paper's two designs, and with it their NLPs'
+/// evaluations and derivatives (the bulk of the workspace's generic code),
+/// compiled in this crate (feature `shared-instances`). At opt-level 0 and
+/// 1 rustc links a dependency's instance of a generic function where it
+/// has one, so the crates that use these designs stop compiling copies of
+/// their own: a third of the workspace's test build. (Not in this crate's
+/// own unit-test build, which no other crate links.)
+#[cfg(all(feature = "shared-instances", not(test)))]
+#[doc(hidden)]
+pub static SHARED_INSTANCES: (SolveFn<UnicycleDesign>, SolveFn<CarDesign>) =
+    (solve_ocp::<UnicycleDesign>, solve_ocp::<CarDesign>);
