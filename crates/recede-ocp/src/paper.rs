@@ -67,8 +67,9 @@ type SolveFn<D> = fn(
 /// compiled in this crate (feature `shared-instances`). At opt-level 0 and
 /// 1 rustc links a dependency's instance of a generic function where it
 /// has one, so the crates that use these designs stop compiling copies of
-/// their own: a third of the workspace's test build. (Not in this crate's
-/// own unit-test build, which no other crate links.)
+/// their own: about a third of the workspace crates' compile time in the
+/// test build. (Not in this crate's own unit-test build, which no other
+/// crate links.)
 #[cfg(all(feature = "shared-instances", not(test)))]
 #[doc(hidden)]
 pub static SHARED_INSTANCES: (SolveFn<UnicycleDesign>, SolveFn<CarDesign>) =
