@@ -11,13 +11,14 @@ pub(crate) struct VecPool {
 }
 
 impl VecPool {
-    /// A pool of vectors with room for `capacity` values each, with room
-    /// for `vectors` of them before its free list grows.
+    /// A pool of `vectors` vectors with room for `capacity` values each,
+    /// made here, and room for `2 · vectors` of them (those the solvers
+    /// made too) before its free list grows. A step needs new vectors only
+    /// when more than `vectors` are in use at once.
     pub(crate) fn new(capacity: usize, vectors: usize) -> Self {
-        Self {
-            free: Vec::with_capacity(vectors),
-            capacity,
-        }
+        let mut free = Vec::with_capacity(2 * vectors);
+        free.extend((0..vectors).map(|_| Vec::with_capacity(capacity)));
+        Self { free, capacity }
     }
 
     /// An empty vector with room for the pool's capacity.
@@ -57,7 +58,7 @@ mod tests {
 
     #[test]
     fn a_given_vector_is_taken_again_with_its_room() {
-        let mut pool = VecPool::new(8, 4);
+        let mut pool = VecPool::new(8, 0);
         let v = pool.copy(&[1.0, 2.0]);
         let at = v.as_ptr();
         pool.give(v);
@@ -67,5 +68,14 @@ mod tests {
         pool.give(Vec::with_capacity(2));
         pool.give(w);
         assert_eq!(pool.free.len(), 1);
+    }
+
+    #[test]
+    fn a_pool_starts_with_its_vectors_made() {
+        let mut pool = VecPool::new(8, 3);
+        assert_eq!(pool.free.len(), 3);
+        let taken: Vec<_> = (0..3).map(|_| pool.take()).collect();
+        assert!(taken.iter().all(|v| v.is_empty() && v.capacity() >= 8));
+        assert!(pool.free.is_empty());
     }
 }
