@@ -46,6 +46,9 @@ pub struct IterationStats {
     /// The Riccati solver did not solve the staged QP (neither with the
     /// exact nor with the mirrored blocks).
     pub staged_failed: bool,
+    /// The trust radius on the controls' steps of the staged QP last
+    /// solved (0: none, the exact step or one of Clarabel's).
+    pub trust_radius: f64,
 }
 
 /// Receives every iteration's statistics as the solve runs (argmin's

@@ -29,9 +29,11 @@ pub enum HessianModel {
     /// component of the Hessian's sparsity graph) eigen-decomposed with
     /// faer and its eigenvalues replaced by `max(|λ|, floor)`. On the
     /// Riccati QP the stage recursion takes `W` itself where its reduced
-    /// Hessian is positive definite; when that step is refused,
-    /// `W + δ I` with the least `δ` (Ipopt's sequence) that makes the QP
-    /// convex comes next, then Clarabel's models.
+    /// Hessian is positive definite; when that step is refused, the same
+    /// QP with the controls' steps in a trust region comes next
+    /// ([`SqpSettings::trust_region`]), then `W + δ I` with the least `δ`
+    /// (Ipopt's sequence) that makes the QP convex, then Clarabel's
+    /// models.
     Exact,
     /// The objective's Hessian `∇²f` alone, the constraints' curvature
     /// (in an OCP, the dynamics' second derivatives weighted by the
@@ -123,14 +125,22 @@ pub struct SqpSettings {
     /// step; otherwise the SQP mirrors the negative eigenvalues of the
     /// Hessian blocks and solves again (the step of a convex model, far
     /// from a solution). An exact step the line search refuses is followed
-    /// by the QP shifted to convexity (`regularisation` is the first shift
-    /// tried).
+    /// by the trust region's steps, then by the QP shifted to convexity
+    /// (`regularisation` is the first shift tried).
     pub riccati: RiccatiSettings,
+    /// On the Riccati QP, a trust region for refused exact steps (default
+    /// on): the staged QP is solved again with every control's step within
+    /// a radius, a quarter of the refused step's largest control step, up
+    /// to three radii each a quarter of the last; the radius is kept for
+    /// the next iterations, doubled after a step at it is taken whole.
+    /// Off, the shifted QP and Clarabel's models follow a refused exact
+    /// step directly.
+    pub trust_region: bool,
 }
 
 impl Default for SqpSettings {
     /// Common defaults, exact Hessian, filter line search with
-    /// second-order correction, no RTI, acceptable tolerance 1e-6 (a solve
+    /// second-order correction, the staged QP's trust region, no RTI, acceptable tolerance 1e-6 (a solve
     /// ends there after 15 successive iterates within it), penalty
     /// up to 1e8, QPs to 1e-12 in at most 200 iterations (looser QPs leave
     /// linearisation errors near a solution that the merit function sees
@@ -151,6 +161,7 @@ impl Default for SqpSettings {
             qp_tolerance: 1e-12,
             qp_solver: QpSolverChoice::Auto,
             riccati: RiccatiSettings::default(),
+            trust_region: true,
         }
     }
 }
@@ -231,6 +242,13 @@ impl SqpSettings {
     /// Sets the Riccati interior point's settings.
     pub fn riccati(mut self, settings: RiccatiSettings) -> Self {
         self.riccati = settings;
+        self
+    }
+
+    /// Turns the staged QP's trust region for refused exact steps on or
+    /// off.
+    pub fn trust_region(mut self, on: bool) -> Self {
+        self.trust_region = on;
         self
     }
 

@@ -366,6 +366,10 @@ struct Run<'a> {
     penalty: f64,
     /// The elastic QP's penalty, raised while the violation stalls.
     elastic_penalty: f64,
+    /// The trust radius on the staged QP's control steps: infinite until an
+    /// exact staged step is refused, then shrunk on each refusal and grown
+    /// when a step at the radius is taken whole.
+    trust_radius: f64,
 }
 
 /// What the QP gave, for the line search.
@@ -435,6 +439,7 @@ impl<'a> Run<'a> {
             iterations: 0,
             penalty: 0.0,
             elastic_penalty: 0.0,
+            trust_radius: f64::INFINITY,
         }
     }
 }
@@ -592,13 +597,13 @@ impl Run<'_> {
             stats = IterationStats::default();
 
             self.w.filter.start_iteration();
-            // The step: the staged QP's exact one, else the augmented (or
-            // plain) model's, then, each time a full step is refused, the
-            // next model's.
-            let mut model = if self.w.staged.is_some() {
-                Model::Staged
-            } else {
-                Model::Convexified
+            // The step: the staged QP's exact one (in the trust region once
+            // one has been set), else the augmented (or plain) model's, then,
+            // each time a full step is refused, the next model's.
+            let mut model = match &self.w.staged {
+                Some(_) if self.trust_radius.is_finite() => Model::StagedTrust(0),
+                Some(_) => Model::Staged,
+                None => Model::Convexified,
             };
             let (step, found) = loop {
                 let Some(step) = self.subproblem(&mut stats, model)? else {
@@ -607,7 +612,21 @@ impl Run<'_> {
                 match self.line_search(&step, &mut stats, model)? {
                     Search::TryMirrored => {
                         self.check_time()?;
-                        model = model.next();
+                        model = match (model.next(self.s.trust_region), &self.w.staged) {
+                            (next @ Model::StagedTrust(_), Some(qp)) => {
+                                // A step that hardly moves the controls
+                                // leaves no radius to shrink to.
+                                let radius = TRUST_SHRINK * qp.control_step(&self.w.v.d);
+                                if radius >= MIN_TRUST_RADIUS {
+                                    self.trust_radius = radius;
+                                    next
+                                } else {
+                                    self.trust_radius = f64::INFINITY;
+                                    Model::StagedShifted
+                                }
+                            }
+                            (next, _) => next,
+                        };
                     }
                     found => break (step, found),
                 }
@@ -621,6 +640,12 @@ impl Run<'_> {
                     Status::NumericalError
                 });
             };
+            if let (Model::StagedTrust(_), Some(qp)) = (model, &self.w.staged)
+                && alpha == 1.0
+                && qp.control_step(&self.w.v.d) >= TRUST_AT_RADIUS * self.trust_radius
+            {
+                self.trust_radius *= TRUST_GROW;
+            }
             self.accept(objective, alpha, &mut stats, res)?;
 
             // An elastic step that leaves the violation where it is: the
@@ -669,23 +694,26 @@ impl Run<'_> {
         stats: &mut IterationStats,
         model: Model,
     ) -> Result<Option<Step>, Stop> {
-        // The staged QP first; after a refused exact step the staged QP
-        // made convex by the least uniform shift (near the quadratic
+        // The staged QP first; after a refused exact step the same QP with
+        // the controls' steps in a trust region (near the quadratic
         // unicycle's origin the exact QP's minimiser is often a far-away
-        // one, across the control boxes, and the shifted QP's unique one is
-        // the step, at a tenth of the cost of Clarabel's QP); after that,
+        // one, across the control boxes, and the boxed QP's is the step, at
+        // a tenth of the cost of Clarabel's QP); then the staged QP made
+        // convex by the least uniform shift, whose steps are short where the
+        // shift is large next to the curvature along the horizon; after that,
         // Clarabel's models (measured: the paper's car from (0, 2, π), whose
         // S2 branch has no LICQ at the origin, in 11 iterations, where
         // mirrored blocks through the recursion converge only linearly; the
         // quadratic unicycle from (0.105, 0.079, −0.117) in 22, where
         // Clarabel's mirrored model straight after the exact one takes 99).
-        if model == Model::Staged
-            && let Some(step) = self.staged_subproblem(stats, false)
-        {
-            return Ok(Some(step));
-        }
-        if model == Model::StagedShifted
-            && let Some(step) = self.staged_subproblem(stats, true)
+        let staged = match model {
+            Model::Staged => Some(StagedModel::Exact),
+            Model::StagedTrust(_) => Some(StagedModel::Trust(self.trust_radius)),
+            Model::StagedShifted => Some(StagedModel::Shifted),
+            Model::Convexified | Model::Mirrored => None,
+        };
+        if let Some(kind) = staged
+            && let Some(step) = self.staged_subproblem(stats, kind)
         {
             return Ok(Some(step));
         }
@@ -694,6 +722,7 @@ impl Run<'_> {
         }
         // This step is Clarabel's: so is its second-order correction.
         self.w.last_staged = false;
+        stats.trust_radius = 0.0;
         let mirror = model == Model::Mirrored;
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
@@ -828,12 +857,19 @@ impl Run<'_> {
     /// blocks unchanged (`shifted`: plus the least `δ I` that makes the QP
     /// convex on the dynamics' null space); `None` when there is no staged
     /// QP or it did not solve this one (Clarabel takes it then).
-    fn staged_subproblem(&mut self, stats: &mut IterationStats, shifted: bool) -> Option<Step> {
+    fn staged_subproblem(&mut self, stats: &mut IterationStats, kind: StagedModel) -> Option<Step> {
         let mut warm = std::mem::take(&mut self.warm_qp);
         let (s, data) = (self.s, self.data);
         let w = &mut *self.w;
         w.last_staged = false;
         let qp = w.staged.as_mut()?;
+        let shifted = kind == StagedModel::Shifted;
+        let trust = match kind {
+            StagedModel::Trust(radius) => radius,
+            StagedModel::Exact | StagedModel::Shifted => f64::INFINITY,
+        };
+        qp.set_radius(trust);
+        stats.trust_radius = if trust.is_finite() { trust } else { 0.0 };
         let v = &mut w.v;
         let exact = s.hessian.is_evaluated();
         if exact {
@@ -899,7 +935,7 @@ impl Run<'_> {
             // before it is cut (far from a solution, or where the
             // multipliers are not unique, a convex model's step is often the
             // better one).
-            augmented: unmodified || shifted,
+            augmented: unmodified || shifted || trust.is_finite(),
         })
     }
 
@@ -1089,7 +1125,7 @@ impl Run<'_> {
     fn solve_prediction_qp(&mut self) -> bool {
         self.w.staged.is_some()
             && self
-                .staged_subproblem(&mut IterationStats::default(), false)
+                .staged_subproblem(&mut IterationStats::default(), StagedModel::Exact)
                 .is_some()
     }
 
@@ -1203,11 +1239,41 @@ impl Stiffening {
     }
 }
 
+/// The staged QPs a step is tried on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StagedModel {
+    /// The exact Hessian blocks.
+    Exact,
+    /// The exact blocks, the controls' steps within this radius.
+    Trust(f64),
+    /// The blocks plus the least `δ I` that makes the QP convex.
+    Shifted,
+}
+
+/// How many trust radii a refused exact staged step is tried with.
+const TRUST_RADII: usize = 3;
+
+/// Each trust radius, as a fraction of the control step last refused.
+const TRUST_SHRINK: f64 = 0.25;
+
+/// A step taken whole with its control step at this fraction of the
+/// radius or more grows the radius by [`TRUST_GROW`].
+const TRUST_AT_RADIUS: f64 = 0.9;
+
+/// The growth of the trust radius after a whole step at the radius.
+const TRUST_GROW: f64 = 2.0;
+
+/// The smallest trust radius tried; below it the shifted QP comes next.
+const MIN_TRUST_RADIUS: f64 = 1e-8;
+
 /// The Hessian models a step is tried with, in order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Model {
     /// The staged QP with the exact Hessian blocks (Riccati).
     Staged,
+    /// The same QP with its controls' steps in a box, the `k`-th radius
+    /// tried, each a fraction of the last refused step (Riccati).
+    StagedTrust(u8),
     /// The staged QP with the least `δ I` that makes it convex (Riccati).
     StagedShifted,
     /// Clarabel's QP with `W`, augmented or shifted as `QpHessian` finds.
@@ -1217,9 +1283,13 @@ enum Model {
 }
 
 impl Model {
-    fn next(self) -> Self {
+    /// The model tried after this one's full step is refused.
+    fn next(self, trust_region: bool) -> Self {
         match self {
+            Model::Staged if trust_region => Model::StagedTrust(0),
             Model::Staged => Model::StagedShifted,
+            Model::StagedTrust(k) if usize::from(k) + 1 < TRUST_RADII => Model::StagedTrust(k + 1),
+            Model::StagedTrust(_) => Model::StagedShifted,
             Model::StagedShifted => Model::Convexified,
             Model::Convexified | Model::Mirrored => Model::Mirrored,
         }

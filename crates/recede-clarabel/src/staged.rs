@@ -71,6 +71,11 @@ pub struct StagedQp {
     coupling_entry: Vec<usize>,
     /// Per block member pair: (stage, a, b, block slot).
     hessian: Vec<(usize, usize, usize, usize)>,
+    /// Per variable: it is a control (or a terminal parameter) of its stage.
+    control: Vec<bool>,
+    /// The trust region on the controls' steps, `|d_u| ≤ radius`
+    /// (infinite: none).
+    radius: f64,
     /// The last nonzero convexity shift (the next search starts below it).
     last_shift: f64,
     /// Riccati iterations of the last solve.
@@ -90,9 +95,13 @@ impl StagedQp {
         let (n, m) = (data.dims.n, data.dims.m);
         let s = &stages.stages;
         let mut place = vec![(0, 0); n];
+        let mut control = vec![false; n];
         for (k, st) in s.iter().enumerate() {
             for (i, &j) in st.controls.iter().chain(&st.states).enumerate() {
                 place[j] = (k, i);
+            }
+            for &j in &st.controls {
+                control[j] = true;
             }
         }
         let mut rows = vec![RowKind::Constraint { stage: 0, row: 0 }; m];
@@ -148,6 +157,8 @@ impl StagedQp {
             qp: OcpQp::new(dims),
             solver,
             place,
+            control,
+            radius: f64::INFINITY,
             jac,
             rows,
             coupling: vec![1.0; m],
@@ -213,13 +224,33 @@ impl StagedQp {
         true
     }
 
+    /// Sets the trust region on the controls' steps for the next
+    /// [`StagedQp::set_rhs`]: `|d_u|∞ ≤ radius` (`f64::INFINITY`: none).
+    pub fn set_radius(&mut self, radius: f64) {
+        self.radius = radius;
+    }
+
+    /// The largest control step `|d_u|∞` of `d`.
+    pub fn control_step(&self, d: &[f64]) -> f64 {
+        d.iter()
+            .zip(&self.control)
+            .filter(|(_, c)| **c)
+            .fold(0.0, |m, (d, _)| m.max(d.abs()))
+    }
+
     /// Writes the right-hand sides for a step from `z` with constraint
-    /// values `g`.
+    /// values `g` (the controls' bounds within the trust region, where it
+    /// meets them).
     pub fn set_rhs(&mut self, data: &NlpProblemData, z: &[f64], g: &[f64]) {
+        let r = self.radius;
         for (j, &(k, i)) in self.place.iter().enumerate() {
+            let (mut lb, mut ub) = (data.zl[j] - z[j], data.zu[j] - z[j]);
+            if self.control[j] && (-r).max(lb) <= r.min(ub) {
+                (lb, ub) = ((-r).max(lb), r.min(ub));
+            }
             let s = self.qp.stage_mut(k);
-            s.lb[i] = data.zl[j] - z[j];
-            s.ub[i] = data.zu[j] - z[j];
+            s.lb[i] = lb;
+            s.ub[i] = ub;
         }
         for (r, kind) in self.rows.iter().enumerate() {
             match *kind {

@@ -5,7 +5,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use recede_clarabel::{QpSolverChoice, SqpSettings, SqpSolver};
+use recede_clarabel::{IterationStats, QpSolverChoice, SqpSettings, SqpSolver};
 use recede_models::design::Design;
 use recede_nlp::{Nlp, SolveError, Solver, Status};
 use recede_ocp::{Ocp, OcpNlp, Transcription, paper, solve_ocp};
@@ -70,39 +70,66 @@ fn the_paper_unicycle_reaches_ipopts_optima() {
 }
 
 #[test]
-fn near_the_origin_refused_exact_steps_are_taken_on_the_shifted_staged_qp() {
+fn near_the_origin_refused_exact_steps_are_taken_in_a_trust_region() {
     // From here the exact QP's minimiser is, at most iterations, one across
-    // the control boxes that the filter refuses; the QP shifted to
-    // convexity gives the steps, through the recursion (a QP to Clarabel
-    // costs ten times as much).
+    // the control boxes that the filter refuses. With the trust region the
+    // staged QP with the controls' steps boxed gives the steps; without it
+    // the QP shifted to convexity does, in short steps (the shift is large
+    // next to the curvature along the horizon), and both stay on the
+    // recursion (a QP to Clarabel costs ten times as much).
     let ocp = paper::unicycle_quadratic(20).unwrap();
     let x0 = [-0.0851, 0.0682, 0.0616];
     let t = Transcription::MultipleShooting;
     let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
     let reference = IpoptSolver::default().solve(&mut nlp, None).unwrap();
-    let mut sqp = riccati();
-    let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
-    let sol = sqp.solve(&mut nlp, None).unwrap();
-    let h = sqp.history();
-    let shifted = h
-        .iter()
-        .filter(|s| s.hessian_shift > 0.0 && !s.qp_fallback)
-        .count();
-    let clarabel = h.iter().filter(|s| s.qp_fallback).count();
-    println!(
-        "quadratic unicycle from {x0:?}: {:.10} {:?} in {} it ({shifted} shifted, {clarabel} to Clarabel); Ipopt {:.10}",
-        sol.objective, sol.status, sol.stats.iterations, reference.objective
-    );
     assert_eq!(reference.status, Status::Solved);
-    assert_eq!(sol.status, Status::Solved);
-    // Ipopt's interior point ends O(μ) inside the active control bounds:
-    // absolute 1e-6 below an objective of 1, as `agree` compares.
-    assert!((sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.max(1.0));
-    assert!(sol.max_violation <= 1e-8);
-    assert!(
-        shifted > 0 && 10 * clarabel <= shifted,
-        "{shifted} shifted, {clarabel} to Clarabel"
-    );
+    let mut iterations = Vec::new();
+    for trust_region in [true, false] {
+        let settings = SqpSettings::default()
+            .qp_solver(QpSolverChoice::Riccati)
+            .trust_region(trust_region);
+        let mut sqp = SqpSolver::new(settings).unwrap();
+        let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, &x0).unwrap();
+        let sol = sqp.solve(&mut nlp, None).unwrap();
+        let h = sqp.history();
+        let staged = |s: &&IterationStats| !s.qp_fallback;
+        let trust = h
+            .iter()
+            .filter(staged)
+            .filter(|s| s.trust_radius > 0.0)
+            .count();
+        let shifted = h
+            .iter()
+            .filter(staged)
+            .filter(|s| s.hessian_shift > 0.0)
+            .count();
+        let clarabel = h.iter().filter(|s| s.qp_fallback).count();
+        println!(
+            "quadratic unicycle from {x0:?}, trust region {trust_region}: {:.10} {:?} in {} it ({trust} in the trust region, {shifted} shifted, {clarabel} to Clarabel); Ipopt {:.10}",
+            sol.objective, sol.status, sol.stats.iterations, reference.objective
+        );
+        assert_eq!(sol.status, Status::Solved);
+        // Ipopt's interior point ends O(μ) inside the active control
+        // bounds: absolute 1e-6 below an objective of 1, as `agree`
+        // compares.
+        assert!((sol.objective - reference.objective).abs() <= 1e-6 * reference.objective.max(1.0));
+        assert!(sol.max_violation <= 1e-8);
+        if trust_region {
+            assert!(
+                trust > 0 && clarabel == 0,
+                "{trust} in the trust region, {clarabel} to Clarabel"
+            );
+        } else {
+            assert_eq!(trust, 0);
+            assert!(
+                shifted > 0 && 10 * clarabel <= shifted,
+                "{shifted} shifted, {clarabel} to Clarabel"
+            );
+        }
+        iterations.push(sol.stats.iterations);
+    }
+    // Measured: 30 iterations against 122.
+    assert!(2 * iterations[0] <= iterations[1], "{iterations:?}");
 }
 
 #[test]

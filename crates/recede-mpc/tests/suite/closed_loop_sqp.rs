@@ -169,8 +169,10 @@ fn prepared_rti_settings() -> MpcSettings {
 /// predicted state), and each warm step's solve is the feedback phase alone
 /// (first derivatives at the measured state, one QP, its full step). The
 /// quadratic unicycle from (2, −1, π) reaches the ball with no fallback
-/// (measured at 4.4 s); the cold first step is the one full solve, every
-/// warm step that solved was a prepared feedback of one iteration.
+/// (measured at 4.7 s); the cold first step is a full solve, and every
+/// warm step that solved was a prepared feedback of one iteration, or,
+/// rarely, that feedback and the retry of the iterate it refused (one
+/// step of 26 iterations, measured).
 #[test]
 fn real_time_iteration_in_two_phases_reaches_the_ball() {
     let ocp = paper::unicycle_quadratic(20).unwrap();
@@ -207,14 +209,16 @@ fn real_time_iteration_in_two_phases_reaches_the_ball() {
             "step {} was not prepared",
             s.step
         );
-        assert_eq!(s.iterations, 1, "step {}", s.step);
     }
+    let retried = solved.iter().filter(|s| s.iterations > 1).count();
+    assert!(retried <= 2, "{retried} retried steps");
     let [solves, preparations, feedbacks] = *calls.lock().unwrap();
     let [cold_solves, cold_preparations, cold_feedbacks] = *after_cold.lock().unwrap();
     assert!(cold_solves >= 1);
     // The first step ends by preparing the second.
     assert_eq!((cold_preparations, cold_feedbacks), (1, 0));
-    assert_eq!(solves, cold_solves, "the warm steps do not solve");
+    // A warm step solves only to retry its feedback's refused iterate.
+    assert_eq!(solves - cold_solves, retried, "the warm steps' solves");
     assert_eq!(feedbacks, solved.len());
     // The last step prepares a next one that does not come.
     assert_eq!(preparations, feedbacks + 1);
