@@ -1545,7 +1545,8 @@ impl SqpSolver {
 /// keeps the workspace when the structure and QP choice match, else builds
 /// it; resets the QPs so that each solve starts from the same state (one
 /// symbolic factorisation per solve; the iterations update values in
-/// place) and the convexification forgets its warm starts.
+/// place) and the convexifications (Clarabel's and the staged QP's shift)
+/// forget their warm starts.
 fn set_up<'a>(
     settings: &SqpSettings,
     cache: &'a mut ProblemDataCache,
@@ -1580,6 +1581,9 @@ fn set_up<'a>(
         e.reset();
     }
     w.hessian.reset();
+    if let Some(q) = w.staged.as_mut() {
+        q.reset();
+    }
     Ok((data, w))
 }
 

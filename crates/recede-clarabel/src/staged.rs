@@ -266,8 +266,15 @@ impl StagedQp {
         }
     }
 
+    /// Forgets the last convexity shift, so a solve does not depend on the
+    /// ones before it.
+    pub fn reset(&mut self) {
+        self.last_shift = 0.0;
+    }
+
     /// Adds to every stage's Hessian the smallest `δ I` (Ipopt's sequence,
-    /// from a third of the last nonzero one) that makes the QP strictly
+    /// from a third of the last nonzero one since the last
+    /// [`StagedQp::reset`]) that makes the QP strictly
     /// convex on the dynamics' null space, and returns `δ`; `None` when
     /// none does or the data are invalid.
     pub fn convexify(&mut self) -> Option<f64> {

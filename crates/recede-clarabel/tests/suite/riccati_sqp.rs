@@ -133,6 +133,42 @@ fn near_the_origin_refused_exact_steps_are_taken_in_a_trust_region() {
 }
 
 #[test]
+fn a_solve_does_not_depend_on_the_solves_before_it() {
+    // Near the origin without the trust region most steps come from the
+    // shifted staged QP, whose shift search starts from the last shift:
+    // one solver solving other OCPs first must still give a fresh solver's
+    // answer, bit for bit.
+    let ocp = paper::unicycle_quadratic(20).unwrap();
+    let t = Transcription::MultipleShooting;
+    let settings = || {
+        SqpSettings::default()
+            .qp_solver(QpSolverChoice::Riccati)
+            .trust_region(false)
+    };
+    let x0 = [-0.0851, 0.0682, 0.0616];
+    let solve = |sqp: &mut SqpSolver, x0: &[f64]| {
+        let mut nlp = OcpNlp::new(&ocp, t, 0, 0.0, x0).unwrap();
+        sqp.solve(&mut nlp, None).unwrap()
+    };
+    let fresh = solve(&mut SqpSolver::new(settings()).unwrap(), &x0);
+    let mut reused = SqpSolver::new(settings()).unwrap();
+    solve(&mut reused, &[0.093, -0.1023, -0.075]);
+    let again = solve(&mut reused, &x0);
+    let shifted = reused
+        .history()
+        .iter()
+        .filter(|s| s.hessian_shift > 0.0 && !s.qp_fallback)
+        .count();
+    assert!(shifted > 0, "the shifted QP was not used");
+    assert_eq!(
+        (again.status, again.stats.iterations),
+        (fresh.status, fresh.stats.iterations)
+    );
+    assert_eq!(again.objective.to_bits(), fresh.objective.to_bits());
+    assert_eq!(again.z, fresh.z);
+}
+
+#[test]
 fn the_car_in_the_curvature_form_reaches_ipopts_optima() {
     let ocp = paper::car_curvature(20).unwrap();
     for x0 in [[0.0, 0.5, PI], [2.0, 3.0, PI]] {
