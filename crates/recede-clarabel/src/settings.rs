@@ -140,9 +140,9 @@ pub struct SqpSettings {
 
 impl Default for SqpSettings {
     /// Common defaults, exact Hessian, filter line search with
-    /// second-order correction, the staged QP's trust region, no RTI, acceptable tolerance 1e-6 (a solve
-    /// ends there after 15 successive iterates within it), penalty
-    /// up to 1e8, QPs to 1e-12 in at most 200 iterations (looser QPs leave
+    /// second-order correction, the staged QP's trust region, no RTI,
+    /// acceptable tolerance 1e-6 (a solve ends there after 15 successive
+    /// iterates within it), penalty up to 1e8, QPs to 1e-12 in at most 200 iterations (looser QPs leave
     /// linearisation errors near a solution that the merit function sees
     /// as violation, and the line search stalls: seen on HS010 with BFGS at
     /// 1e-10).
