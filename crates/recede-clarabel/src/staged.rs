@@ -71,8 +71,6 @@ pub struct StagedQp {
     coupling_entry: Vec<usize>,
     /// Per block member pair: (stage, a, b, block slot).
     hessian: Vec<(usize, usize, usize, usize)>,
-    /// Per variable: it is a control (or a terminal parameter) of its stage.
-    control: Vec<bool>,
     /// The trust region on the controls' steps, `|d_u| ≤ radius`
     /// (infinite: none).
     radius: f64,
@@ -95,13 +93,9 @@ impl StagedQp {
         let (n, m) = (data.dims.n, data.dims.m);
         let s = &stages.stages;
         let mut place = vec![(0, 0); n];
-        let mut control = vec![false; n];
         for (k, st) in s.iter().enumerate() {
             for (i, &j) in st.controls.iter().chain(&st.states).enumerate() {
                 place[j] = (k, i);
-            }
-            for &j in &st.controls {
-                control[j] = true;
             }
         }
         let mut rows = vec![RowKind::Constraint { stage: 0, row: 0 }; m];
@@ -157,7 +151,6 @@ impl StagedQp {
             qp: OcpQp::new(dims),
             solver,
             place,
-            control,
             radius: f64::INFINITY,
             jac,
             rows,
@@ -230,12 +223,19 @@ impl StagedQp {
         self.radius = radius;
     }
 
+    /// Variable `j` is a control (or a terminal parameter) of its stage:
+    /// one of the first `nu` entries of its stage's `v = (u, x)`.
+    fn is_control(&self, j: usize) -> bool {
+        let (k, i) = self.place[j];
+        i < self.qp.dims().nu(k)
+    }
+
     /// The largest control step `|d_u|∞` of `d`.
     pub fn control_step(&self, d: &[f64]) -> f64 {
         d.iter()
-            .zip(&self.control)
-            .filter(|(_, c)| **c)
-            .fold(0.0, |m, (d, _)| m.max(d.abs()))
+            .enumerate()
+            .filter(|&(j, _)| self.is_control(j))
+            .fold(0.0, |m, (_, d)| m.max(d.abs()))
     }
 
     /// Writes the right-hand sides for a step from `z` with constraint
@@ -243,11 +243,15 @@ impl StagedQp {
     /// meets them).
     pub fn set_rhs(&mut self, data: &NlpProblemData, z: &[f64], g: &[f64]) {
         let r = self.radius;
-        for (j, &(k, i)) in self.place.iter().enumerate() {
-            let (mut lb, mut ub) = (data.zl[j] - z[j], data.zu[j] - z[j]);
-            if self.control[j] && (-r).max(lb) <= r.min(ub) {
-                (lb, ub) = ((-r).max(lb), r.min(ub));
-            }
+        for (j, (&zj, (&zl, &zu))) in z.iter().zip(data.zl.iter().zip(&data.zu)).enumerate() {
+            let (lb, ub) = (zl - zj, zu - zj);
+            let (trust_lb, trust_ub) = ((-r).max(lb), r.min(ub));
+            let (lb, ub) = if self.is_control(j) && trust_lb <= trust_ub {
+                (trust_lb, trust_ub)
+            } else {
+                (lb, ub)
+            };
+            let (k, i) = self.place[j];
             let s = self.qp.stage_mut(k);
             s.lb[i] = lb;
             s.ub[i] = ub;
