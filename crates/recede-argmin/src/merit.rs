@@ -121,15 +121,32 @@ impl<'a> AugmentedLagrangian<'a> {
         }
     }
 
-    /// `f(z)` and `g(z)`, cached.
+    /// `f(z)` and `g(z)`, cached. `∇f` and `J` are evaluated with them:
+    /// every point this solver evaluates is asked for its gradient too (a
+    /// line search's trial points, the iterates), and an NLP that
+    /// evaluates its elements once per point for values and derivatives
+    /// alike (multiple and single shooting's `OcpNlp`) then runs one
+    /// differentiated pass per point instead of a plain one and a
+    /// differentiated one.
     pub(crate) fn values(&mut self, z: &[f64]) -> Result<f64, Failure> {
         self.move_to(z);
         if !self.have_values {
+            self.derivatives(z)?;
             self.f = self.nlp.objective(z)?.map_err(Failure::Eval)?;
             checked(self.nlp.constraints(z, &mut self.g))?;
             self.have_values = true;
         }
         Ok(self.f)
+    }
+
+    /// `∇f(z)` and `J(z)`, cached (for the point [`Self::move_to`] set).
+    fn derivatives(&mut self, z: &[f64]) -> Result<(), Failure> {
+        if !self.have_derivatives {
+            checked(self.nlp.gradient(z, &mut self.grad_f))?;
+            checked(self.nlp.jacobian(z, &mut self.jac))?;
+            self.have_derivatives = true;
+        }
+        Ok(())
     }
 
     /// `Φ(z)`.
@@ -159,11 +176,6 @@ impl<'a> AugmentedLagrangian<'a> {
     /// `∇Φ(z)`.
     pub(crate) fn gradient(&mut self, z: &[f64]) -> Result<&[f64], Failure> {
         self.value(z)?;
-        if !self.have_derivatives {
-            checked(self.nlp.gradient(z, &mut self.grad_f))?;
-            checked(self.nlp.jacobian(z, &mut self.jac))?;
-            self.have_derivatives = true;
-        }
         if !self.have_merit_gradient {
             self.grad.copy_from_slice(&self.grad_f);
             let d = self.data;
@@ -390,6 +402,31 @@ mod tests {
             (value - expected).abs() < 1e-10 * expected.abs(),
             "{value} vs {expected}"
         );
+    }
+
+    /// Every point is asked for `Φ` and then `∇Φ`: the first request
+    /// evaluates the derivatives too, so an NLP that caches its elements
+    /// per point runs one pass, and the second request evaluates nothing.
+    #[test]
+    fn a_new_point_is_evaluated_with_its_derivatives_in_one_visit() {
+        let mut nlp = Hs071::new();
+        let data = NlpProblemData::read(&nlp).unwrap();
+        let mut al = AugmentedLagrangian::new(&mut nlp, &data);
+        al.set_merit(&[1.0, -1.0], 10.0);
+        for (k, z) in [[1.2, 4.1, 3.9, 1.7], [1.3, 4.0, 3.8, 1.6]]
+            .iter()
+            .enumerate()
+        {
+            al.value(z).unwrap();
+            let c = al.counts();
+            let visits = k + 1;
+            assert_eq!(
+                (c.objective, c.constraints, c.gradient, c.jacobian),
+                (visits, visits, visits, visits)
+            );
+            al.gradient(z).unwrap();
+            assert_eq!(al.counts(), c);
+        }
     }
 
     #[test]
