@@ -121,6 +121,11 @@ struct Scales {
     gradient: f64,
     dynamics: f64,
     bounds: f64,
+    /// The largest soft row's penalty (0 without soft rows): its
+    /// multipliers reach it, so the stationarity and the soft rows' dual
+    /// residual `ρ − λ − μ` are measured relative to it (at `ρ = 1e8` the
+    /// latter's rounding alone is 1e-8).
+    penalty: f64,
     rows: usize,
 }
 
@@ -450,6 +455,11 @@ impl RiccatiSolver {
             let ni = w.rows.ni;
             scales.bounds = scales.bounds.max(inf_norm(&w.rows.bound[..ni]));
             scales.rows += ni + w.rows.soft;
+            if w.rows.soft > 0 {
+                for i in w.rows.soft_rows() {
+                    scales.penalty = scales.penalty.max(w.rows.rho[i]);
+                }
+            }
             if matches!(start, Start::Warm { .. }) {
                 w.v.copy_from_slice(&self.solution[k].v);
                 if k > 0 {
@@ -490,12 +500,24 @@ impl RiccatiSolver {
                         w.t[r] = c.max(1.0);
                         w.lam[r] = 1.0;
                     }
-                    // `t − s = c`: the row's residual starts at 0.
+                    // `t − s = c` and `λ + μ = ρ`: the row's residuals
+                    // start at 0. The side the start violates gets the
+                    // large multiplier (a violated soft row's multiplier
+                    // ends at `ρ`), the other `a = min(1, ρ/2)`, and the
+                    // slacks `ε = 1 / max(λ, μ)` beyond `c`, so that no
+                    // complementarity product starts above `max(1, |c|)`
+                    // whatever `ρ` (with `λ = μ = 1` an elastic penalty of
+                    // 1e8 left a dual residual the first step could not
+                    // remove).
                     (Start::Cold, true) => {
-                        w.t[r] = 1.0 + c.max(0.0);
-                        w.s[r] = 1.0 + (-c).max(0.0);
-                        w.lam[r] = 1.0;
-                        w.mu[r] = 1.0;
+                        let rho = w.rows.rho[r];
+                        let a = (0.5 * rho).min(1.0);
+                        let (lam, mu) = if c >= 0.0 { (a, rho - a) } else { (rho - a, a) };
+                        let eps = 1.0 / lam.max(mu);
+                        w.t[r] = c.max(0.0) + eps;
+                        w.s[r] = (-c).max(0.0) + eps;
+                        w.lam[r] = lam;
+                        w.mu[r] = mu;
                     }
                     (Start::Warm { floor }, false) => {
                         w.t[r] = c.max(floor);
@@ -516,11 +538,11 @@ impl RiccatiSolver {
     }
 
     fn converged(&self, n: &Norms, s: &Scales, tol: f64) -> bool {
-        n.stationarity <= tol * s.gradient.max(1.0)
+        n.stationarity <= tol * s.gradient.max(s.penalty).max(1.0)
             && n.equality <= tol * s.dynamics.max(1.0)
             && n.inequality <= tol * s.bounds.max(1.0)
             && n.complementarity <= tol
-            && n.soft <= tol
+            && n.soft <= tol * s.penalty.max(1.0)
     }
 
     /// The residuals of the KKT conditions at the current iterate.
