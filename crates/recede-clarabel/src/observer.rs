@@ -44,7 +44,8 @@ pub struct IterationStats {
     /// was refused and Clarabel's models came next.
     pub qp_fallback: bool,
     /// The Riccati solver did not solve the staged QP (neither with the
-    /// exact nor with the mirrored blocks).
+    /// exact nor with the mirrored blocks, nor, when it proved it
+    /// infeasible, its elastic QP).
     pub staged_failed: bool,
     /// The trust radius on the controls' steps of the staged QP last
     /// solved (0: none, the exact step or one of Clarabel's).

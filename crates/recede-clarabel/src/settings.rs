@@ -117,8 +117,8 @@ pub struct SqpSettings {
     /// Clarabel's gap and feasibility tolerances.
     pub qp_tolerance: f64,
     /// Which QP solver takes the subproblems. Either way, a QP the Riccati
-    /// solver does not solve (inconsistent linearisation, iteration limit)
-    /// and every elastic QP go to Clarabel.
+    /// solver does not solve (iteration limit, an elastic QP it cannot
+    /// solve either) goes to Clarabel.
     pub qp_solver: QpSolverChoice,
     /// Settings of the Riccati interior point. A QP it solves with a
     /// positive definite reduced Hessian at its solution gives the exact
@@ -136,6 +136,13 @@ pub struct SqpSettings {
     /// Off, the shifted QP and Clarabel's models follow a refused exact
     /// step directly.
     pub trust_region: bool,
+    /// On the Riccati QP, the elastic QP of an inconsistent linearisation
+    /// (default on): when the recursion proves the staged QP infeasible,
+    /// the same QP is solved with its stage rows (every constraint but the
+    /// dynamics) soft at the elastic penalty, an exact l1 penalty, the
+    /// dynamics hard. Off, such a step goes to Clarabel's QP and then its
+    /// elastic QP, which relaxes every row, the dynamics' too.
+    pub elastic_staged: bool,
 }
 
 impl Default for SqpSettings {
@@ -162,6 +169,7 @@ impl Default for SqpSettings {
             qp_solver: QpSolverChoice::Auto,
             riccati: RiccatiSettings::default(),
             trust_region: true,
+            elastic_staged: true,
         }
     }
 }
@@ -249,6 +257,13 @@ impl SqpSettings {
     /// off.
     pub fn trust_region(mut self, on: bool) -> Self {
         self.trust_region = on;
+        self
+    }
+
+    /// Turns the staged elastic QP of inconsistent linearisations on or
+    /// off.
+    pub fn elastic_staged(mut self, on: bool) -> Self {
+        self.elastic_staged = on;
         self
     }
 

@@ -370,6 +370,11 @@ struct Run<'a> {
     /// exact staged step is refused, then shrunk on each refusal and grown
     /// when a step at the radius is taken whole.
     trust_radius: f64,
+    /// An inconsistent linearisation's elastic QP is the staged one (the
+    /// settings' choice, until its steps stall at a violated point; then
+    /// Clarabel's, which relaxes the dynamics too, for the rest of the
+    /// solve).
+    elastic_staged: bool,
 }
 
 /// What the QP gave, for the line search.
@@ -440,6 +445,7 @@ impl<'a> Run<'a> {
             penalty: 0.0,
             elastic_penalty: 0.0,
             trust_radius: f64::INFINITY,
+            elastic_staged: s.elastic_staged,
         }
     }
 }
@@ -655,11 +661,19 @@ impl Run<'_> {
                 let stalled = stats.step_norm <= 1e-10 * (1.0 + inf_norm(&v.z))
                     || step.violation - step.linear_violation <= 1e-12 * (1.0 + step.violation);
                 let violation = self.data.max_violation(&v.z, &v.g);
+                // Where the rules below find the point stationary for the
+                // violation after a staged elastic step (whose dynamics are
+                // held), Clarabel's elastic QP, which may relax them, takes
+                // the rest of the solve before any verdict.
+                let staged = self.w.last_staged && self.elastic_staged;
                 if stalled && violation > common.constraint_tolerance {
-                    if self.elastic_penalty >= s.max_penalty {
+                    if self.elastic_penalty < s.max_penalty {
+                        self.elastic_penalty = (10.0 * self.elastic_penalty).min(s.max_penalty);
+                    } else if staged {
+                        self.elastic_staged = false;
+                    } else {
                         return Ok(Status::Infeasible);
                     }
-                    self.elastic_penalty = (10.0 * self.elastic_penalty).min(s.max_penalty);
                 }
                 // At the largest penalty the steps may still move (they
                 // lower f along the linearisation's infeasible stationary
@@ -670,7 +684,10 @@ impl Run<'_> {
                     let (run, start) = elastic_at_max.unwrap_or((0, violation));
                     if run + 1 >= ELASTIC_STALL_ITERATIONS {
                         if violation > (1.0 - ELASTIC_STALL_DECREASE) * start {
-                            return Ok(Status::Infeasible);
+                            if !staged {
+                                return Ok(Status::Infeasible);
+                            }
+                            self.elastic_staged = false;
                         }
                         elastic_at_max = Some((0, violation));
                     } else {
@@ -855,8 +872,10 @@ impl Run<'_> {
 
     /// The step from the stage-form QP (Riccati), with the exact Hessian
     /// blocks unchanged (`shifted`: plus the least `δ I` that makes the QP
-    /// convex on the dynamics' null space); `None` when there is no staged
-    /// QP or it did not solve this one (Clarabel takes it then).
+    /// convex on the dynamics' null space); when the recursion proves that
+    /// QP infeasible (an inconsistent linearisation), the same QP with its
+    /// stage rows soft at the elastic penalty. `None` when there is no
+    /// staged QP or it did not solve this one (Clarabel takes it then).
     fn staged_subproblem(&mut self, stats: &mut IterationStats, kind: StagedModel) -> Option<Step> {
         let mut warm = std::mem::take(&mut self.warm_qp);
         let (s, data) = (self.s, self.data);
@@ -869,6 +888,7 @@ impl Run<'_> {
             StagedModel::Exact | StagedModel::Shifted => f64::INFINITY,
         };
         qp.set_radius(trust);
+        qp.set_soft(f64::INFINITY);
         stats.trust_radius = if trust.is_finite() { trust } else { 0.0 };
         let v = &mut w.v;
         let exact = s.hessian.is_evaluated();
@@ -876,7 +896,10 @@ impl Run<'_> {
             w.blocks.load(&v.hess);
         }
         let mut shift = 0.0;
-        let mut attempt = |blocks: &BlockHessian, stats: &mut IterationStats, convexify: bool| {
+        let mut attempt = |qp: &mut StagedQp,
+                           blocks: &BlockHessian,
+                           stats: &mut IterationStats,
+                           convexify: bool| {
             if !qp.set_matrices(blocks, &v.grad, &v.jac) {
                 return None;
             }
@@ -889,7 +912,32 @@ impl Run<'_> {
             stats.qp_iterations += qp.iterations;
             status.map(|st| (st, qp.regularisation()))
         };
-        let mut status = attempt(&w.blocks, stats, shifted);
+        let mut status = attempt(qp, &w.blocks, stats, shifted);
+        // Proven infeasible: the elastic QP of the exact blocks, at the
+        // penalty Clarabel's elastic QP would get. Not after the shifted
+        // QP (the last staged model before Clarabel's): the shift's short
+        // steps there left the car from (0, 0.5, π) infeasible on every
+        // branch.
+        let elastic_rho = (self.elastic_staged
+            && kind != StagedModel::Shifted
+            && matches!(status, Some((StagedStatus::Infeasible, _))))
+        .then(|| {
+            self.penalty
+                .max(self.elastic_penalty)
+                .max(10.0 * inf_norm(&v.grad).max(1.0))
+                .min(s.max_penalty)
+        });
+        let elastic = elastic_rho.is_some();
+        if let Some(rho) = elastic_rho {
+            // Without the trust region, as Clarabel's elastic QP would take
+            // it (the box is what put the rows out of reach; inside it the
+            // car's elastic steps shrank the radius until the solve ended
+            // infeasible).
+            qp.set_radius(f64::INFINITY);
+            stats.trust_radius = 0.0;
+            qp.set_soft(rho);
+            status = attempt(qp, &w.blocks, stats, shifted);
+        }
         // Not a strict local minimum of the QP (its last Newton system
         // needed a shift), or not solved for want of curvature: the blocks'
         // negative eigenvalues mirrored, as the Clarabel path does last, and
@@ -903,23 +951,36 @@ impl Run<'_> {
         if retry && exact && !shifted {
             let c = w.blocks.convexify(s.min_curvature);
             stats.modified_eigenvalues = c.modified_eigenvalues;
-            status = attempt(&w.blocks, stats, false);
+            status = attempt(qp, &w.blocks, stats, false);
         }
         if !status.is_some_and(|(st, shift)| st.is_success() && shift == 0.0) {
             stats.qp_fallback = true;
             stats.staged_failed = true;
             return None;
         }
-        let v = &mut w.v;
-        let qp = w.staged.as_mut()?;
+        let linear_violation = match elastic_rho {
+            Some(rho) => {
+                stats.elastic = true;
+                self.elastic_penalty = rho;
+                self.penalty = self.penalty.max(rho);
+                qp.soft_violation()
+            }
+            None => 0.0,
+        };
         qp.read(&mut v.d, &mut v.lambda_qp, &mut v.lower_qp, &mut v.upper_qp);
         let violation = l1_violation(data, &v.g);
         let slope = dot(&v.grad, &v.d);
         // The model's curvature counts only when positive (Nocedal & Wright,
         // 18.36): the exact Hessian may be indefinite off the null space.
         let curvature = (w.blocks.quadratic_form(&v.d) + shift * dot(&v.d, &v.d)).max(0.0);
-        let model_penalty = if violation > 1e-14 {
-            (slope + 0.5 * curvature) / (0.9 * violation)
+        let reduction = violation - linear_violation;
+        let least = if elastic {
+            1e-14 * (1.0 + violation)
+        } else {
+            1e-14
+        };
+        let model_penalty = if reduction > least {
+            (slope + 0.5 * curvature) / (0.9 * reduction)
         } else {
             0.0
         };
@@ -928,7 +989,7 @@ impl Run<'_> {
         self.update_penalty(multiplier_norm, model_penalty);
         Some(Step {
             violation,
-            linear_violation: 0.0,
+            linear_violation,
             slope,
             // An exact-Hessian step whose full length the line search refuses
             // is tried again on the shifted QP, then on Clarabel's models,
@@ -1178,7 +1239,9 @@ impl Run<'_> {
         for ((&r, &c), &j) in data.jac_rows.iter().zip(&data.jac_cols).zip(&v.jac) {
             v.g_soc[r] -= j * v.d[c];
         }
-        if w.last_staged && !elastic {
+        if w.last_staged {
+            // The staged QP as last solved (its stage rows soft if that
+            // step was elastic).
             let Some(qp) = w.staged.as_mut() else {
                 return Ok(None);
             };

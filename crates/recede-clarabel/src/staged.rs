@@ -270,6 +270,34 @@ impl StagedQp {
         }
     }
 
+    /// Makes every stage row (the NLP's constraint rows other than the
+    /// dynamics) soft at the l1 penalty `rho` (`f64::INFINITY`: hard again)
+    /// for the solves that follow: the elastic QP of an inconsistent
+    /// linearisation. The dynamics stay hard and the states free, so with
+    /// no bounds on the states the elastic QP is always feasible.
+    pub fn set_soft(&mut self, rho: f64) {
+        for kind in &self.rows {
+            if let RowKind::Constraint { stage, row } = *kind {
+                self.qp.stage_mut(stage).penalty[row] = rho;
+            }
+        }
+    }
+
+    /// `Σ (s_l + s_u)` over the stage rows after the last solve: the
+    /// linearised l1 violation an elastic step leaves (0 with hard rows).
+    pub fn soft_violation(&self) -> f64 {
+        self.rows
+            .iter()
+            .map(|kind| match *kind {
+                RowKind::Constraint { stage, row } => {
+                    let sol = self.solver.solution(stage);
+                    sol.slack_lg[row] + sol.slack_ug[row]
+                }
+                RowKind::Dynamics { .. } => 0.0,
+            })
+            .sum()
+    }
+
     /// Forgets the last convexity shift, so a solve does not depend on the
     /// ones before it.
     pub fn reset(&mut self) {

@@ -213,19 +213,18 @@ fn the_riccati_choice_needs_stages_and_auto_falls_back_to_clarabel() {
     assert_eq!(clarabel.name(), "sqp-clarabel");
 }
 
-/// From one of the controller's manoeuvre guesses (full turn backwards for
-/// an eighth of the horizon, then forwards on the same turn) the full-state
-/// unicycle's NLP at (2, −1, π) drives the SQP into the elastic QP at its
-/// largest penalty, where it lowers f at a violation that stays at 1.0:
-/// the solve must end `Infeasible` by the elastic-stall rule (87
-/// iterations), not crawl to its iteration limit (500, 37 s here without
-/// the rule).
-#[test]
-fn a_crawl_at_the_largest_elastic_penalty_ends_infeasible() {
+/// One of the controller's manoeuvre guesses for the full-state unicycle
+/// at (2, −1, π): a full turn backwards for an eighth of the horizon, then
+/// forwards on the same turn. Its linearisations are inconsistent.
+fn manoeuvre_start(
+    ocp: &Ocp<recede_models::design::UnicycleDesign>,
+) -> (
+    OcpNlp<'_, recede_models::design::UnicycleDesign>,
+    recede_nlp::WarmStart,
+) {
     use recede_models::design::Segment;
-    let ocp = paper::unicycle(20).unwrap();
     let x0 = [2.0, -1.0, PI];
-    let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
+    let nlp = OcpNlp::new(ocp, Transcription::MultipleShooting, 0, 0.0, &x0).unwrap();
     let horizon = ocp.horizon();
     let plan = [
         Segment {
@@ -242,7 +241,19 @@ fn a_crawl_at_the_largest_elastic_penalty_ends_infeasible() {
         z,
         ..recede_nlp::WarmStart::default()
     };
-    let mut sqp = SqpSolver::default();
+    (nlp, start)
+}
+
+/// From the manoeuvre guess, Clarabel's elastic QP (every row relaxed)
+/// drives the SQP to its largest penalty, where it lowers f at a violation
+/// that stays at 1.0: the solve must end `Infeasible` by the elastic-stall
+/// rule (38 iterations), not crawl to its iteration limit (500, 37 s here
+/// without the rule).
+#[test]
+fn a_crawl_at_the_largest_elastic_penalty_ends_infeasible() {
+    let ocp = paper::unicycle(20).unwrap();
+    let (mut nlp, start) = manoeuvre_start(&ocp);
+    let mut sqp = SqpSolver::new(SqpSettings::default().elastic_staged(false)).unwrap();
     let sol = sqp.solve(&mut nlp, Some(&start)).unwrap();
     let history = sqp.history();
     let last = history.last().unwrap();
@@ -255,4 +266,38 @@ fn a_crawl_at_the_largest_elastic_penalty_ends_infeasible() {
     assert!(sol.max_violation > 0.5);
     // It ended in the elastic QP at the largest penalty.
     assert!(last.elastic || history[history.len() - 2].elastic);
+}
+
+/// From the same guess, the staged elastic QP (the stage rows soft, the
+/// dynamics held) takes the inconsistent linearisations, and the SQP
+/// finds a feasible point and converges to Ipopt's optimum (16 iterations,
+/// 6 elastic steps, 2 of them Clarabel's after refused staged steps).
+#[test]
+fn inconsistent_linearisations_are_solved_by_the_staged_elastic_qp() {
+    let ocp = paper::unicycle(20).unwrap();
+    let (mut nlp, start) = manoeuvre_start(&ocp);
+    let mut sqp = SqpSolver::default();
+    let sol = sqp.solve(&mut nlp, Some(&start)).unwrap();
+    let history = sqp.history();
+    let elastic = history.iter().filter(|s| s.elastic).count();
+    let to_clarabel = history
+        .iter()
+        .filter(|s| s.elastic && s.qp_fallback)
+        .count();
+    println!(
+        "{:?} after {} iterations, violation {:.3e}, f {:.10}, {elastic} elastic steps, {to_clarabel} of them Clarabel's",
+        sol.status, sol.stats.iterations, sol.max_violation, sol.objective
+    );
+    assert_eq!(sol.status, Status::Solved);
+    assert!(sol.max_violation <= 1e-8);
+    assert!(elastic > 0, "no elastic step");
+    // The starting point's inconsistent linearisation: the recursion's
+    // elastic QP, not Clarabel's.
+    let first = history.iter().find(|s| s.elastic).unwrap();
+    assert!(!first.qp_fallback);
+    let t = Transcription::MultipleShooting;
+    let reference = solve_ocp(&ocp, t, 0.0, &[2.0, -1.0, PI], &mut IpoptSolver::default()).unwrap();
+    println!("Ipopt {:.10}", reference.solution.objective);
+    let f = reference.solution.objective;
+    assert!((sol.objective - f).abs() <= 1e-6 * f.abs().max(1.0));
 }
