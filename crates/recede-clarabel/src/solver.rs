@@ -789,11 +789,7 @@ impl Run<'_> {
             let Some(qp) = w.elastic.as_mut() else {
                 return Ok(None);
             };
-            let rho = self
-                .penalty
-                .max(self.elastic_penalty)
-                .max(10.0 * inf_norm(&v.grad).max(1.0))
-                .min(s.max_penalty);
+            let rho = elastic_penalty(self.penalty, self.elastic_penalty, &v.grad, s.max_penalty);
             self.elastic_penalty = rho;
             self.penalty = self.penalty.max(rho);
             qp.set_matrices(&w.hessian, &v.grad, &v.jac, rho);
@@ -921,12 +917,7 @@ impl Run<'_> {
         let elastic_rho = (self.elastic_staged
             && kind != StagedModel::Shifted
             && matches!(status, Some((StagedStatus::Infeasible, _))))
-        .then(|| {
-            self.penalty
-                .max(self.elastic_penalty)
-                .max(10.0 * inf_norm(&v.grad).max(1.0))
-                .min(s.max_penalty)
-        });
+        .then(|| elastic_penalty(self.penalty, self.elastic_penalty, &v.grad, s.max_penalty));
         let elastic = elastic_rho.is_some();
         if let Some(rho) = elastic_rho {
             // Without the trust region, as Clarabel's elastic QP would take
@@ -1271,6 +1262,16 @@ impl Run<'_> {
         v.s.copy_from_slice(qp.step());
         Ok(Some(qp.iterations))
     }
+}
+
+/// The elastic QP's penalty: at least the merit's, the last elastic one
+/// and ten times the gradient's largest entry (so the l1 penalty can beat
+/// the objective's pull), at most `max_penalty`.
+fn elastic_penalty(merit: f64, last: f64, grad: &[f64], max_penalty: f64) -> f64 {
+    merit
+        .max(last)
+        .max(10.0 * inf_norm(grad).max(1.0))
+        .min(max_penalty)
 }
 
 /// The diagonal shifts tried when a QP fails.
