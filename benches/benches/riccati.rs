@@ -1,12 +1,13 @@
 //! The Riccati interior point alone on the QP of a linearised unicycle
-//! (`nx = 3`, `nu = 2`, control boxes, two terminal rows), cold and warm
-//! started, N = 10 to 200.
+//! (`nx = 3`, `nu = 2`, control boxes, two terminal rows), cold (from the
+//! default starting point, the plain one for this QP, and from
+//! Mehrotra's) and warm started, N = 10 to 200.
 
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use recede_benches::riccati_qp::unicycle_qp;
-use recede_riccati::{QpStatus, RiccatiSettings, RiccatiSolver};
+use recede_riccati::{ColdStart, QpStatus, RiccatiSettings, RiccatiSolver};
 
 fn riccati(c: &mut Criterion) {
     let mut group = c.benchmark_group("riccati/unicycle-qp");
@@ -24,6 +25,12 @@ fn riccati(c: &mut Criterion) {
         });
         group.bench_with_input(BenchmarkId::new("warm", n), &n, |b, _| {
             b.iter(|| black_box(solver.solve_warm(black_box(&qp))))
+        });
+        let settings = RiccatiSettings::default().cold_start(ColdStart::Mehrotra);
+        let mut mehrotra = RiccatiSolver::new(qp.dims(), settings).expect("solver");
+        assert_eq!(mehrotra.solve(&qp).expect("valid"), QpStatus::Solved);
+        group.bench_with_input(BenchmarkId::new("cold-mehrotra", n), &n, |b, _| {
+            b.iter(|| black_box(mehrotra.solve(black_box(&qp))))
         });
     }
     group.finish();

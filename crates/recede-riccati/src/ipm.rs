@@ -37,11 +37,12 @@ use crate::dense::{Dynamic, gemv_t_acc, solve_lower, solve_lower_transposed};
 use crate::dims::OcpQpDims;
 use crate::error::QpError;
 use crate::qp::OcpQp;
-use crate::settings::{RiccatiSettings, WarmStartSettings};
+use crate::settings::{ColdStart, RiccatiSettings, WarmStartSettings};
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
-    StageWork, factor, residuals as stage_residuals, rollout, sweep_backward, sweep_forward,
+    StageWork, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
+    sweep_forward,
 };
 
 /// Smallest step length before the iteration is declared stuck.
@@ -314,6 +315,14 @@ impl RiccatiSolver {
     ) -> Result<QpStatus, QpError> {
         self.check(qp)?;
         let scales = self.initialise(qp, start);
+        let mehrotra = match self.settings.cold_start {
+            ColdStart::Plain => false,
+            ColdStart::Mehrotra => true,
+            ColdStart::Auto => scales.penalty > 0.0,
+        };
+        if start == Start::Cold && scales.rows > 0 && mehrotra {
+            self.mehrotra_start(qp);
+        }
         self.info = QpInfo::default();
         self.delta = 0.0;
         self.last_delta = 0.0;
@@ -321,8 +330,10 @@ impl RiccatiSolver {
         let mut status = QpStatus::MaxIterations;
         let mut norms;
         let mut iterations = 0;
+        // The last step's length, taken by the next residuals' pass.
+        let mut step = 0.0;
         loop {
-            norms = self.residuals(qp);
+            norms = self.residuals(qp, step);
             let finite = norms.stationarity.is_finite()
                 && norms.equality.is_finite()
                 && norms.inequality.is_finite()
@@ -357,80 +368,26 @@ impl RiccatiSolver {
                 status = QpStatus::Indefinite;
                 break;
             }
-            // Predictor: the affine-scaling direction.
-            for w in &mut self.stages {
-                let ni = w.rows.ni;
-                for ((rm, l), t) in w.rm[..ni].iter_mut().zip(&w.lam[..ni]).zip(&w.t[..ni]) {
-                    *rm = l * t;
-                }
-                if w.rows.soft > 0 {
-                    for i in w.rows.soft_rows() {
-                        w.rms[i] = w.mu[i] * w.s[i];
-                    }
-                }
-            }
-            let mut ratio = self.direction(qp);
+            // Predictor: the affine-scaling direction, for the target
+            // `r_m = λ t` the residuals' pass set.
+            let mut ratio = self.direction(qp, 0.0);
             let alpha_aff = ratio.min(1.0);
             if scales.rows > 0 {
-                let mut mu_aff = 0.0;
-                for w in &self.stages {
-                    let ni = w.rows.ni;
-                    let (lam, dlam) = (&w.lam[..ni], &w.dlam[..ni]);
-                    let (t, dt) = (&w.t[..ni], &w.dt[..ni]);
-                    for i in 0..ni {
-                        mu_aff += (lam[i] + alpha_aff * dlam[i]) * (t[i] + alpha_aff * dt[i]);
-                    }
-                    if w.rows.soft > 0 {
-                        for i in w.rows.soft_rows() {
-                            mu_aff +=
-                                (w.mu[i] + alpha_aff * w.dmu[i]) * (w.s[i] + alpha_aff * w.ds[i]);
-                        }
-                    }
-                }
-                mu_aff /= scales.rows as f64;
+                let mu_aff = self.corrector_target(alpha_aff) / scales.rows as f64;
                 let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
                 // Never aim below a tenth of the tolerance: a smaller μ only
                 // makes Λ/T larger, and with it the rounding errors of the
                 // recovered multipliers.
                 let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
                 // Corrector: centring and the second-order term.
-                for w in &mut self.stages {
-                    std::mem::swap(&mut w.dt, &mut w.dt_aff);
-                    std::mem::swap(&mut w.dlam, &mut w.dlam_aff);
-                    let ni = w.rows.ni;
-                    let (lam, dlam) = (&w.lam[..ni], &w.dlam_aff[..ni]);
-                    let (t, dt, rm) = (&w.t[..ni], &w.dt_aff[..ni], &mut w.rm[..ni]);
-                    for i in 0..ni {
-                        rm[i] = lam[i] * t[i] + dlam[i] * dt[i] - sigma_mu;
-                    }
-                    if w.rows.soft > 0 {
-                        std::mem::swap(&mut w.ds, &mut w.ds_aff);
-                        std::mem::swap(&mut w.dmu, &mut w.dmu_aff);
-                        for i in w.rows.soft_rows() {
-                            w.rms[i] = w.mu[i] * w.s[i] + w.dmu_aff[i] * w.ds_aff[i] - sigma_mu;
-                        }
-                    }
-                }
-                ratio = self.direction(qp);
+                ratio = self.direction(qp, sigma_mu);
             }
             let alpha = (s.fraction_to_boundary * ratio).min(1.0);
             if alpha < MIN_STEP {
                 status = QpStatus::NumericalError;
                 break;
             }
-            for w in &mut self.stages {
-                axpy(alpha, &w.dv, &mut w.v);
-                axpy(alpha, &w.dpi, &mut w.pi);
-                let ni = w.rows.ni;
-                axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
-                axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
-                if w.rows.soft > 0 {
-                    for i in w.rows.soft_rows() {
-                        w.s[i] += alpha * w.ds[i];
-                        w.mu[i] += alpha * w.dmu[i];
-                    }
-                }
-            }
+            step = alpha;
         }
         self.info.iterations = iterations;
         self.info.stationarity = norms.stationarity;
@@ -545,46 +502,122 @@ impl RiccatiSolver {
             && n.soft <= tol * s.penalty.max(1.0)
     }
 
-    /// The residuals of the KKT conditions at the current iterate.
-    fn residuals(&mut self, qp: &OcpQp) -> Norms {
+    /// The iterate advanced by `step` along the last direction, then the
+    /// residuals of the KKT conditions there (and what the next Newton
+    /// systems need of them, [`stage_residuals`]). Backward over the
+    /// stages: a stage's residuals need its successor's advanced iterate.
+    fn residuals(&mut self, qp: &OcpQp, step: f64) -> Norms {
         let n = self.dims.horizon();
         let mut norms = Norms::default();
-        let mut comp = 0.0;
-        let mut rows = 0usize;
-        for k in 0..=n {
+        let (mut comp, mut probe, mut rows) = (0.0, 0.0, 0usize);
+        for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
+            rows += w.rows.ni + w.rows.soft;
             let next = tail.first();
             let s = qp.stage(k);
-            with_shape!(sh = (w.nu, w.nx, w.nx1) => stage_residuals(sh, w, next, s, k > 0));
-            let ni = w.rows.ni;
-            norms.stationarity = norms.stationarity.max(inf_norm(&w.rv));
-            norms.equality = norms.equality.max(inf_norm(&w.rb));
-            norms.inequality = norms.inequality.max(inf_norm(&w.rd[..ni]));
-            norms.dual = norms.dual.max(inf_norm(&w.pi)).max(inf_norm(&w.lam[..ni]));
-            for (l, t) in w.lam[..ni].iter().zip(&w.t[..ni]) {
-                let product = l * t;
-                comp += product;
-                norms.complementarity = norms.complementarity.max(product.abs());
-            }
-            if w.rows.soft > 0 {
-                for r in w.rows.soft_rows() {
-                    let product = w.mu[r] * w.s[r];
-                    comp += product;
-                    norms.complementarity = norms.complementarity.max(product.abs());
-                    let scaled = w.rs[r].abs() / w.rows.rho[r].max(1.0);
-                    // NaN propagates to the stop test through `mu`.
-                    norms.soft = if scaled.is_nan() {
-                        f64::NAN
-                    } else {
-                        norms.soft.max(scaled)
-                    };
-                }
-            }
-            rows += ni + w.rows.soft;
+            let stage = with_shape!(sh = (w.nu, w.nx, w.nx1) =>
+                stage_residuals(sh, w, next, s, k > 0, step));
+            norms.stationarity = max_abs(norms.stationarity, stage.stationarity);
+            norms.equality = max_abs(norms.equality, stage.equality);
+            norms.inequality = max_abs(norms.inequality, stage.inequality);
+            norms.dual = max_abs(norms.dual, stage.dual);
+            norms.complementarity = max_abs(norms.complementarity, stage.complementarity);
+            norms.soft = max_abs(norms.soft, stage.soft);
+            comp += stage.complementarity_sum;
+            probe += stage.probe;
         }
         norms.mu = if rows > 0 { comp / rows as f64 } else { 0.0 };
+        if !probe.is_finite() {
+            norms.stationarity = f64::NAN;
+        }
         norms
+    }
+
+    /// Mehrotra's starting point from the plain cold one: the full
+    /// affine-scaling step (the Newton step to complementarity 0), then
+    /// every slack shifted by `δt` and every multiplier by `δλ`, first to
+    /// make the smallest positive (1.5 times its deficit), then by half
+    /// the mean product each (`δt += ½ tᵀλ / Σλ`, `δλ += ½ tᵀλ / Σt`).
+    /// Soft rows' `(s, μ)` count as pairs of their own. `false` (the plain
+    /// start kept) when the Newton system does not factor or the shifts
+    /// are not finite.
+    fn mehrotra_start(&mut self, qp: &OcpQp) -> bool {
+        self.residuals(qp, 0.0);
+        if !self.factorise(qp) {
+            return false;
+        }
+        self.direction(qp, 0.0);
+        let (mut least_t, mut least_l) = (f64::INFINITY, f64::INFINITY);
+        for w in &self.stages {
+            for (t, l) in stepped_pairs(w) {
+                least_t = least_t.min(t);
+                least_l = least_l.min(l);
+            }
+        }
+        let (mut shift_t, mut shift_l) = ((-1.5 * least_t).max(0.0), (-1.5 * least_l).max(0.0));
+        let (mut product, mut sum_t, mut sum_l) = (0.0, 0.0, 0.0);
+        for w in &self.stages {
+            for (t, l) in stepped_pairs(w) {
+                let (t, l) = (t + shift_t, l + shift_l);
+                product += t * l;
+                sum_t += t;
+                sum_l += l;
+            }
+        }
+        shift_t += 0.5 * product / sum_l;
+        shift_l += 0.5 * product / sum_t;
+        if !(shift_t.is_finite() && shift_l.is_finite() && product > 0.0) {
+            return false;
+        }
+        for w in &mut self.stages {
+            for (v, dv) in w.v.iter_mut().zip(&w.dv) {
+                *v += dv;
+            }
+            for (pi, dpi) in w.pi.iter_mut().zip(&w.dpi) {
+                *pi += dpi;
+            }
+            for r in 0..w.rows.ni {
+                w.t[r] += w.dt[r] + shift_t;
+                w.lam[r] += w.dlam[r] + shift_l;
+                if w.rows.is_soft(r) {
+                    w.s[r] += w.ds[r] + shift_t;
+                    w.mu[r] += w.dmu[r] + shift_l;
+                }
+            }
+        }
+        true
+    }
+
+    /// The corrector's complementarity target from the predictor's
+    /// direction (kept as the `_aff` directions): `r_m = λ t + Δλ Δt`
+    /// (`μ s + Δμ Δs`), the centring `σμ` left to the sweeps' shift.
+    /// Returns `Σ (λ + α Δλ)(t + α Δt)` over every row (with the soft
+    /// rows' `(μ + α Δμ)(s + α Δs)`), the complementarity the predictor's
+    /// step `α` would reach.
+    fn corrector_target(&mut self, alpha: f64) -> f64 {
+        let mut reached = 0.0;
+        for w in &mut self.stages {
+            std::mem::swap(&mut w.dt, &mut w.dt_aff);
+            std::mem::swap(&mut w.dlam, &mut w.dlam_aff);
+            let ni = w.rows.ni;
+            let (lam, dlam) = (&w.lam[..ni], &w.dlam_aff[..ni]);
+            let (t, dt, rm) = (&w.t[..ni], &w.dt_aff[..ni], &mut w.rm[..ni]);
+            for i in 0..ni {
+                reached += (lam[i] + alpha * dlam[i]) * (t[i] + alpha * dt[i]);
+                rm[i] = lam[i] * t[i] + dlam[i] * dt[i];
+            }
+            if w.rows.soft > 0 {
+                std::mem::swap(&mut w.ds, &mut w.ds_aff);
+                std::mem::swap(&mut w.dmu, &mut w.dmu_aff);
+                for i in w.rows.soft_rows() {
+                    let (mu, dmu, sl, ds) = (w.mu[i], w.dmu_aff[i], w.s[i], w.ds_aff[i]);
+                    reached += (mu + alpha * dmu) * (sl + alpha * ds);
+                    w.rms[i] = mu * sl + dmu * ds;
+                }
+            }
+        }
+        reached
     }
 
     /// Whether the current multipliers prove the constraints inconsistent:
@@ -648,24 +681,6 @@ impl RiccatiSolver {
     /// factors). `false` when a stage is not positive definite and
     /// regularisation is off, or no `δ` up to 1e40 helps.
     fn factorise(&mut self, qp: &OcpQp) -> bool {
-        for w in &mut self.stages {
-            let ni = w.rows.ni;
-            let (t, lam) = (&w.t[..ni], &w.lam[..ni]);
-            let (tinv, laminv) = (&mut w.tinv[..ni], &mut w.laminv[..ni]);
-            let weight = &mut w.weight[..ni];
-            for i in 0..ni {
-                tinv[i] = 1.0 / t[i];
-                laminv[i] = 1.0 / lam[i];
-                weight[i] = lam[i] * tinv[i];
-            }
-            if w.rows.soft > 0 {
-                for i in w.rows.soft_rows() {
-                    w.sinv[i] = 1.0 / w.s[i];
-                    let (big_w, big_z) = (w.weight[i], w.mu[i] * w.sinv[i]);
-                    w.weight[i] = big_w * big_z / (big_w + big_z);
-                }
-            }
-        }
         if self.backward(qp, 0.0) {
             self.delta = 0.0;
             return true;
@@ -711,18 +726,19 @@ impl RiccatiSolver {
         true
     }
 
-    /// The Newton direction for the complementarity target in `rm`: the
-    /// vector pass of the recursion, the forward sweep, then `Δt`, `Δλ`.
-    /// Returns the largest step length that keeps every slack and
-    /// multiplier nonnegative (infinite when every length does).
-    fn direction(&mut self, qp: &OcpQp) -> f64 {
+    /// The Newton direction for the complementarity target `r_m − shift`
+    /// (`r_m` in `rm`): the vector pass of the recursion, the forward
+    /// sweep, then `Δt`, `Δλ`. Returns the largest step length that keeps
+    /// every slack and multiplier nonnegative (infinite when every length
+    /// does).
+    fn direction(&mut self, qp: &OcpQp, shift: f64) -> f64 {
         let n = self.dims.horizon();
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
             let next = tail.first();
             let s = qp.stage(k);
-            with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_backward(sh, w, next, s));
+            with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_backward(sh, w, next, s, shift));
         }
         {
             // A free x_0: Δx_0 = −P₀⁻¹ p₀.
@@ -743,7 +759,7 @@ impl RiccatiSolver {
             let next = tail.first_mut();
             let s = qp.stage(k);
             let stage_ratio =
-                with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_forward(sh, w, next, s));
+                with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_forward(sh, w, next, s, shift));
             ratio = ratio.min(stage_ratio);
         }
         ratio
@@ -787,6 +803,18 @@ impl RiccatiSolver {
     }
 }
 
+/// Stage `w`'s slack–multiplier pairs `(t + Δt, λ + Δλ)` after a full step
+/// along the direction, each soft row's `(s + Δs, μ + Δμ)` after them.
+fn stepped_pairs(w: &StageWork) -> impl Iterator<Item = (f64, f64)> + '_ {
+    let ni = w.rows.ni;
+    let rows = (0..ni).map(|r| (w.t[r] + w.dt[r], w.lam[r] + w.dlam[r]));
+    let soft = w
+        .rows
+        .soft_rows()
+        .map(|r| (w.s[r] + w.ds[r], w.mu[r] + w.dmu[r]));
+    rows.chain(soft)
+}
+
 /// The violation of soft row `r` in a stored solution.
 fn previous_slack(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
     let i = w.rows.index[r];
@@ -805,12 +833,6 @@ fn previous_multiplier(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
         (true, false) => sol.lam_ub[i],
         (false, true) => sol.lam_lg[i],
         (false, false) => sol.lam_ug[i],
-    }
-}
-
-fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * xi;
     }
 }
 

@@ -33,6 +33,39 @@ pub struct RiccatiSettings {
     /// default), or stop at once with [`crate::QpStatus::Indefinite`] — for
     /// a caller with a convexification of its own, such as an SQP.
     pub regularise: bool,
+    /// The starting point of a cold solve (default [`ColdStart::Auto`]).
+    pub cold_start: ColdStart,
+}
+
+/// Where a cold solve starts.
+///
+/// The plain point puts the controls at the point of their box nearest 0,
+/// rolls the states out through the dynamics, and sets each slack to
+/// `max(1, its row's value)` with multiplier 1 (a soft row: `λ + μ = ρ`,
+/// the large share on the side the start violates). With an l1 penalty
+/// `ρ` far above the gradient (an SQP's elastic QP, `ρ` up to 1e8), that
+/// point's stationarity residual is `ρ`, and the first steps are cut to
+/// `α ≈ 1e-4` for some twenty iterations while the barrier grows.
+/// Mehrotra's point (the full affine-scaling step from the plain one,
+/// slacks and multipliers shifted positive and by half their mean
+/// product) starts where the residuals are balanced; it costs one
+/// factorisation and one direction, not counted as an iteration.
+/// Measured on the contradicting-row QPs of the tests, soft at ρ = 1e6:
+/// 26 iterations on average instead of 42. On QPs without soft rows it
+/// saves iterations as N grows (the linearised unicycle of the benches:
+/// 10, 12, 14, 15, 16 iterations at N = 10, 20, 50, 100, 200 against 10,
+/// 12, 12, 12, 13), but an SQP's path through its QPs changes with it
+/// (the car from (2, 3, π) in the curvature form then ends at a
+/// different stationary point), so it is not the default there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ColdStart {
+    /// The plain point.
+    Plain,
+    /// Mehrotra's point.
+    Mehrotra,
+    /// Mehrotra's point for a QP with soft rows, the plain one otherwise.
+    #[default]
+    Auto,
 }
 
 impl Default for RiccatiSettings {
@@ -45,6 +78,7 @@ impl Default for RiccatiSettings {
             regularisation: 1e-4,
             infeasibility_tolerance: 1e-8,
             regularise: true,
+            cold_start: ColdStart::Auto,
         }
     }
 }
@@ -84,6 +118,12 @@ impl RiccatiSettings {
     /// Regularise indefinite stages (`true`) or stop with `Indefinite`.
     pub fn regularise(mut self, on: bool) -> Self {
         self.regularise = on;
+        self
+    }
+
+    /// Sets the starting point of a cold solve.
+    pub fn cold_start(mut self, start: ColdStart) -> Self {
+        self.cold_start = start;
         self
     }
 

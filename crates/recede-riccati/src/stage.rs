@@ -321,9 +321,77 @@ pub(crate) fn rollout<S: Shape>(sh: S, w: &StageWork, s: &StageData, x1: &mut [f
     gemv_n(n1, u, 1.0, &s.b, &wv[..nu], x1, true);
 }
 
-/// The stage's residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
+/// A stage's part of the residual norms ([`residuals`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct StageNorms {
+    /// `max |r_v|`.
+    pub stationarity: f64,
+    /// `max |r_b|`.
+    pub equality: f64,
+    /// `max |r_d|`.
+    pub inequality: f64,
+    /// `max |π|, λ`.
+    pub dual: f64,
+    /// `Σ λ t + Σ μ s`.
+    pub complementarity_sum: f64,
+    /// `max λ t, μ s`.
+    pub complementarity: f64,
+    /// `max |ρ − λ − μ| / max(1, ρ)` over the soft rows.
+    pub soft: f64,
+    /// The sum of every residual: not finite when one of them is not
+    /// (the maxima above skip NaN).
+    pub probe: f64,
+}
+
+/// `max(acc, |x|)`; a NaN `x` leaves `acc` (one comparison, no branch on
+/// NaN: [`StageNorms::probe`] catches those).
+#[inline(always)]
+pub(crate) fn max_abs(acc: f64, x: f64) -> f64 {
+    let a = x.abs();
+    if a > acc { a } else { acc }
+}
+
+/// `max |x_i|` and `Σ x_i`.
+#[inline(always)]
+fn max_abs_sum(x: &[f64]) -> (f64, f64) {
+    x.iter()
+        .fold((0.0, 0.0), |(m, sum), &r| (max_abs(m, r), sum + r))
+}
+
+/// The iterate moved by `alpha` along the direction (`alpha = 0`: not at
+/// all).
+#[inline(always)]
+fn advance(w: &mut StageWork, nv: usize, nx: usize, alpha: f64) {
+    if alpha == 0.0 {
+        return;
+    }
+    axpy(alpha, &w.dv[..nv], &mut w.v[..nv]);
+    axpy(alpha, &w.dpi[..nx], &mut w.pi[..nx]);
+    let ni = w.rows.ni;
+    axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
+    axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
+    if w.rows.soft > 0 {
+        for i in w.rows.soft_rows() {
+            w.s[i] += alpha * w.ds[i];
+            w.mu[i] += alpha * w.dmu[i];
+        }
+    }
+}
+
+#[inline(always)]
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// The stage's iterate advanced by `alpha` along the last direction (its
+/// successor's already is), then its residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
 /// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i (+ s_i)`,
-/// and a soft row's `r_s = ρ_i − λ_i − μ_i`.
+/// and a soft row's `r_s = ρ_i − λ_i − μ_i`; with them what the next
+/// Newton systems need of the rows: `1/t`, `1/λ`, `1/s`, the weights of
+/// the condensed Hessian and the predictor's complementarity target
+/// `r_m = λ t` (`μ s`). Returns the stage's part of the norms.
 /// `has_pi`: the stage's states have a dynamics multiplier (`k > 0`).
 #[inline(never)]
 pub(crate) fn residuals<S: Shape>(
@@ -332,9 +400,12 @@ pub(crate) fn residuals<S: Shape>(
     next: Option<&StageWork>,
     s: &StageData,
     has_pi: bool,
-) {
+    alpha: f64,
+) -> StageNorms {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv) = (u.n(), x.n(), v.n());
+    advance(w, nv, nx, alpha);
+    let mut norms = StageNorms::default();
     let wv = &w.v[..nv];
     let rv = &mut w.rv[..nv];
     copy(v, &s.g, rv);
@@ -350,31 +421,62 @@ pub(crate) fn residuals<S: Shape>(
         }
         gemv_n(n1, x, -1.0, &s.a, &wv[nu..], rb, true);
         gemv_n(n1, u, -1.0, &s.b, &wv[..nu], rb, true);
+        (norms.equality, norms.probe) = max_abs_sum(rb);
     }
+    let pi = &w.pi[..nx];
     if has_pi {
-        let pi = &w.pi[..nx];
         for i in 0..nx {
             rv[nu + i] -= pi[i];
         }
     }
+    let (dual, pi_sum) = max_abs_sum(pi);
+    norms.dual = dual;
     w.rows
         .add_transposed(v, w.ng, &s.d, -1.0, &w.lam, rv, &mut w.tmp);
+    let (stationarity, rv_sum) = max_abs_sum(rv);
+    norms.stationarity = stationarity;
     gemv_n(Dynamic(w.ng), v, 1.0, &s.d, wv, &mut w.cv, false);
     w.rows.times(wv, &w.cv, &mut w.rd);
     let ni = w.rows.ni;
-    for ((rd, b), t) in w.rd[..ni]
-        .iter_mut()
-        .zip(&w.rows.bound[..ni])
-        .zip(&w.t[..ni])
-    {
-        *rd -= b + t;
+    let (rd, bound) = (&mut w.rd[..ni], &w.rows.bound[..ni]);
+    let (t, lam) = (&w.t[..ni], &w.lam[..ni]);
+    let (tinv, laminv) = (&mut w.tinv[..ni], &mut w.laminv[..ni]);
+    let (weight, rm) = (&mut w.weight[..ni], &mut w.rm[..ni]);
+    let mut dual = norms.dual;
+    let (mut sum, mut largest, mut rs_sum) = (0.0, 0.0, 0.0);
+    for r in 0..ni {
+        rd[r] -= bound[r] + t[r];
+        dual = max_abs(dual, lam[r]);
+        let product = lam[r] * t[r];
+        rm[r] = product;
+        sum += product;
+        largest = max_abs(largest, product);
+        tinv[r] = 1.0 / t[r];
+        laminv[r] = 1.0 / lam[r];
+        weight[r] = lam[r] * tinv[r];
     }
     if w.rows.soft > 0 {
         for r in w.rows.soft_rows() {
             w.rd[r] += w.s[r];
             w.rs[r] = w.rows.rho[r] - w.lam[r] - w.mu[r];
+            rs_sum += w.rs[r];
+            let product = w.mu[r] * w.s[r];
+            w.rms[r] = product;
+            sum += product;
+            largest = max_abs(largest, product);
+            norms.soft = max_abs(norms.soft, w.rs[r] / w.rows.rho[r].max(1.0));
+            w.sinv[r] = 1.0 / w.s[r];
+            let (big_w, big_z) = (w.weight[r], w.mu[r] * w.sinv[r]);
+            w.weight[r] = big_w * big_z / (big_w + big_z);
         }
     }
+    let (inequality, rd_sum) = max_abs_sum(&w.rd[..ni]);
+    norms.inequality = inequality;
+    norms.dual = dual;
+    norms.probe += pi_sum + rv_sum + rd_sum + sum + rs_sum;
+    norms.complementarity_sum = sum;
+    norms.complementarity = largest;
+    norms
 }
 
 /// The stage's step of the backward recursion on the matrices:
@@ -467,7 +569,8 @@ pub(crate) fn factor<S: Shape>(
 }
 
 /// The stage's step of the backward sweep of a Newton direction for the
-/// complementarity target in `rm`: `ĝ = r_v + Dᵀq` with `q = (λ r_d + r_m)/t`
+/// complementarity target `r_m − shift` (`rm`, `rms` hold `r_m`):
+/// `ĝ = r_v + Dᵀq` with `q = (λ r_d + r_m − shift)/t`
 /// for a hard row (a soft row's `q` also eliminates its `Δs`, `Δμ`), then
 /// `y = L⁻¹(r̃ + Bᵀ m)` and `p = q̃ + Aᵀ m − Yᵀ y` with
 /// `m = p_{k+1} − P_{k+1} r_b`.
@@ -477,6 +580,7 @@ pub(crate) fn sweep_backward<S: Shape>(
     w: &mut StageWork,
     next: Option<&StageWork>,
     s: &StageData,
+    shift: f64,
 ) {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv) = (u.n(), x.n(), v.n());
@@ -488,14 +592,14 @@ pub(crate) fn sweep_backward<S: Shape>(
         .zip(w.rd[..ni].iter().zip(&w.rm[..ni]))
         .zip(&w.tinv[..ni])
     {
-        *c = (l * d + m) * t;
+        *c = (l * d + (m - shift)) * t;
     }
     if w.rows.soft > 0 {
         // A soft row: q' = (q Z − W (r_s + r_ms/s)) / (W + Z).
         for r in w.rows.soft_rows() {
             let big_w = w.lam[r] * w.tinv[r];
             let big_z = w.mu[r] * w.sinv[r];
-            let e = w.rs[r] + w.rms[r] * w.sinv[r];
+            let e = w.rs[r] + (w.rms[r] - shift) * w.sinv[r];
             wni[r] = (wni[r] * big_z - big_w * e) / (big_w + big_z);
         }
     }
@@ -522,7 +626,7 @@ pub(crate) fn sweep_backward<S: Shape>(
 /// The stage's step of the forward sweep, its `Δx` already set:
 /// `Δu = −L⁻ᵀ(Y Δx + y)`, then the next stage's `Δx_{k+1} = A Δx + B Δu − r_b`
 /// and `Δπ_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}`, and this stage's
-/// `Δt = D Δv + r_d (+ Δs)`, `Δλ = −(r_m + λ Δt)/t` (a soft row's `Δs`,
+/// `Δt = D Δv + r_d (+ Δs)`, `Δλ = −(r_m − shift + λ Δt)/t` (a soft row's `Δs`,
 /// `Δμ` first). Returns the largest `α`
 /// that keeps `t + α Δt` and `λ + α Δλ` nonnegative (infinite if every
 /// step length does).
@@ -532,6 +636,7 @@ pub(crate) fn sweep_forward<S: Shape>(
     w: &mut StageWork,
     next: Option<&mut StageWork>,
     s: &StageData,
+    shift: f64,
 ) -> f64 {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nv) = (u.n(), v.n());
@@ -569,10 +674,11 @@ pub(crate) fn sweep_forward<S: Shape>(
         for r in w.rows.soft_rows() {
             let big_w = w.lam[r] * w.tinv[r];
             let big_z = w.mu[r] * w.sinv[r];
-            let q = (w.rm[r] + w.lam[r] * w.rd[r]) * w.tinv[r];
-            let ds = -(w.rs[r] + q + w.rms[r] * w.sinv[r] + big_w * dt[r]) / (big_w + big_z);
+            let rms = w.rms[r] - shift;
+            let q = (w.rm[r] - shift + w.lam[r] * w.rd[r]) * w.tinv[r];
+            let ds = -(w.rs[r] + q + rms * w.sinv[r] + big_w * dt[r]) / (big_w + big_z);
             w.ds[r] = ds;
-            w.dmu[r] = -(w.rms[r] + w.mu[r] * ds) * w.sinv[r];
+            w.dmu[r] = -(rms + w.mu[r] * ds) * w.sinv[r];
             dt[r] += ds;
             if ds < 0.0 {
                 alpha = alpha.min(-w.s[r] / ds);
@@ -592,7 +698,7 @@ pub(crate) fn sweep_forward<S: Shape>(
     for r in 0..ni {
         let dtr = dt[r] + rd[r];
         dt[r] = dtr;
-        let dl = -(rm[r] + lam[r] * dtr) * tinv[r];
+        let dl = -((rm[r] - shift) + lam[r] * dtr) * tinv[r];
         dlam[r] = dl;
         let decrease = (-dtr * tinv[r]).max(-dl * laminv[r]);
         fastest = fastest.max(decrease);

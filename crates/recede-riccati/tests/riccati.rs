@@ -7,7 +7,8 @@
 mod support;
 
 use recede_riccati::{
-    OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver, WarmStartSettings,
+    ColdStart, OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver,
+    WarmStartSettings,
 };
 use support::{
     clarabel_reference, equality_qp_solution, objective, offsets, positive_definite, random_qp,
@@ -15,7 +16,12 @@ use support::{
 };
 
 fn solve(qp: &OcpQp) -> (QpStatus, RiccatiSolver) {
-    let mut s = RiccatiSolver::new(qp.dims(), RiccatiSettings::default()).expect("solver");
+    solve_from(qp, ColdStart::default())
+}
+
+fn solve_from(qp: &OcpQp, start: ColdStart) -> (QpStatus, RiccatiSolver) {
+    let settings = RiccatiSettings::default().cold_start(start);
+    let mut s = RiccatiSolver::new(qp.dims(), settings).expect("solver");
     let status = s.solve(qp).expect("valid QP");
     (status, s)
 }
@@ -136,6 +142,14 @@ fn lq_equals_the_discrete_riccati_recursion() {
 
 #[test]
 fn random_constrained_qps_match_clarabel() {
+    // From either starting point (the default is the plain one here: no
+    // soft rows).
+    for start in [ColdStart::Plain, ColdStart::Mehrotra] {
+        random_qps_match_clarabel_from(start);
+    }
+}
+
+fn random_qps_match_clarabel_from(start: ColdStart) {
     let mut cases = 0;
     let mut active = 0;
     for seed in 0..120u64 {
@@ -150,16 +164,19 @@ fn random_constrained_qps_match_clarabel() {
             clarabel::solver::SolverStatus::Solved,
             "seed {seed}: Clarabel did not solve the reference"
         );
-        let (status, s) = solve(&qp);
+        let (status, s) = solve_from(&qp, start);
         assert_eq!(
             status,
             QpStatus::Solved,
-            "seed {seed} (N {n}, nx {nx}, nu {nu}, ng {ng}): {:?}",
+            "{start:?}, seed {seed} (N {n}, nx {nx}, nu {nu}, ng {ng}): {:?}",
             s.info()
         );
         let v = stacked(&s);
         let err = max_gap(&v, &reference.x);
-        assert!(err < 1e-7, "seed {seed}: max |v − v_clarabel| = {err:e}");
+        assert!(
+            err < 1e-7,
+            "{start:?}, seed {seed}: max |v − v_clarabel| = {err:e}"
+        );
         let f = objective(&qp, &per_stage(&s));
         assert!(
             (f - reference.objective).abs() < 1e-7 * (1.0 + f.abs()),
@@ -397,15 +414,24 @@ fn infeasible_qps_are_detected_with_a_certificate() {
             s.lb[0] = 1.0;
         }
     }
-    let (status, s) = solve(&qp);
-    assert_eq!(status, QpStatus::Infeasible, "{:?}", s.info());
+    for start in [ColdStart::Plain, ColdStart::Mehrotra] {
+        let (status, s) = solve_from(&qp, start);
+        assert_eq!(status, QpStatus::Infeasible, "{start:?}: {:?}", s.info());
+    }
 
     // Random QPs made infeasible by a general constraint contradicting a
     // box: C v ≥ max over the box of C v + 1.
     for seed in 0..20u64 {
         let (qp, _) = contradicting_row_qp(seed);
-        let (status, s) = solve(&qp);
-        assert_eq!(status, QpStatus::Infeasible, "seed {seed}: {:?}", s.info());
+        for start in [ColdStart::Plain, ColdStart::Mehrotra] {
+            let (status, s) = solve_from(&qp, start);
+            assert_eq!(
+                status,
+                QpStatus::Infeasible,
+                "{start:?}, seed {seed}: {:?}",
+                s.info()
+            );
+        }
         assert_ne!(
             clarabel_reference(&qp).status,
             clarabel::solver::SolverStatus::Solved
@@ -641,6 +667,21 @@ fn soft_rows_match_clarabel_on_the_relaxed_qp() {
         // tolerance — 3e-6 from Clarabel's at the default 1e-10, 3e-7 at
         // 1e-11. (At 1e-12 the barrier weights reach 1e13 and the Cholesky
         // pivots' relative floor shifts seed 5's Newton systems.)
+        // From either starting point (Mehrotra's is the default here).
+        let mut plain = RiccatiSolver::new(
+            qp.dims(),
+            RiccatiSettings::default()
+                .tolerance(1e-11)
+                .cold_start(ColdStart::Plain),
+        )
+        .expect("solver");
+        let status = plain.solve(&qp).expect("valid QP");
+        assert_eq!(status, QpStatus::Solved, "seed {seed}: {:?}", plain.info());
+        let err = max_gap(&stacked(&plain), &reference.x);
+        assert!(
+            err < 1e-6,
+            "plain, seed {seed}: max |v − v_clarabel| = {err:e}"
+        );
         let mut s = RiccatiSolver::new(qp.dims(), RiccatiSettings::default().tolerance(1e-11))
             .expect("solver");
         let status = s.solve(&qp).expect("valid QP");
@@ -758,8 +799,9 @@ fn a_soft_row_makes_an_infeasible_qp_solvable_and_warm_starts() {
 /// solved (`Solved` or, at the iteration limit, `AlmostSolved`), the row
 /// violated by what the box leaves out, its multiplier at the penalty.
 /// The multipliers of the bounds the row pushes against are of the
-/// penalty's size too. (Up to 1e8 is asked of it; at 1e7 16 of the 17
-/// solvable QPs are solved, at 1e8 9.)
+/// penalty's size too. (Up to 1e8 is asked of it; from Mehrotra's
+/// starting point, the default for QPs with soft rows, 15 of the 17
+/// solvable QPs pass at 1e7 and 16 at 1e8.)
 #[test]
 fn large_penalties_are_solved() {
     let mut solved = 0;
@@ -798,6 +840,33 @@ fn large_penalties_are_solved() {
         }
     }
     assert!(solved >= 60, "only {solved} of 80 solvable");
+}
+
+/// At a large penalty the plain cold start's stationarity residual is the
+/// penalty, and its first steps are cut short until the barrier has
+/// grown; Mehrotra's point (the default for QPs with soft rows) starts
+/// balanced. Over the solvable contradicting-row QPs at ρ = 1e5: 612
+/// iterations from the plain point, 355 from Mehrotra's.
+#[test]
+fn mehrotras_start_takes_fewer_iterations_at_a_large_penalty() {
+    let (mut plain, mut mehrotra) = (0, 0);
+    for seed in 0..20u64 {
+        let (mut qp, _) = contradicting_row_qp(seed);
+        qp.stage_mut(CONTRADICTING_STAGE).penalty[0] = 1e5;
+        if clarabel_reference(&qp).status != clarabel::solver::SolverStatus::Solved {
+            continue;
+        }
+        for (start, total) in [
+            (ColdStart::Plain, &mut plain),
+            (ColdStart::Auto, &mut mehrotra),
+        ] {
+            let (status, s) = solve_from(&qp, start);
+            assert!(status.is_success(), "{start:?}, seed {seed}: {status:?}");
+            *total += s.info().iterations;
+        }
+    }
+    println!("ρ = 1e5: {plain} iterations from the plain start, {mehrotra} from Mehrotra's");
+    assert!(4 * mehrotra < 3 * plain, "{mehrotra} against {plain}");
 }
 
 #[test]
