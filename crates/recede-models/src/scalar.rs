@@ -39,17 +39,16 @@ pub fn atan2<S: Scalar>(y: S, x: S) -> S {
     S::cst(theta0) + (num / den).atan()
 }
 
-/// Wraps an angle to `(-π, π]`: the value is `atan2(sin a, cos a)` of the
-/// real part, the derivatives are `a`'s own (the wrap is a shift by a
-/// multiple of 2π, derivative 1 and curvature 0 almost everywhere). Only
-/// the value pays for trigonometry: the dual parts are not pushed through
-/// `sin`, `cos` and `atan`, which cost as much as the rest of a stage's
-/// cost in derivative sweeps.
+/// Wraps an angle to `(-π, π]`: the value is [`wrap`] of the real part
+/// (a shift by the nearest multiple of 2π, none inside the interval), the
+/// derivatives are `a`'s own (derivative 1 and curvature 0 almost
+/// everywhere). No trigonometry: `atan2(sin a, cos a)`, the same angle
+/// to a few ulps, costs a `sin_cos` and an `atan2` per evaluation, 17 %
+/// of the unicycle's single-shooting gradient and 24 % of the car's.
 pub fn wrap_angle<S: Scalar>(a: S) -> S {
     let a0 = a.value();
-    let (s, c) = a0.sin_cos();
     // cst(w) + (a − cst(a0)): real part w + 0 = w exactly, dual parts a's.
-    S::cst(s.atan2(c)) + (a - S::cst(a0))
+    S::cst(wrap(a0)) + (a - S::cst(a0))
 }
 
 /// Wraps an `f64` angle to `(-π, π]`: unchanged when it is there already,
@@ -121,18 +120,26 @@ mod tests {
     }
 
     #[test]
-    fn wrap_angle_has_the_trigonometric_value_and_the_shift_derivatives() {
+    fn wrap_angle_has_the_shifted_value_and_the_shift_derivatives() {
         for i in -700..=700 {
             let a0 = 0.01 * f64::from(i) + 1e-3;
             let w = wrap_angle(Dual64::new(a0, 2.5));
-            // The value bit for bit as atan2(sin, cos), in (−π, π].
-            assert_eq!(w.re, a0.sin().atan2(a0.cos()), "{a0}");
+            // The value the shift's, in (−π, π], and atan2(sin, cos)'s to
+            // a few ulps.
+            assert_eq!(w.re, wrap(a0), "{a0}");
             assert!(w.re > -std::f64::consts::PI && w.re <= std::f64::consts::PI);
+            assert!(
+                (w.re - a0.sin().atan2(a0.cos())).abs() <= 4.0 * f64::EPSILON * a0.abs().max(1.0),
+                "{a0}"
+            );
             // The derivative carried through unchanged; the dual
             // trigonometry gives the same to rounding.
             assert_eq!(w.eps, 2.5);
             let t = wrap_by_dual_trigonometry(Dual64::new(a0, 2.5));
-            assert_eq!(t.re, w.re);
+            assert!(
+                (t.re - w.re).abs() <= 4.0 * f64::EPSILON * a0.abs().max(1.0),
+                "{a0}"
+            );
             assert!((t.eps - w.eps).abs() < 1e-14, "{a0}: {}", t.eps);
             // No curvature: the second derivative of a shift is 0.
             let h = wrap_angle(HyperDual64::new(a0, 1.0, 1.0, 0.0));
@@ -141,7 +148,7 @@ mod tests {
             assert!(th.eps1eps2.abs() < 1e-14, "{a0}: {}", th.eps1eps2);
         }
         // Plain f64: only the value.
-        assert_eq!(wrap_angle(4.0_f64), 4.0_f64.sin().atan2(4.0_f64.cos()));
+        assert_eq!(wrap_angle(4.0_f64), wrap(4.0));
     }
 
     #[test]
