@@ -2,7 +2,7 @@
 //! and a builder.
 
 use recede_nlp::{CommonSettings, SolveError};
-use recede_riccati::RiccatiSettings;
+use recede_riccati::{ColdStart, RiccatiSettings};
 
 /// Which QP solver takes the SQP's subproblems.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,7 +126,13 @@ pub struct SqpSettings {
     /// Hessian blocks and solves again (the step of a convex model, far
     /// from a solution). An exact step the line search refuses is followed
     /// by the trust region's steps, then by the QP shifted to convexity
-    /// (`regularisation` is the first shift tried).
+    /// (`regularisation` is the first shift tried). Every QP starts cold
+    /// from the plain point (`ColdStart::Plain`, not the solver's `Auto`):
+    /// Mehrotra's point for the elastic QPs cut the QP iterations of the
+    /// quadratic unicycle's cold step from (2, −1, π) by 40 %, but with it
+    /// the budgeted closed loop from (1, 1, 0) met a step of 186–265 SQP
+    /// iterations in the trust region (radius 2e-8, stationarity 1e-15,
+    /// complementarity held at 1e-3), p95 5.6 → 9.7 ms.
     pub riccati: RiccatiSettings,
     /// On the Riccati QP, a trust region for refused exact steps (default
     /// on): the staged QP is solved again with every control's step within
@@ -167,7 +173,7 @@ impl Default for SqpSettings {
             qp_max_iterations: 200,
             qp_tolerance: 1e-12,
             qp_solver: QpSolverChoice::Auto,
-            riccati: RiccatiSettings::default(),
+            riccati: RiccatiSettings::default().cold_start(ColdStart::Plain),
             trust_region: true,
             elastic_staged: true,
         }
