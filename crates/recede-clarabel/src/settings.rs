@@ -128,11 +128,10 @@ pub struct SqpSettings {
     /// by the trust region's steps, then by the QP shifted to convexity
     /// (`regularisation` is the first shift tried). Every QP starts cold
     /// from the plain point (`ColdStart::Plain`, not the solver's `Auto`):
-    /// Mehrotra's point for the elastic QPs cut the QP iterations of the
-    /// quadratic unicycle's cold step from (2, −1, π) by 40 %, but with it
-    /// the budgeted closed loop from (1, 1, 0) met a step of 186–265 SQP
-    /// iterations in the trust region (radius 2e-8, stationarity 1e-15,
-    /// complementarity held at 1e-3), p95 5.6 → 9.7 ms.
+    /// on the quadratic unicycle's closed loop (MS, N = 20) Mehrotra's
+    /// point for the elastic QPs was no faster — cold steps from (1, 1, 0)
+    /// and (2, −1, π) 185 and 1 057 ms against 135 and 962 ms, budgeted
+    /// p95 5.8 and 3.9 ms against 5.4 and 3.8 ms.
     pub riccati: RiccatiSettings,
     /// On the Riccati QP, a trust region for refused exact steps (default
     /// on): the staged QP is solved again with every control's step within

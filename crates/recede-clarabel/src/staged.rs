@@ -74,6 +74,9 @@ pub struct StagedQp {
     /// The trust region on the controls' steps, `|d_u| ≤ radius`
     /// (infinite: none).
     radius: f64,
+    /// Per variable: its lower and upper bound in the QP last laid out are
+    /// the trust region's, not the NLP's.
+    trust_bound: Vec<(bool, bool)>,
     /// The last nonzero convexity shift (the next search starts below it).
     last_shift: f64,
     /// Riccati iterations of the last solve.
@@ -150,8 +153,9 @@ impl StagedQp {
         Ok(Self {
             qp: OcpQp::new(dims),
             solver,
-            place,
             radius: f64::INFINITY,
+            trust_bound: vec![(false, false); place.len()],
+            place,
             jac,
             rows,
             coupling: vec![1.0; m],
@@ -246,7 +250,9 @@ impl StagedQp {
         for (j, (&zj, (&zl, &zu))) in z.iter().zip(data.zl.iter().zip(&data.zu)).enumerate() {
             let (lb, ub) = (zl - zj, zu - zj);
             let (trust_lb, trust_ub) = ((-r).max(lb), r.min(ub));
-            let (lb, ub) = if self.is_control(j) && trust_lb <= trust_ub {
+            let trusted = self.is_control(j) && trust_lb <= trust_ub;
+            self.trust_bound[j] = (trusted && -r > lb, trusted && r < ub);
+            let (lb, ub) = if trusted {
                 (trust_lb, trust_ub)
             } else {
                 (lb, ub)
@@ -367,13 +373,19 @@ impl StagedQp {
         }
     }
 
-    /// The step `d` and the multipliers in the NLP's convention.
+    /// The step `d` and the multipliers in the NLP's convention. A bound
+    /// the trust region set is not the NLP's: its multiplier is not read
+    /// as a bound multiplier (0). (Read as one, the multipliers of the
+    /// inactive trust-box rows, up to the QP's tolerance over the radius,
+    /// held a converged step's complementarity at 1e-3 for 170 SQP
+    /// iterations at a radius of 2e-8.)
     pub fn read(&self, d: &mut [f64], lambda: &mut [f64], lower: &mut [f64], upper: &mut [f64]) {
         for (j, &(k, i)) in self.place.iter().enumerate() {
             let sol = self.solver.solution(k);
+            let (trust_lower, trust_upper) = self.trust_bound[j];
             d[j] = sol.v[i];
-            lower[j] = sol.lam_lb[i];
-            upper[j] = sol.lam_ub[i];
+            lower[j] = if trust_lower { 0.0 } else { sol.lam_lb[i] };
+            upper[j] = if trust_upper { 0.0 } else { sol.lam_ub[i] };
         }
         for (r, kind) in self.rows.iter().enumerate() {
             lambda[r] = match *kind {
@@ -385,6 +397,69 @@ impl StagedQp {
                     sol.lam_ug[row] - sol.lam_lg[row]
                 }
             };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use recede_nlp::Nlp;
+    use recede_ocp::{OcpNlp, Transcription, paper};
+
+    /// The quadratic unicycle's staged QP at its first point from
+    /// (0.02, 0.01, 0) (N = 5, the identity as Hessian), whose step moves
+    /// a control by 0.82, solved again with a radius of 0.05, where the
+    /// box binds: the trust box's multipliers are the QP's, not the NLP's
+    /// bound multipliers.
+    #[test]
+    fn a_trust_box_multiplier_is_not_read_as_a_bound_multiplier() {
+        let ocp = paper::unicycle_quadratic(5).expect("ocp");
+        let x0 = [0.02, 0.01, 0.0];
+        let mut nlp = OcpNlp::new(&ocp, Transcription::MultipleShooting, 0, 0.0, &x0).expect("nlp");
+        let data = NlpProblemData::read(&nlp).expect("data");
+        let stages = nlp.stages().expect("stages");
+        let z = data.z0.clone();
+        let (n, m) = (data.dims.n, data.dims.m);
+        let (mut grad, mut g) = (vec![0.0; n], vec![0.0; m]);
+        let mut jac = vec![0.0; data.jac_rows.len()];
+        nlp.gradient(&z, &mut grad).expect("gradient");
+        nlp.constraints(&z, &mut g).expect("constraints");
+        nlp.jacobian_values(&z, &mut jac).expect("jacobian");
+        let mut blocks = BlockHessian::new(n, &data.hess_rows, &data.hess_cols);
+        blocks.set_identity(1.0);
+        let mut qp =
+            StagedQp::new(&data, &stages, &blocks, RiccatiSettings::default()).expect("staged QP");
+        let (mut d, mut lambda) = (vec![0.0; n], vec![0.0; m]);
+        let (mut lower, mut upper) = (vec![0.0; n], vec![0.0; n]);
+        let radius = 0.05;
+        for r in [f64::INFINITY, radius] {
+            qp.set_radius(r);
+            assert!(qp.set_matrices(&blocks, &grad, &jac));
+            qp.set_rhs(&data, &z, &g);
+            assert_eq!(qp.solve(false).expect("valid"), QpStatus::Solved);
+            qp.read(&mut d, &mut lambda, &mut lower, &mut upper);
+            let step = qp.control_step(&d);
+            if r.is_infinite() {
+                assert!(step > 10.0 * radius, "{step}");
+                continue;
+            }
+            assert!((step - radius).abs() < 1e-9, "{step}");
+            let mut binding = 0;
+            for j in (0..n).filter(|&j| qp.is_control(j)) {
+                let (k, i) = qp.place[j];
+                let sol = qp.solver.solution(k);
+                // A side where the box is inside the NLP's bound.
+                if z[j] - radius > data.zl[j] {
+                    assert_eq!(lower[j], 0.0, "control {j}");
+                    binding += usize::from(sol.lam_lb[i] > 1e-6);
+                }
+                if z[j] + radius < data.zu[j] {
+                    assert_eq!(upper[j], 0.0, "control {j}");
+                    binding += usize::from(sol.lam_ub[i] > 1e-6);
+                }
+            }
+            assert!(binding > 0, "no trust-box row binds");
         }
     }
 }
