@@ -191,9 +191,10 @@ impl RiccatiSolver {
         &self.solution[k]
     }
 
-    /// Solves `qp` from a cold start: controls at the point of their box
-    /// nearest 0, states rolled out through the dynamics, slacks at
-    /// `max(1, constraint value)`, multipliers 1.
+    /// Solves `qp` from a cold start: the plain point (controls at the
+    /// point of their box nearest 0, states rolled out through the
+    /// dynamics, slacks at `max(1, constraint value)`, multipliers 1) or
+    /// Mehrotra's point from it, as [`RiccatiSettings::cold_start`] says.
     pub fn solve(&mut self, qp: &OcpQp) -> Result<QpStatus, QpError> {
         self.run(qp, Start::Cold)
     }
