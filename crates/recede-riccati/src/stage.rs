@@ -429,12 +429,11 @@ pub(crate) fn residuals<S: Shape>(
             rv[nu + i] -= pi[i];
         }
     }
-    let (dual, pi_sum) = max_abs_sum(pi);
-    norms.dual = dual;
+    let (mut dual, pi_sum) = max_abs_sum(pi);
     w.rows
         .add_transposed(v, w.ng, &s.d, -1.0, &w.lam, rv, &mut w.tmp);
-    let (stationarity, rv_sum) = max_abs_sum(rv);
-    norms.stationarity = stationarity;
+    let rv_sum;
+    (norms.stationarity, rv_sum) = max_abs_sum(rv);
     gemv_n(Dynamic(w.ng), v, 1.0, &s.d, wv, &mut w.cv, false);
     w.rows.times(wv, &w.cv, &mut w.rd);
     let ni = w.rows.ni;
@@ -442,7 +441,6 @@ pub(crate) fn residuals<S: Shape>(
     let (t, lam) = (&w.t[..ni], &w.lam[..ni]);
     let (tinv, laminv) = (&mut w.tinv[..ni], &mut w.laminv[..ni]);
     let (weight, rm) = (&mut w.weight[..ni], &mut w.rm[..ni]);
-    let mut dual = norms.dual;
     let (mut sum, mut largest, mut rs_sum) = (0.0, 0.0, 0.0);
     for r in 0..ni {
         rd[r] -= bound[r] + t[r];
@@ -470,8 +468,8 @@ pub(crate) fn residuals<S: Shape>(
             w.weight[r] = big_w * big_z / (big_w + big_z);
         }
     }
-    let (inequality, rd_sum) = max_abs_sum(&w.rd[..ni]);
-    norms.inequality = inequality;
+    let rd_sum;
+    (norms.inequality, rd_sum) = max_abs_sum(&w.rd[..ni]);
     norms.dual = dual;
     norms.probe += pi_sum + rv_sum + rd_sum + sum + rs_sum;
     norms.complementarity_sum = sum;
