@@ -60,7 +60,7 @@ fn print_help() {
          --full: also the exhaustive open-loop sweep (every transcription and backend, ~10 min)\n  \
          bench   the bench matrix (models x transcriptions x backends x N x starts, open and\n          \
          closed loop) into docs/src/results: results.json, results.md, SVG plots; then OpEn\n          \
-         (PANOC + ALM) on the like-for-like closed loop into open-comparison.md, and CasADi + Ipopt\n          \
+         (PANOC, ALM and penalty forms) on the like-for-like closed loop into open-comparison.md, and CasADi + Ipopt\n          \
          (pip-installed into target/casadi-venv; skipped with a note without it) into\n          \
          casadi-comparison.md, with our Ipopt backend built against CasADi's Ipopt beside it\n          \
          --quick: the representative subset (well under a minute)\n          \
@@ -460,7 +460,7 @@ fn ipopt_on_casadis_build(python: &std::path::Path, page: &std::path::Path) -> R
     std::fs::write(page, page_text).with_context(|| format!("could not write {}", page.display()))
 }
 
-/// OpEn (PANOC + ALM) in the closed loop of the like-for-like rows, on our
+/// OpEn (PANOC in its ALM and penalty forms) in the closed loop of the like-for-like rows, on our
 /// single-shooting NLP (`benches/open`, a package outside the workspace):
 /// its table goes to `open-comparison.md` in the bench's output directory.
 /// A build that cannot fetch `optimization_engine` skips it with a note.
