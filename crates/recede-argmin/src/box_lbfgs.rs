@@ -32,6 +32,7 @@ use argmin::core::{
 };
 use argmin::solver::linesearch::{HagerZhangLineSearch, MoreThuenteLineSearch};
 
+use crate::dot::dot;
 use crate::memory::Memory;
 use crate::merit::{Failure, MeritProblem};
 use crate::precondition::Preconditioner;
@@ -173,10 +174,6 @@ pub(crate) fn projected_gradient_norm(z: &[f64], g: &[f64], zl: &[f64], zu: &[f6
     (0..z.len())
         .map(|j| ((z[j] - g[j]).clamp(zl[j], zu[j]) - z[j]).abs())
         .fold(0.0, f64::max)
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// One line search along `d` from `z`, on `[0, alpha_max]`, starting at

@@ -27,6 +27,7 @@
 //! ```
 
 mod box_lbfgs;
+mod dot;
 mod memory;
 mod merit;
 mod precondition;

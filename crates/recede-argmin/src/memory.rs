@@ -3,6 +3,7 @@
 //! is used through its free components only and skipped when those have no
 //! positive curvature. Storage is a ring of `m` pairs allocated once.
 
+use crate::dot::{dot, masked_dot};
 use crate::precondition::Preconditioner;
 
 /// `m` pairs `(s_k, y_k)`, newest last.
@@ -60,8 +61,7 @@ impl Memory {
     /// test; a pair without positive curvature would make `H` indefinite).
     /// Returns whether it was stored.
     pub(crate) fn push(&mut self, s: &[f64], y: &[f64]) -> bool {
-        let sy: f64 = s.iter().zip(y).map(|(a, b)| a * b).sum();
-        let yy: f64 = y.iter().map(|a| a * a).sum();
+        let (sy, yy) = (dot(s, y), dot(y, y));
         // Written to refuse NaN as well.
         if sy.partial_cmp(&(f64::EPSILON * yy)) != Some(std::cmp::Ordering::Greater) {
             return false;
@@ -131,9 +131,9 @@ impl Memory {
         let mask = &self.mask;
         let dot = |a: &[f64], b: &[f64]| -> f64 {
             if MASKED {
-                a.iter().zip(b).zip(mask).map(|((x, y), m)| x * y * m).sum()
+                masked_dot(a, b, mask)
             } else {
-                a.iter().zip(b).map(|(x, y)| x * y).sum()
+                dot(a, b)
             }
         };
         if MASKED {

@@ -7,6 +7,8 @@
 //! is left, `yᵀỹ / sᵀỹ`-like from the newest pair with the penalty's part
 //! `ρ J_Aᵀ J_A s` taken out of `y`.
 
+use crate::dot::dot;
+
 /// Penalised rows beyond this many: no preconditioning (the Woodbury
 /// system is dense in them).
 pub(crate) const MAX_ROWS: usize = 8;
@@ -73,7 +75,7 @@ impl Preconditioner {
         let (mut sy, mut yy) = (0.0, 0.0);
         for r in 0..k {
             let ur = &self.u[r * n..(r + 1) * n];
-            self.t[r] = ur.iter().zip(s).map(|(a, b)| a * b).sum();
+            self.t[r] = dot(ur, s);
         }
         for j in 0..n {
             if !free[j] {
@@ -94,7 +96,7 @@ impl Preconditioner {
         for i in 0..k {
             for j in 0..=i {
                 let (ui, uj) = (&self.u[i * n..(i + 1) * n], &self.u[j * n..(j + 1) * n]);
-                let mut v: f64 = ui.iter().zip(uj).map(|(a, b)| a * b).sum();
+                let mut v = dot(ui, uj);
                 if i == j {
                     v += self.a;
                 }
@@ -128,11 +130,7 @@ impl Preconditioner {
     pub(crate) fn apply(&mut self, q: &mut [f64]) {
         let (n, k) = (self.n, self.rows);
         for r in 0..k {
-            self.t[r] = self.u[r * n..(r + 1) * n]
-                .iter()
-                .zip(q.iter())
-                .map(|(a, b)| a * b)
-                .sum();
+            self.t[r] = dot(&self.u[r * n..(r + 1) * n], q);
         }
         // Forward and back substitution with the factor.
         for i in 0..k {
