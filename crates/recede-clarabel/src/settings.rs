@@ -131,7 +131,13 @@ pub struct SqpSettings {
     /// on the quadratic unicycle's closed loop (MS, N = 20) Mehrotra's
     /// point for the elastic QPs was no faster — cold steps from (1, 1, 0)
     /// and (2, −1, π) 185 and 1 057 ms against 135 and 962 ms, budgeted
-    /// p95 5.8 and 3.9 ms against 5.4 and 3.8 ms.
+    /// p95 5.8 and 3.9 ms against 5.4 and 3.8 ms. Its steps take one
+    /// length for primal and dual variables (`split_step(false)`, not the
+    /// solver's default): with separate lengths the quick bench's
+    /// `sqp-riccati` rows were a little faster (median 0.48 → 0.45 ms, p95
+    /// 3.0 → 2.5 and 2.1 → 2.1 ms), but the feedback's warm-started QPs
+    /// then end at other points within the QP tolerance, and the SQP's
+    /// paths (the car's above all) have not been measured with them.
     pub riccati: RiccatiSettings,
     /// On the Riccati QP, a trust region for refused exact steps (default
     /// on): the staged QP is solved again with every control's step within
@@ -172,7 +178,9 @@ impl Default for SqpSettings {
             qp_max_iterations: 200,
             qp_tolerance: 1e-12,
             qp_solver: QpSolverChoice::Auto,
-            riccati: RiccatiSettings::default().cold_start(ColdStart::Plain),
+            riccati: RiccatiSettings::default()
+                .cold_start(ColdStart::Plain)
+                .split_step(false),
             trust_region: true,
             elastic_staged: true,
         }

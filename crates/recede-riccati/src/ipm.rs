@@ -41,7 +41,7 @@ use crate::settings::{ColdStart, RiccatiSettings, WarmStartSettings};
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
-    StageWork, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
+    StageWork, Step, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
     sweep_forward,
 };
 
@@ -331,8 +331,21 @@ impl RiccatiSolver {
         let mut status = QpStatus::MaxIterations;
         let mut norms;
         let mut iterations = 0;
-        // The last step's length, taken by the next residuals' pass.
-        let mut step = 0.0;
+        // The last step's lengths, taken by the next residuals' pass.
+        let mut step = Step::default();
+        // Step lengths from the boundary ratios: each to `fraction` of its
+        // own, or both to the shorter one; never beyond 1.
+        let lengths = |ratio: Step, fraction: f64| {
+            let cut = |r: f64| (fraction * r).min(1.0);
+            if s.split_step {
+                Step {
+                    primal: cut(ratio.primal),
+                    dual: cut(ratio.dual),
+                }
+            } else {
+                Step::both(cut(ratio.min()))
+            }
+        };
         loop {
             norms = self.residuals(qp, step);
             let finite = norms.stationarity.is_finite()
@@ -372,7 +385,7 @@ impl RiccatiSolver {
             // Predictor: the affine-scaling direction, for the target
             // `r_m = λ t` the residuals' pass set.
             let mut ratio = self.direction(qp, 0.0);
-            let alpha_aff = ratio.min(1.0);
+            let alpha_aff = lengths(ratio, 1.0);
             if scales.rows > 0 {
                 let mu_aff = self.corrector_target(alpha_aff) / scales.rows as f64;
                 let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
@@ -383,8 +396,8 @@ impl RiccatiSolver {
                 // Corrector: centring and the second-order term.
                 ratio = self.direction(qp, sigma_mu);
             }
-            let alpha = (s.fraction_to_boundary * ratio).min(1.0);
-            if alpha < MIN_STEP {
+            let alpha = lengths(ratio, s.fraction_to_boundary);
+            if alpha.min() < MIN_STEP {
                 status = QpStatus::NumericalError;
                 break;
             }
@@ -507,7 +520,7 @@ impl RiccatiSolver {
     /// residuals of the KKT conditions there (and what the next Newton
     /// systems need of them, [`stage_residuals`]). Backward over the
     /// stages: a stage's residuals need its successor's advanced iterate.
-    fn residuals(&mut self, qp: &OcpQp, step: f64) -> Norms {
+    fn residuals(&mut self, qp: &OcpQp, step: Step) -> Norms {
         let n = self.dims.horizon();
         let mut norms = Norms::default();
         let (mut comp, mut probe, mut rows) = (0.0, 0.0, 0usize);
@@ -544,7 +557,7 @@ impl RiccatiSolver {
     /// start kept) when the Newton system does not factor or the shifts
     /// are not finite.
     fn mehrotra_start(&mut self, qp: &OcpQp) -> bool {
-        self.residuals(qp, 0.0);
+        self.residuals(qp, Step::default());
         if !self.factorise(qp) {
             return false;
         }
@@ -593,10 +606,14 @@ impl RiccatiSolver {
     /// The corrector's complementarity target from the predictor's
     /// direction (kept as the `_aff` directions): `r_m = λ t + Δλ Δt`
     /// (`μ s + Δμ Δs`), the centring `σμ` left to the sweeps' shift.
-    /// Returns `Σ (λ + α Δλ)(t + α Δt)` over every row (with the soft
-    /// rows' `(μ + α Δμ)(s + α Δs)`), the complementarity the predictor's
-    /// step `α` would reach.
-    fn corrector_target(&mut self, alpha: f64) -> f64 {
+    /// Returns `Σ (λ + α_d Δλ)(t + α_p Δt)` over every row (with the soft
+    /// rows' `(μ + α_d Δμ)(s + α_p Δs)`), the complementarity the
+    /// predictor's steps would reach.
+    fn corrector_target(&mut self, alpha: Step) -> f64 {
+        let Step {
+            primal: ap,
+            dual: ad,
+        } = alpha;
         let mut reached = 0.0;
         for w in &mut self.stages {
             std::mem::swap(&mut w.dt, &mut w.dt_aff);
@@ -605,7 +622,7 @@ impl RiccatiSolver {
             let (lam, dlam) = (&w.lam[..ni], &w.dlam_aff[..ni]);
             let (t, dt, rm) = (&w.t[..ni], &w.dt_aff[..ni], &mut w.rm[..ni]);
             for i in 0..ni {
-                reached += (lam[i] + alpha * dlam[i]) * (t[i] + alpha * dt[i]);
+                reached += (lam[i] + ad * dlam[i]) * (t[i] + ap * dt[i]);
                 rm[i] = lam[i] * t[i] + dlam[i] * dt[i];
             }
             if w.rows.soft > 0 {
@@ -613,7 +630,7 @@ impl RiccatiSolver {
                 std::mem::swap(&mut w.dmu, &mut w.dmu_aff);
                 for i in w.rows.soft_rows() {
                     let (mu, dmu, sl, ds) = (w.mu[i], w.dmu_aff[i], w.s[i], w.ds_aff[i]);
-                    reached += (mu + alpha * dmu) * (sl + alpha * ds);
+                    reached += (mu + ad * dmu) * (sl + ap * ds);
                     w.rms[i] = mu * sl + dmu * ds;
                 }
             }
@@ -729,10 +746,10 @@ impl RiccatiSolver {
 
     /// The Newton direction for the complementarity target `r_m − shift`
     /// (`r_m` in `rm`): the vector pass of the recursion, the forward
-    /// sweep, then `Δt`, `Δλ`. Returns the largest step length that keeps
-    /// every slack and multiplier nonnegative (infinite when every length
-    /// does).
-    fn direction(&mut self, qp: &OcpQp, shift: f64) -> f64 {
+    /// sweep, then `Δt`, `Δλ`. Returns the largest primal step length that
+    /// keeps every slack nonnegative and the largest dual one for the
+    /// multipliers (infinite when every length does).
+    fn direction(&mut self, qp: &OcpQp, shift: f64) -> Step {
         let n = self.dims.horizon();
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
@@ -753,7 +770,7 @@ impl RiccatiSolver {
                 solve_lower_transposed(Dynamic(nx), &w.l0, &mut w.dv[nu..]);
             }
         }
-        let mut ratio = f64::INFINITY;
+        let mut ratio = Step::both(f64::INFINITY);
         for k in 0..=n {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
@@ -761,7 +778,7 @@ impl RiccatiSolver {
             let s = qp.stage(k);
             let stage_ratio =
                 with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_forward(sh, w, next, s, shift));
-            ratio = ratio.min(stage_ratio);
+            ratio = ratio.min_with(stage_ratio);
         }
         ratio
     }

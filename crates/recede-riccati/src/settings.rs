@@ -35,6 +35,16 @@ pub struct RiccatiSettings {
     pub regularise: bool,
     /// The starting point of a cold solve (default [`ColdStart::Auto`]).
     pub cold_start: ColdStart,
+    /// Separate step lengths for the primal variables and slacks and for
+    /// the multipliers, each to the fraction of its own boundary (the
+    /// default; HPIPM's speed modes do the same), or the shorter one for
+    /// both. Measured on the linearised unicycle of the benches, cold:
+    /// 9, 11, 11, 10, 11 iterations at N = 10, 20, 50, 100, 200 against
+    /// 10, 12, 14, 15, 16; warm from the last solution 4, 5, 5, 5, 5
+    /// against 4, 4, 4, 5, 5. Over 400 random QPs (N = 20, four states,
+    /// two controls, two general rows) 5 015 iterations against 5 310,
+    /// every one solved either way.
+    pub split_step: bool,
 }
 
 /// Where a cold solve starts.
@@ -52,9 +62,11 @@ pub struct RiccatiSettings {
 /// factorisation and one direction, not counted as an iteration.
 /// Measured on the contradicting-row QPs of the tests, soft at ρ = 1e6:
 /// 26 iterations on average instead of 42. On QPs without soft rows it
-/// saves iterations as N grows (the linearised unicycle of the benches:
-/// 10, 12, 14, 15, 16 iterations at N = 10, 20, 50, 100, 200 against 10,
-/// 12, 12, 12, 13), but an SQP's path through its QPs changes with it
+/// saved iterations as N grew with one step length for primal and dual
+/// variables (the linearised unicycle of the benches: 10, 12, 14, 15, 16
+/// iterations at N = 10, 20, 50, 100, 200 from the plain point against
+/// 10, 12, 12, 12, 13), not with separate ones ([`RiccatiSettings::split_step`]:
+/// 9, 11, 11, 10, 11 against 9, 11, 11, 11, 11); an SQP's path through its QPs changes with it
 /// (the car from (2, 3, π) in the curvature form then ends at a
 /// different stationary point), so it is not the default there.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -79,11 +91,17 @@ impl Default for RiccatiSettings {
             infeasibility_tolerance: 1e-8,
             regularise: true,
             cold_start: ColdStart::Auto,
+            split_step: true,
         }
     }
 }
 
 impl RiccatiSettings {
+    /// Separate primal and dual step lengths (`true`) or one for both.
+    pub fn split_step(mut self, on: bool) -> Self {
+        self.split_step = on;
+        self
+    }
     /// Sets the iteration limit.
     pub fn max_iterations(mut self, n: usize) -> Self {
         self.max_iterations = n;

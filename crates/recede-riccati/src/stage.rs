@@ -358,22 +358,53 @@ fn max_abs_sum(x: &[f64]) -> (f64, f64) {
         .fold((0.0, 0.0), |(m, sum), &r| (max_abs(m, r), sum + r))
 }
 
-/// The iterate moved by `alpha` along the direction (`alpha = 0`: not at
+/// The iterate moved along the direction, the primal variables and slacks
+/// by `alpha.primal`, the multipliers by `alpha.dual` (both 0: not at
 /// all).
 #[inline(always)]
-fn advance(w: &mut StageWork, nv: usize, nx: usize, alpha: f64) {
-    if alpha == 0.0 {
+fn advance(w: &mut StageWork, nv: usize, nx: usize, alpha: Step) {
+    let Step { primal, dual } = alpha;
+    if primal == 0.0 && dual == 0.0 {
         return;
     }
-    axpy(alpha, &w.dv[..nv], &mut w.v[..nv]);
-    axpy(alpha, &w.dpi[..nx], &mut w.pi[..nx]);
+    axpy(primal, &w.dv[..nv], &mut w.v[..nv]);
+    axpy(dual, &w.dpi[..nx], &mut w.pi[..nx]);
     let ni = w.rows.ni;
-    axpy(alpha, &w.dt[..ni], &mut w.t[..ni]);
-    axpy(alpha, &w.dlam[..ni], &mut w.lam[..ni]);
+    axpy(primal, &w.dt[..ni], &mut w.t[..ni]);
+    axpy(dual, &w.dlam[..ni], &mut w.lam[..ni]);
     if w.rows.soft > 0 {
         for i in w.rows.soft_rows() {
-            w.s[i] += alpha * w.ds[i];
-            w.mu[i] += alpha * w.dmu[i];
+            w.s[i] += primal * w.ds[i];
+            w.mu[i] += dual * w.dmu[i];
+        }
+    }
+}
+
+/// Step lengths: the primal one (`v`, `t`, `s`) and the dual one (`π`,
+/// `λ`, `μ`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Step {
+    pub primal: f64,
+    pub dual: f64,
+}
+
+impl Step {
+    /// Both the same.
+    pub fn both(alpha: f64) -> Self {
+        Self {
+            primal: alpha,
+            dual: alpha,
+        }
+    }
+    /// The shorter of the two.
+    pub fn min(self) -> f64 {
+        self.primal.min(self.dual)
+    }
+    /// Each the shorter of its own and `other`'s.
+    pub fn min_with(self, other: Step) -> Self {
+        Self {
+            primal: self.primal.min(other.primal),
+            dual: self.dual.min(other.dual),
         }
     }
 }
@@ -385,8 +416,8 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// The stage's iterate advanced by `alpha` along the last direction (its
-/// successor's already is), then its residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
+/// The stage's iterate advanced by the steps `alpha` along the last
+/// direction (its successor's already is), then its residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
 /// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i (+ s_i)`,
 /// and a soft row's `r_s = ρ_i − λ_i − μ_i`; with them what the next
 /// Newton systems need of the rows: `1/t`, `1/λ`, `1/s`, the weights of
@@ -400,7 +431,7 @@ pub(crate) fn residuals<S: Shape>(
     next: Option<&StageWork>,
     s: &StageData,
     has_pi: bool,
-    alpha: f64,
+    alpha: Step,
 ) -> StageNorms {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv) = (u.n(), x.n(), v.n());
@@ -625,9 +656,9 @@ pub(crate) fn sweep_backward<S: Shape>(
 /// `Δu = −L⁻ᵀ(Y Δx + y)`, then the next stage's `Δx_{k+1} = A Δx + B Δu − r_b`
 /// and `Δπ_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}`, and this stage's
 /// `Δt = D Δv + r_d (+ Δs)`, `Δλ = −(r_m − shift + λ Δt)/t` (a soft row's `Δs`,
-/// `Δμ` first). Returns the largest `α`
-/// that keeps `t + α Δt` and `λ + α Δλ` nonnegative (infinite if every
-/// step length does).
+/// `Δμ` first). Returns the largest primal `α` that keeps `t + α Δt`
+/// (and `s + α Δs`) nonnegative and the largest dual one for `λ + α Δλ`
+/// (and `μ + α Δμ`), each infinite if every length does.
 #[inline(never)]
 pub(crate) fn sweep_forward<S: Shape>(
     sh: S,
@@ -635,7 +666,7 @@ pub(crate) fn sweep_forward<S: Shape>(
     next: Option<&mut StageWork>,
     s: &StageData,
     shift: f64,
-) -> f64 {
+) -> Step {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nv) = (u.n(), v.n());
     let dv = &mut w.dv[..nv];
@@ -665,7 +696,7 @@ pub(crate) fn sweep_forward<S: Shape>(
     let ni = w.rows.ni;
     let (dt, dlam) = (&mut w.dt[..ni], &mut w.dlam[..ni]);
     w.rows.times(dv, &w.cv, dt);
-    let mut alpha = f64::INFINITY;
+    let mut alpha = Step::both(f64::INFINITY);
     if w.rows.soft > 0 {
         // A soft row's violation first: from r_s's equation,
         // Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z), then Δμ.
@@ -679,10 +710,10 @@ pub(crate) fn sweep_forward<S: Shape>(
             w.dmu[r] = -(rms + w.mu[r] * ds) * w.sinv[r];
             dt[r] += ds;
             if ds < 0.0 {
-                alpha = alpha.min(-w.s[r] / ds);
+                alpha.primal = alpha.primal.min(-w.s[r] / ds);
             }
             if w.dmu[r] < 0.0 {
-                alpha = alpha.min(-w.mu[r] / w.dmu[r]);
+                alpha.dual = alpha.dual.min(-w.mu[r] / w.dmu[r]);
             }
         }
     }
@@ -690,7 +721,7 @@ pub(crate) fn sweep_forward<S: Shape>(
     // or multiplier bounds the step at its inverse: multiplications by the
     // stored inverses and no branch (the signs are data, mispredicted half
     // the time).
-    let mut fastest = 0.0f64;
+    let (mut fastest_t, mut fastest_l) = (0.0f64, 0.0f64);
     let (rd, rm, lam) = (&w.rd[..ni], &w.rm[..ni], &w.lam[..ni]);
     let (tinv, laminv) = (&w.tinv[..ni], &w.laminv[..ni]);
     for r in 0..ni {
@@ -698,11 +729,14 @@ pub(crate) fn sweep_forward<S: Shape>(
         dt[r] = dtr;
         let dl = -((rm[r] - shift) + lam[r] * dtr) * tinv[r];
         dlam[r] = dl;
-        let decrease = (-dtr * tinv[r]).max(-dl * laminv[r]);
-        fastest = fastest.max(decrease);
+        fastest_t = fastest_t.max(-dtr * tinv[r]);
+        fastest_l = fastest_l.max(-dl * laminv[r]);
     }
-    if fastest > 0.0 {
-        alpha = alpha.min(1.0 / fastest);
+    if fastest_t > 0.0 {
+        alpha.primal = alpha.primal.min(1.0 / fastest_t);
+    }
+    if fastest_l > 0.0 {
+        alpha.dual = alpha.dual.min(1.0 / fastest_l);
     }
     alpha
 }

@@ -20,7 +20,10 @@ fn solve(qp: &OcpQp) -> (QpStatus, RiccatiSolver) {
 }
 
 fn solve_from(qp: &OcpQp, start: ColdStart) -> (QpStatus, RiccatiSolver) {
-    let settings = RiccatiSettings::default().cold_start(start);
+    solve_with(qp, RiccatiSettings::default().cold_start(start))
+}
+
+fn solve_with(qp: &OcpQp, settings: RiccatiSettings) -> (QpStatus, RiccatiSolver) {
     let mut s = RiccatiSolver::new(qp.dims(), settings).expect("solver");
     let status = s.solve(qp).expect("valid QP");
     (status, s)
@@ -143,13 +146,19 @@ fn lq_equals_the_discrete_riccati_recursion() {
 #[test]
 fn random_constrained_qps_match_clarabel() {
     // From either starting point (the default is the plain one here: no
-    // soft rows).
+    // soft rows), with separate primal and dual step lengths (the default)
+    // and with one for both (the SQP's).
     for start in [ColdStart::Plain, ColdStart::Mehrotra] {
-        random_qps_match_clarabel_from(start);
+        for split in [true, false] {
+            random_qps_match_clarabel_from(start, split);
+        }
     }
 }
 
-fn random_qps_match_clarabel_from(start: ColdStart) {
+fn random_qps_match_clarabel_from(start: ColdStart, split: bool) {
+    let settings = RiccatiSettings::default()
+        .cold_start(start)
+        .split_step(split);
     let mut cases = 0;
     let mut active = 0;
     for seed in 0..120u64 {
@@ -164,18 +173,18 @@ fn random_qps_match_clarabel_from(start: ColdStart) {
             clarabel::solver::SolverStatus::Solved,
             "seed {seed}: Clarabel did not solve the reference"
         );
-        let (status, s) = solve_from(&qp, start);
+        let (status, s) = solve_with(&qp, settings.clone());
         assert_eq!(
             status,
             QpStatus::Solved,
-            "{start:?}, seed {seed} (N {n}, nx {nx}, nu {nu}, ng {ng}): {:?}",
+            "{start:?}, split {split}, seed {seed} (N {n}, nx {nx}, nu {nu}, ng {ng}): {:?}",
             s.info()
         );
         let v = stacked(&s);
         let err = max_gap(&v, &reference.x);
         assert!(
             err < 1e-7,
-            "{start:?}, seed {seed}: max |v − v_clarabel| = {err:e}"
+            "{start:?}, split {split}, seed {seed}: max |v − v_clarabel| = {err:e}"
         );
         let f = objective(&qp, &per_stage(&s));
         assert!(
@@ -845,8 +854,9 @@ fn large_penalties_are_solved() {
 /// At a large penalty the plain cold start's stationarity residual is the
 /// penalty, and its first steps are cut short until the barrier has
 /// grown; Mehrotra's point (the default for QPs with soft rows) starts
-/// balanced. Over the solvable contradicting-row QPs at ρ = 1e5: 612
-/// iterations from the plain point, 355 from Mehrotra's.
+/// balanced. Over the solvable contradicting-row QPs at ρ = 1e5: 512
+/// iterations from the plain point, 379 from Mehrotra's (612 and 355
+/// with one step length for primal and dual variables).
 #[test]
 fn mehrotras_start_takes_fewer_iterations_at_a_large_penalty() {
     let (mut plain, mut mehrotra) = (0, 0);
@@ -867,6 +877,25 @@ fn mehrotras_start_takes_fewer_iterations_at_a_large_penalty() {
     }
     println!("ρ = 1e5: {plain} iterations from the plain start, {mehrotra} from Mehrotra's");
     assert!(4 * mehrotra < 3 * plain, "{mehrotra} against {plain}");
+}
+
+/// Separate primal and dual step lengths save iterations: over 400
+/// random QPs (N = 20, four states, two controls, two general rows),
+/// every one solved both ways, 5 015 iterations against 5 310 with one
+/// length for both.
+#[test]
+fn separate_step_lengths_take_fewer_iterations() {
+    let (mut split, mut single) = (0, 0);
+    for seed in 0..400u64 {
+        let qp = random_qp(5000 + seed, 20, 4, 2, 2);
+        for (on, total) in [(true, &mut split), (false, &mut single)] {
+            let (status, s) = solve_with(&qp, RiccatiSettings::default().split_step(on));
+            assert_eq!(status, QpStatus::Solved, "split {on}, seed {seed}");
+            *total += s.info().iterations;
+        }
+    }
+    println!("{split} iterations with separate step lengths, {single} with one");
+    assert!(split < single, "{split} against {single}");
 }
 
 #[test]
