@@ -303,18 +303,23 @@ impl BoxLbfgs {
         }
     }
 
-    /// Sets up the next subproblem: a new `Φ`, so the memory is cleared.
+    /// Sets up the next subproblem: a new `Φ`, so the memory is cleared
+    /// unless `keep_memory` (the last subproblem's pairs still describe
+    /// this one's curvature: same penalty, multipliers near their limit).
     /// `crawl_is_stall`: the penalty is very large (see `next_iter`).
     pub(crate) fn prepare(
         &mut self,
         tolerance: f64,
         deadline: Option<Instant>,
         crawl_is_stall: bool,
+        keep_memory: bool,
     ) {
         self.tolerance = tolerance;
         self.crawl_is_stall = crawl_is_stall;
         self.deadline = deadline;
-        self.memory.clear();
+        if !keep_memory {
+            self.memory.clear();
+        }
         self.stalls = 0;
         self.best_pg = f64::INFINITY;
         self.window = (0, f64::INFINITY, f64::INFINITY);

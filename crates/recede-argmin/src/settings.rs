@@ -59,6 +59,14 @@ pub struct AugLagSettings {
     /// KKT tolerance under which a solve stopped by a limit reports
     /// `AlmostSolved`.
     pub acceptable_tolerance: f64,
+    /// In a solve warm-started with multipliers (a controller's steady
+    /// state), L-BFGS keeps its pairs from one subproblem to the next while
+    /// the penalty is unchanged, instead of starting each with an empty
+    /// memory. A cold solve always clears it: there the iterates travel far
+    /// between subproblems, and pairs learnt elsewhere steered the car by
+    /// single shooting from (2, 3, π) to a stationary point above the
+    /// optimum.
+    pub warm_memory: bool,
 }
 
 impl Default for AugLagSettings {
@@ -70,7 +78,9 @@ impl Default for AugLagSettings {
     /// violation halves, up to 1e12 (the car from (0, 2, π) by single
     /// shooting leaves its starting plan only at 1.7e10), multipliers
     /// clipped at 1e12, first subproblem to 1e-2, acceptable tolerance
-    /// 1e-6.
+    /// 1e-6, a warm solve's pairs kept at one penalty (single shooting's
+    /// closed loop, quadratic unicycle: median L-BFGS iterations a step
+    /// 429 → 342 and 306 → 254 from (1, 1, 0) and (2, −1, π)).
     fn default() -> Self {
         Self {
             common: CommonSettings::default().with_max_iterations(100_000),
@@ -85,6 +95,7 @@ impl Default for AugLagSettings {
             max_multiplier: 1e12,
             initial_inner_tolerance: 1e-2,
             acceptable_tolerance: 1e-6,
+            warm_memory: true,
         }
     }
 }
@@ -93,6 +104,13 @@ impl AugLagSettings {
     /// Sets the common settings.
     pub fn common(mut self, common: CommonSettings) -> Self {
         self.common = common;
+        self
+    }
+
+    /// Keeps L-BFGS's pairs between a warm solve's subproblems at one
+    /// penalty (`true`) or clears them at every subproblem.
+    pub fn warm_memory(mut self, on: bool) -> Self {
+        self.warm_memory = on;
         self
     }
 

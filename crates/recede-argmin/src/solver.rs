@@ -149,6 +149,11 @@ struct Run<'s, 'a> {
     work: Vec<f64>,
     /// The last accepted iterate.
     z: Vec<f64>,
+    /// L-BFGS's pairs carry over to a subproblem with the last one's
+    /// penalty (a warm solve with [`AugLagSettings::warm_memory`]).
+    keep_pairs: bool,
+    /// The penalty of the last subproblem.
+    last_penalty: Option<f64>,
 }
 
 fn initial_penalty(f: f64, violation_sq: f64) -> f64 {
@@ -228,7 +233,10 @@ impl Run<'_, '_> {
                 self.s.precondition,
             ),
         };
-        inner.prepare(tolerance, self.deadline(), at_max_penalty);
+        let rho = self.al.rho();
+        let keep = self.keep_pairs && self.last_penalty == Some(rho);
+        self.last_penalty = Some(rho);
+        inner.prepare(tolerance, self.deadline(), at_max_penalty, keep);
         let searches_before = inner.slope_searches();
         let result = Executor::new(MeritProblem::new(&mut self.al), inner)
             .configure(|state| state.param(z).max_iters(budget as u64))
@@ -439,6 +447,8 @@ impl Solver for AugLagSolver {
             upper: vec![0.0; n],
             work: vec![0.0; n],
             z,
+            keep_pairs: self.settings.warm_memory && warm_start.is_some_and(|w| w.lambda.is_some()),
+            last_penalty: None,
         };
         let status = match run.iterate(lambda_bar) {
             Ok(status) => status,

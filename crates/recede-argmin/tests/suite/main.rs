@@ -4,3 +4,4 @@
 mod lq_riccati;
 mod paper_ocps;
 mod problems;
+mod warm_memory;
