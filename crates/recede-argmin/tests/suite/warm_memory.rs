@@ -1,6 +1,6 @@
 //! A controller's warm solves: the single-shooting unicycle OCP re-solved
-//! from the states along its own plan, each from the last solution shifted
-//! and its multipliers. L-BFGS's pairs carried between a warm solve's
+//! from the states along its own plan an interval apart, each from the
+//! last solution shifted by that interval and its multipliers. L-BFGS's pairs carried between a warm solve's
 //! subproblems ([`AugLagSettings::warm_memory`]) save iterations and reach
 //! the same optima; a cold solve is unchanged by the setting.
 #![allow(clippy::unwrap_used)] // tests fail by panicking
@@ -9,13 +9,11 @@ use recede_argmin::{AugLagSettings, AugLagSolver};
 use recede_nlp::{Solution, Solver, Status, WarmStart};
 use recede_ocp::{OcpNlp, Transcription, paper};
 
-const DELTA: f64 = 0.1;
-
-/// The cold solve from `x0`, then warm solves from the plan's states a
-/// step of δ apart (a nominal closed loop): each solution in turn.
+/// The cold solve from (1, 1, 0), then warm solves from the plan's next
+/// node state (a nominal closed loop with δ = T/N): each solution in turn.
 fn receding(settings: AugLagSettings, steps: usize) -> Vec<Solution> {
     let ocp = paper::unicycle_quadratic(20).unwrap();
-    assert!((ocp.interval_length() - DELTA).abs() < 1e-12);
+    let delta = ocp.interval_length();
     let mut nlp = OcpNlp::new(
         &ocp,
         Transcription::SingleShooting,
@@ -28,11 +26,10 @@ fn receding(settings: AugLagSettings, steps: usize) -> Vec<Solution> {
     let mut solutions = vec![solver.solve(&mut nlp, None).unwrap()];
     for i in 1..=steps {
         let last = solutions.last().unwrap();
-        // The plan's state at δ (node 1: the interval is δ long).
         let next = nlp.trajectory(&last.z).unwrap().states[1].clone();
-        nlp.set_initial_state(i as f64 * DELTA, &next).unwrap();
+        nlp.set_initial_state(i as f64 * delta, &next).unwrap();
         let warm = WarmStart {
-            z: nlp.shifted_guess(&last.z, DELTA, None).unwrap(),
+            z: nlp.shifted_guess(&last.z, delta, None).unwrap(),
             lambda: Some(last.lambda.clone()),
             bound_multipliers: None,
         };
