@@ -1,8 +1,9 @@
 //! A controller's warm solves: the single-shooting unicycle OCP re-solved
 //! from the states along its own plan an interval apart, each from the
-//! last solution shifted by that interval and its multipliers. L-BFGS's pairs carried between a warm solve's
-//! subproblems ([`AugLagSettings::warm_memory`]) save iterations and reach
-//! the same optima; a cold solve is unchanged by the setting.
+//! last solution shifted by that interval and its multipliers. L-BFGS's
+//! pairs carried between a warm solve's subproblems
+//! ([`AugLagSettings::warm_memory`]) save iterations and reach the same
+//! optima; a cold solve is unchanged by the setting.
 #![allow(clippy::unwrap_used)] // tests fail by panicking
 
 use recede_argmin::{AugLagSettings, AugLagSolver};
