@@ -133,11 +133,12 @@ pub struct SqpSettings {
     /// and (2, −1, π) 185 and 1 057 ms against 135 and 962 ms, budgeted
     /// p95 5.8 and 3.9 ms against 5.4 and 3.8 ms. Its steps take one
     /// length for primal and dual variables (`split_step(false)`, not the
-    /// solver's default): with separate lengths the quick bench's
-    /// `sqp-riccati` rows were a little faster (median 0.48 → 0.45 ms, p95
-    /// 3.0 → 2.5 and 2.1 → 2.1 ms), but the feedback's warm-started QPs
-    /// then end at other points within the QP tolerance, and the SQP's
-    /// paths (the car's above all) have not been measured with them.
+    /// solver's default): with separate lengths the quick bench's `sqp`
+    /// rows from (1, 1, 0) had a lower p95 (3.3 → 2.8–3.0 ms), but the
+    /// two-phase real-time iteration's a higher one (0.37–0.39 → 0.62–0.66
+    /// ms, the ball at 3.2 s instead of 3.0 s; two alternations each), the
+    /// feedback's warm-started QPs end at other points within the QP
+    /// tolerance, and the car's paths have not been measured with them.
     pub riccati: RiccatiSettings,
     /// On the Riccati QP, a trust region for refused exact steps (default
     /// on): the staged QP is solved again with every control's step within
