@@ -2,7 +2,7 @@
 //! and a builder.
 
 use recede_nlp::{CommonSettings, SolveError};
-use recede_riccati::{ColdStart, RiccatiSettings};
+use recede_riccati::{ColdStart, FractionRule, RiccatiSettings};
 
 /// Which QP solver takes the SQP's subproblems.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -181,7 +181,8 @@ impl Default for SqpSettings {
             qp_solver: QpSolverChoice::Auto,
             riccati: RiccatiSettings::default()
                 .cold_start(ColdStart::Plain)
-                .split_step(false),
+                .split_step(false)
+                .fraction_rule(FractionRule::Fixed),
             trust_region: true,
             elastic_staged: true,
         }

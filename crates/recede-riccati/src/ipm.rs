@@ -37,7 +37,7 @@ use crate::dense::{Dynamic, gemv_t_acc, solve_lower, solve_lower_transposed};
 use crate::dims::OcpQpDims;
 use crate::error::QpError;
 use crate::qp::OcpQp;
-use crate::settings::{ColdStart, RiccatiSettings, WarmStartSettings};
+use crate::settings::{ColdStart, FractionRule, RiccatiSettings, WarmStartSettings};
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
@@ -324,6 +324,11 @@ impl RiccatiSolver {
         if start == Start::Cold && scales.rows > 0 && mehrotra {
             self.mehrotra_start(qp);
         }
+        let adaptive = match self.settings.fraction_rule {
+            FractionRule::Fixed => false,
+            FractionRule::Adaptive => true,
+            FractionRule::Auto => scales.penalty == 0.0,
+        };
         self.info = QpInfo::default();
         self.delta = 0.0;
         self.last_delta = 0.0;
@@ -396,7 +401,12 @@ impl RiccatiSolver {
                 // Corrector: centring and the second-order term.
                 ratio = self.direction(qp, sigma_mu);
             }
-            let alpha = lengths(ratio, s.fraction_to_boundary);
+            let tau = if adaptive {
+                s.fraction_to_boundary.max(1.0 - norms.mu)
+            } else {
+                s.fraction_to_boundary
+            };
+            let alpha = lengths(ratio, tau);
             if alpha.min() < MIN_STEP {
                 status = QpStatus::NumericalError;
                 break;

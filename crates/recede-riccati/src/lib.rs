@@ -74,5 +74,5 @@ pub use dims::OcpQpDims;
 pub use error::QpError;
 pub use ipm::RiccatiSolver;
 pub use qp::{OcpQp, StageData, StageMut};
-pub use settings::{ColdStart, RiccatiSettings, WarmStartSettings};
+pub use settings::{ColdStart, FractionRule, RiccatiSettings, WarmStartSettings};
 pub use solution::{QpInfo, QpStatus, StageSolution};

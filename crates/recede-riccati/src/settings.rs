@@ -21,8 +21,13 @@ pub struct RiccatiSettings {
     /// Residuals within this (relatively) when the iteration limit is hit
     /// give `AlmostSolved` (default 1e-6).
     pub acceptable_tolerance: f64,
-    /// Fraction of the distance to the boundary a step may go (default 0.995).
+    /// Fraction of the distance to the boundary a step may go (default
+    /// 0.995; the least one where [`RiccatiSettings::fraction_rule`] is
+    /// adaptive).
     pub fraction_to_boundary: f64,
+    /// Whether the fraction to the boundary grows as the barrier vanishes
+    /// (default [`FractionRule::Auto`]).
+    pub fraction_rule: FractionRule,
     /// The first shift `δ` tried when the recursion finds a stage's reduced
     /// Hessian not positive definite (default 1e-4, Ipopt's).
     pub regularisation: f64,
@@ -38,7 +43,8 @@ pub struct RiccatiSettings {
     /// Separate step lengths for the primal variables and slacks and for
     /// the multipliers, each to the fraction of its own boundary (the
     /// default; HPIPM's speed modes do the same), or the shorter one for
-    /// both. Measured on the linearised unicycle of the benches, cold:
+    /// both. Measured on the linearised unicycle of the benches with the
+    /// fixed fraction to the boundary, cold:
     /// 9, 11, 11, 10, 11 iterations at N = 10, 20, 50, 100, 200 against
     /// 10, 12, 14, 15, 16; warm from the last solution 4, 5, 5, 5, 5
     /// against 4, 4, 4, 5, 5. Over 400 random QPs (N = 20, four states,
@@ -65,8 +71,9 @@ pub struct RiccatiSettings {
 /// saved iterations as N grew with one step length for primal and dual
 /// variables (the linearised unicycle of the benches: 10, 12, 14, 15, 16
 /// iterations at N = 10, 20, 50, 100, 200 from the plain point against
-/// 10, 12, 12, 12, 13), not with separate ones ([`RiccatiSettings::split_step`]:
-/// 9, 11, 11, 10, 11 against 9, 11, 11, 11, 11); an SQP's path through its QPs changes with it
+/// 10, 12, 12, 12, 13), not with separate ones ([`RiccatiSettings::split_step`],
+/// the fixed fraction to the boundary: 9, 11, 11, 10, 11 against 9, 11,
+/// 11, 11, 11); an SQP's path through its QPs changes with it
 /// (the car from (2, 3, π) in the curvature form then ends at a
 /// different stationary point), so it is not the default there.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -80,6 +87,33 @@ pub enum ColdStart {
     Auto,
 }
 
+/// How far towards the boundary a step may go.
+///
+/// Ipopt's rule, `τ = max(fraction_to_boundary, 1 − μ)` with `μ` the mean
+/// complementarity, lets the last steps go nearly all the way, where a
+/// fixed 0.995 leaves half a percent of each residual for the next
+/// iteration. Measured with separate step lengths (the default), the plain
+/// start, fixed against adaptive: the benches' unicycle QP cold 9, 11, 11,
+/// 10, 11 iterations at N = 10, 20, 50, 100, 200 against 8, 10, 10, 10,
+/// 10, warm from the last solution 4, 5, 5, 5, 5 against 3, 4, 4, 4, 5;
+/// 400 random QPs (N = 20, four states, two controls, two general rows)
+/// 5 015 against 4 737; 200 warm re-solves of random QPs whose first
+/// stage moved by 1 % 1 014 against 693. On QPs with soft rows at large
+/// penalties it costs robustness (the contradicting-row QPs of the tests
+/// from Mehrotra's point, solved of 17 at ρ = 1e6, 1e7, 1e8: 17, 16, 17
+/// fixed against 16, 13, 12 adaptive; with the fraction capped at
+/// 0.9999, 17, 15, 14), so `Auto` keeps the fixed fraction there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FractionRule {
+    /// `fraction_to_boundary` throughout.
+    Fixed,
+    /// `max(fraction_to_boundary, 1 − μ)`.
+    Adaptive,
+    /// Adaptive for a QP without soft rows, fixed otherwise.
+    #[default]
+    Auto,
+}
+
 impl Default for RiccatiSettings {
     fn default() -> Self {
         Self {
@@ -87,6 +121,7 @@ impl Default for RiccatiSettings {
             tolerance: 1e-10,
             acceptable_tolerance: 1e-6,
             fraction_to_boundary: 0.995,
+            fraction_rule: FractionRule::Auto,
             regularisation: 1e-4,
             infeasibility_tolerance: 1e-8,
             regularise: true,
@@ -97,6 +132,11 @@ impl Default for RiccatiSettings {
 }
 
 impl RiccatiSettings {
+    /// Sets the rule of the fraction to the boundary.
+    pub fn fraction_rule(mut self, rule: FractionRule) -> Self {
+        self.fraction_rule = rule;
+        self
+    }
     /// Separate primal and dual step lengths (`true`) or one for both.
     pub fn split_step(mut self, on: bool) -> Self {
         self.split_step = on;

@@ -7,7 +7,7 @@
 mod support;
 
 use recede_riccati::{
-    ColdStart, OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver,
+    ColdStart, FractionRule, OcpQp, OcpQpDims, QpError, QpStatus, RiccatiSettings, RiccatiSolver,
     WarmStartSettings,
 };
 use support::{
@@ -146,8 +146,9 @@ fn lq_equals_the_discrete_riccati_recursion() {
 #[test]
 fn random_constrained_qps_match_clarabel() {
     // From either starting point (the default is the plain one here: no
-    // soft rows), with separate primal and dual step lengths (the default)
-    // and with one for both (the SQP's).
+    // soft rows), with the default steps (separate primal and dual
+    // lengths, the adaptive fraction to the boundary) and with the SQP's
+    // (one length, the fixed fraction).
     for start in [ColdStart::Plain, ColdStart::Mehrotra] {
         for split in [true, false] {
             random_qps_match_clarabel_from(start, split);
@@ -156,9 +157,15 @@ fn random_constrained_qps_match_clarabel() {
 }
 
 fn random_qps_match_clarabel_from(start: ColdStart, split: bool) {
+    let rule = if split {
+        FractionRule::Auto
+    } else {
+        FractionRule::Fixed
+    };
     let settings = RiccatiSettings::default()
         .cold_start(start)
-        .split_step(split);
+        .split_step(split)
+        .fraction_rule(rule);
     let mut cases = 0;
     let mut active = 0;
     for seed in 0..120u64 {
@@ -879,23 +886,42 @@ fn mehrotras_start_takes_fewer_iterations_at_a_large_penalty() {
     assert!(4 * mehrotra < 3 * plain, "{mehrotra} against {plain}");
 }
 
-/// Separate primal and dual step lengths save iterations: over 400
-/// random QPs (N = 20, four states, two controls, two general rows),
-/// every one solved both ways, 5 015 iterations against 5 310 with one
-/// length for both.
+/// Separate primal and dual step lengths and the adaptive fraction to the
+/// boundary each save iterations: over 400 random QPs (N = 20, four
+/// states, two controls, two general rows), every one solved every way,
+/// 5 310 iterations with one length and the fixed fraction, 5 015 with
+/// separate lengths, 4 737 with the adaptive fraction too (the default).
 #[test]
-fn separate_step_lengths_take_fewer_iterations() {
-    let (mut split, mut single) = (0, 0);
+fn separate_step_lengths_and_the_adaptive_fraction_take_fewer_iterations() {
+    let configurations = [
+        (false, FractionRule::Fixed),
+        (true, FractionRule::Fixed),
+        (true, FractionRule::Auto),
+    ];
+    let mut totals = [0; 3];
     for seed in 0..400u64 {
         let qp = random_qp(5000 + seed, 20, 4, 2, 2);
-        for (on, total) in [(true, &mut split), (false, &mut single)] {
-            let (status, s) = solve_with(&qp, RiccatiSettings::default().split_step(on));
-            assert_eq!(status, QpStatus::Solved, "split {on}, seed {seed}");
+        for ((split, rule), total) in configurations.iter().zip(&mut totals) {
+            let settings = RiccatiSettings::default()
+                .split_step(*split)
+                .fraction_rule(*rule);
+            let (status, s) = solve_with(&qp, settings);
+            assert_eq!(status, QpStatus::Solved, "{split} {rule:?}, seed {seed}");
             *total += s.info().iterations;
         }
     }
-    println!("{split} iterations with separate step lengths, {single} with one");
-    assert!(split < single, "{split} against {single}");
+    println!(
+        "iterations: one length {}, separate {}, separate and adaptive {}",
+        totals[0], totals[1], totals[2]
+    );
+    assert!(totals[1] < totals[0], "{totals:?}");
+    assert!(totals[2] < totals[1], "{totals:?}");
+    assert_eq!(
+        RiccatiSettings::default(),
+        RiccatiSettings::default()
+            .split_step(true)
+            .fraction_rule(FractionRule::Auto)
+    );
 }
 
 #[test]
