@@ -139,6 +139,9 @@ pub struct SqpSettings {
     /// ms, the ball at 3.2 s instead of 3.0 s; two alternations each), the
     /// feedback's warm-started QPs end at other points within the QP
     /// tolerance, and the car's paths have not been measured with them.
+    /// The fraction to the boundary is fixed (`FractionRule::Fixed`):
+    /// Ipopt's adaptive rule, measured with one step length, changed the
+    /// outcome of three SQP tests, two of them on the car.
     pub riccati: RiccatiSettings,
     /// On the Riccati QP, a trust region for refused exact steps (default
     /// on): the staged QP is solved again with every control's step within
