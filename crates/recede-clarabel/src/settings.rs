@@ -140,8 +140,10 @@ pub struct SqpSettings {
     /// feedback's warm-started QPs end at other points within the QP
     /// tolerance, and the car's paths have not been measured with them.
     /// The fraction to the boundary is fixed (`FractionRule::Fixed`):
-    /// Ipopt's adaptive rule, measured with one step length, changed the
-    /// outcome of three SQP tests, two of them on the car.
+    /// with Ipopt's adaptive rule (`Auto`) the car in the curvature form
+    /// from (2, 3, π) ends at 50.48111 instead of Ipopt's 50.47631, and the
+    /// prepared feedback at the predicted state is no longer the one-shot
+    /// iteration's (two tests fail).
     pub riccati: RiccatiSettings,
     /// On the Riccati QP, a trust region for refused exact steps (default
     /// on): the staged QP is solved again with every control's step within
