@@ -304,8 +304,9 @@ impl BoxLbfgs {
     }
 
     /// Sets up the next subproblem: a new `Φ`, so the memory is cleared
-    /// unless `keep_memory` (the last subproblem's pairs still describe
-    /// this one's curvature: same penalty, multipliers near their limit).
+    /// unless `keep_memory` (the caller's judgement that the last
+    /// subproblem's pairs still describe this one's curvature: a warm solve
+    /// at an unchanged penalty).
     /// `crawl_is_stall`: the penalty is very large (see `next_iter`).
     pub(crate) fn prepare(
         &mut self,

@@ -129,7 +129,7 @@ impl Memory {
             }
         }
         let mask = &self.mask;
-        let dot = |a: &[f64], b: &[f64]| -> f64 {
+        let product = |a: &[f64], b: &[f64]| -> f64 {
             if MASKED {
                 masked_dot(a, b, mask)
             } else {
@@ -150,7 +150,7 @@ impl Memory {
             let s = &self.s[slot * n..(slot + 1) * n];
             let y = &self.y[slot * n..(slot + 1) * n];
             let (sy, yy) = if MASKED {
-                (dot(s, y), dot(y, y))
+                (product(s, y), product(y, y))
             } else {
                 (self.sy[slot], self.yy[slot])
             };
@@ -163,7 +163,7 @@ impl Memory {
                 have_scale = true;
             }
             self.rho[k] = 1.0 / sy;
-            let a = self.rho[k] * dot(s, d);
+            let a = self.rho[k] * product(s, d);
             self.alpha[k] = a;
             for (dj, &yj) in d.iter_mut().zip(y) {
                 *dj -= a * yj;
@@ -184,7 +184,7 @@ impl Memory {
             let slot = self.slot(k);
             let s = &self.s[slot * n..(slot + 1) * n];
             let y = &self.y[slot * n..(slot + 1) * n];
-            let c = self.alpha[k] - self.rho[k] * dot(y, d);
+            let c = self.alpha[k] - self.rho[k] * product(y, d);
             for (dj, &sj) in d.iter_mut().zip(s) {
                 *dj += c * sj;
             }
