@@ -126,12 +126,17 @@ pub struct SqpSettings {
     /// Hessian blocks and solves again (the step of a convex model, far
     /// from a solution). An exact step the line search refuses is followed
     /// by the trust region's steps, then by the QP shifted to convexity
-    /// (`regularisation` is the first shift tried). Every QP starts cold
-    /// from the plain point (`ColdStart::Plain`, not the solver's `Auto`):
-    /// on the quadratic unicycle's closed loop (MS, N = 20) Mehrotra's
-    /// point for the elastic QPs was no faster — cold steps from (1, 1, 0)
-    /// and (2, −1, π) 185 and 1 057 ms against 135 and 962 ms, budgeted
-    /// p95 5.8 and 3.9 ms against 5.4 and 3.8 ms. Its steps take one
+    /// (`regularisation` is the first shift tried). Every QP starts cold,
+    /// an elastic QP (soft rows at the elastic penalty) from Mehrotra's
+    /// point and the others from the plain one (`ColdStart::Auto`): from
+    /// the plain point the car's real-time iteration (three iterations a
+    /// step) from (−0.3, −0.2, 2.0) ended every step near the origin
+    /// `NumericalError` from 9 s on, 51 of 80 steps on the fallback, where
+    /// with Mehrotra's point none is; on the quadratic unicycle's closed
+    /// loop (MS, N = 20) the two starts are as fast (cold steps from
+    /// (1, 1, 0) and (2, −1, π) 185 and 1 057 ms against 135 and 962 ms
+    /// from the plain point, budgeted p95 5.8 and 3.9 against 5.4 and
+    /// 3.8 ms; the quick bench's rows within its noise). Its steps take one
     /// length for primal and dual variables (`split_step(false)`, not the
     /// solver's default): with separate lengths the quick bench's `sqp`
     /// rows from (1, 1, 0) had a lower p95 (3.3 → 2.8–3.0 ms), but the
@@ -185,7 +190,7 @@ impl Default for SqpSettings {
             qp_tolerance: 1e-12,
             qp_solver: QpSolverChoice::Auto,
             riccati: RiccatiSettings::default()
-                .cold_start(ColdStart::Plain)
+                .cold_start(ColdStart::Auto)
                 .split_step(false)
                 .fraction_rule(FractionRule::Fixed),
             trust_region: true,
