@@ -132,7 +132,10 @@ pub struct SqpSettings {
     /// the plain point the car's real-time iteration (three iterations a
     /// step) from (−0.3, −0.2, 2.0) ended every step near the origin
     /// `NumericalError` from 9 s on, 51 of 80 steps on the fallback, where
-    /// with Mehrotra's point none is; on the quadratic unicycle's closed
+    /// with Mehrotra's point none is (`recede run --model car --solver sqp
+    /// --iterations-per-step 3 --duration 25 --warm-up` from the bench's
+    /// five car starts: 3, 2, 3, 0, 0 fallbacks against 1, 1, 1, 1, 51,
+    /// each a `NumericalError` step; 8 in all against 55); on the quadratic unicycle's closed
     /// loop (MS, N = 20) the two starts are as fast (cold steps from
     /// (1, 1, 0) and (2, −1, π) 185 and 1 057 ms against 135 and 962 ms
     /// from the plain point, budgeted p95 5.8 and 3.9 against 5.4 and
