@@ -94,6 +94,36 @@ pub fn gemm_tn_acc<M: Dim, N: Dim, K: Dim>(
     }
 }
 
+/// `c[m×m] += alpha · aᵀ · b` for a product known to be symmetric (`aᵀb =
+/// bᵀa`, as `Aᵀ(PA)` with `P` symmetric): the lower triangle computed,
+/// the upper one mirrored from it; `a`, `b` stored `k×m`.
+#[inline(always)]
+pub fn gemm_tn_sym_acc<M: Dim, K: Dim>(
+    m: M,
+    k: K,
+    alpha: f64,
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+) {
+    let (m, k) = (m.n(), k.n());
+    let (a, b, c) = (&a[..k * m], &b[..k * m], &mut c[..m * m]);
+    for i in 0..m {
+        for j in 0..=i {
+            let mut s = 0.0;
+            for l in 0..k {
+                s += a[l * m + i] * b[l * m + j];
+            }
+            c[i * m + j] += alpha * s;
+        }
+    }
+    for i in 0..m {
+        for j in i + 1..m {
+            c[i * m + j] = c[j * m + i];
+        }
+    }
+}
+
 /// `y[m] (+)= alpha · a[m×n] · x`.
 #[inline(always)]
 pub fn gemv_n<M: Dim, N: Dim>(
@@ -318,6 +348,25 @@ mod tests {
                     .map(|j| 0.5 - (0..m).map(|i| a[i * n + j] * x[i]).sum::<f64>())
                     .collect();
                 assert!(close(&y, &want), "gemv_t {m} {n}");
+            }
+        }
+        // The symmetric product: aᵀ(P a) with P symmetric.
+        for m in 1..=4 {
+            for k in 1..=4 {
+                let a: Vec<f64> = (0..k * m).map(|i| value(i + 2)).collect();
+                let mut pk = vec![0.0; k * k];
+                for i in 0..k {
+                    for j in 0..k {
+                        pk[i * k + j] = value(i + j) + if i == j { 7.0 } else { 0.0 };
+                    }
+                }
+                let mut pa = vec![0.0; k * m];
+                gemm_nn(Dynamic(k), Dynamic(m), Dynamic(k), &pk, &a, &mut pa, false);
+                let start: Vec<f64> = (0..m * m).map(|i| value(i / m) + value(i % m)).collect();
+                let (mut full, mut sym) = (start.clone(), start);
+                gemm_tn_acc(Dynamic(m), Dynamic(m), Dynamic(k), -0.5, &a, &pa, &mut full);
+                gemm_tn_sym_acc(Dynamic(m), Dynamic(k), -0.5, &a, &pa, &mut sym);
+                assert!(close(&sym, &full), "gemm_tn_sym {m} {k}");
             }
         }
         // Constant sizes give the same numbers as run-time ones.

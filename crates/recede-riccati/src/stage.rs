@@ -7,8 +7,8 @@
 //! beside its hundreds of flops, and each copy is compiled once).
 
 use crate::dense::{
-    Dim, Dynamic, cholesky, copy, gemm_nn, gemm_tn_acc, gemv_n, gemv_t_acc, solve_lower,
-    solve_lower_matrix, solve_lower_transposed,
+    Dim, Dynamic, cholesky, copy, gemm_nn, gemm_tn_acc, gemm_tn_sym_acc, gemv_n, gemv_t_acc,
+    solve_lower, solve_lower_matrix, solve_lower_transposed,
 };
 use crate::dims::OcpQpDims;
 use crate::qp::StageData;
@@ -205,7 +205,6 @@ pub(crate) struct StageWork {
     /// A soft row's complementarity target residual (`μ s − target`).
     pub rms: Vec<f64>,
     // Riccati.
-    hh: Vec<f64>,
     pub gg: Vec<f64>,
     pub p: Vec<f64>,
     pub pv: Vec<f64>,
@@ -272,7 +271,6 @@ impl StageWork {
             ds_aff: z(ni),
             dmu_aff: z(ni),
             rms: z(ni),
-            hh: z(nv * nv),
             gg: z(nv),
             p: z(nx * nx),
             pv: z(nx),
@@ -523,19 +521,42 @@ pub(crate) fn factor<S: Shape>(
 ) -> bool {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv, ng) = (u.n(), x.n(), v.n(), w.ng);
-    let hh = &mut w.hh[..nv * nv];
-    hh.copy_from_slice(&s.h[..nv * nv]);
-    for i in 0..nv {
-        hh[i * nv + i] += delta;
+    // R̃ into l, S̃ into y, Q̃ into p: the blocks of H, the shift on the
+    // diagonal, then the rows' weights.
+    let (l, y, p) = (
+        &mut w.l[..nu * nu],
+        &mut w.y[..nu * nx],
+        &mut w.p[..nx * nx],
+    );
+    let h = &s.h[..nv * nv];
+    for i in 0..nu {
+        for j in 0..nu {
+            l[i * nu + j] = h[i * nv + j];
+        }
+        for j in 0..nx {
+            y[i * nx + j] = h[i * nv + nu + j];
+        }
+        l[i * nu + i] += delta;
+    }
+    for i in 0..nx {
+        for j in 0..nx {
+            p[i * nx + j] = h[(nu + i) * nv + nu + j];
+        }
+        p[i * nx + i] += delta;
     }
     let rows = &w.rows;
     let (ni, nb) = (rows.ni, rows.nb);
     let weight = &w.weight[..ni];
     for (&i, wr) in rows.index[..nb].iter().zip(weight) {
-        hh[i * nv + i] += wr;
+        if i < nu {
+            l[i * nu + i] += wr;
+        } else {
+            p[(i - nu) * nx + i - nu] += wr;
+        }
     }
     if ni > nb {
-        // The general rows' weights, per row of C, into cv (free here).
+        // The general rows' weights, per row of C, into cv (free here),
+        // then `Dᵀ W D` into the blocks (its lower-left block is `S̃ᵀ`'s).
         let cv = &mut w.cv[..ng];
         cv.fill(0.0);
         for r in nb..ni {
@@ -545,32 +566,23 @@ pub(crate) fn factor<S: Shape>(
             let wj = cv[j];
             if wj != 0.0 {
                 let row = &s.d[j * nv..(j + 1) * nv];
-                for a in 0..nv {
-                    let ra = wj * row[a];
-                    for b in 0..nv {
-                        hh[a * nv + b] += ra * row[b];
+                let (ru, rx) = row.split_at(nu);
+                for a in 0..nu {
+                    let ra = wj * ru[a];
+                    for b in 0..nu {
+                        l[a * nu + b] += ra * ru[b];
+                    }
+                    for b in 0..nx {
+                        y[a * nx + b] += ra * rx[b];
+                    }
+                }
+                for a in 0..nx {
+                    let ra = wj * rx[a];
+                    for b in 0..nx {
+                        p[a * nx + b] += ra * rx[b];
                     }
                 }
             }
-        }
-    }
-    // R̃ into l, S̃ into y, Q̃ into p.
-    let (l, y, p) = (
-        &mut w.l[..nu * nu],
-        &mut w.y[..nu * nx],
-        &mut w.p[..nx * nx],
-    );
-    for i in 0..nu {
-        for j in 0..nu {
-            l[i * nu + j] = hh[i * nv + j];
-        }
-        for j in 0..nx {
-            y[i * nx + j] = hh[i * nv + nu + j];
-        }
-    }
-    for i in 0..nx {
-        for j in 0..nx {
-            p[i * nx + j] = hh[(nu + i) * nv + nu + j];
         }
     }
     if let Some(pn) = next_p {
@@ -579,14 +591,14 @@ pub(crate) fn factor<S: Shape>(
         gemm_nn(n1, u, n1, pn, &s.b, pb, false);
         gemm_tn_acc(u, u, n1, 1.0, &s.b, pb, l);
         gemm_tn_acc(u, x, n1, 1.0, &s.b, pa, y);
-        gemm_tn_acc(x, x, n1, 1.0, &s.a, pa, p);
+        gemm_tn_sym_acc(x, n1, 1.0, &s.a, pa, p);
     }
     if nu > 0 {
         if !cholesky(u, l, PIVOT_FLOOR) {
             return false;
         }
         solve_lower_matrix(u, x, l, y);
-        gemm_tn_acc(x, x, u, -1.0, y, y, p);
+        gemm_tn_sym_acc(x, u, -1.0, y, y, p);
     }
     if first && nx > 0 {
         w.l0.copy_from_slice(p);
