@@ -945,3 +945,86 @@ fn a_penalty_must_be_positive() {
         );
     }
 }
+
+/// A QP stored by `tests/data/car_elastic_qp.json`: per stage its sizes and
+/// data, `null` for an infinite bound or penalty.
+fn stored_qp(json: &str) -> OcpQp {
+    let data: serde_json::Value = serde_json::from_str(json).expect("stored QP");
+    let stages = data["stages"].as_array().expect("stages");
+    let size = |s: &serde_json::Value, key: &str| s[key].as_u64().expect("size") as usize;
+    let dims = OcpQpDims::new(
+        stages.iter().map(|s| size(s, "nx")).collect(),
+        stages.iter().map(|s| size(s, "nu")).collect(),
+        stages.iter().map(|s| size(s, "ng")).collect(),
+    )
+    .expect("dims");
+    let mut qp = OcpQp::new(dims);
+    for (k, s) in stages.iter().enumerate() {
+        let st = qp.stage_mut(k);
+        let fields: [(&str, &mut [f64], f64); 11] = [
+            ("a", st.a, f64::NAN),
+            ("b", st.b, f64::NAN),
+            ("c", st.c, f64::NAN),
+            ("h", st.h, f64::NAN),
+            ("g", st.g, f64::NAN),
+            ("d", st.d, f64::NAN),
+            ("lg", st.lg, f64::NEG_INFINITY),
+            ("ug", st.ug, f64::INFINITY),
+            ("penalty", st.penalty, f64::INFINITY),
+            ("lb", st.lb, f64::NEG_INFINITY),
+            ("ub", st.ub, f64::INFINITY),
+        ];
+        for (key, target, missing) in fields {
+            let values = s[key].as_array().expect("values");
+            assert_eq!(values.len(), target.len(), "stage {k}: {key}");
+            for (t, v) in target.iter_mut().zip(values) {
+                *t = v.as_f64().unwrap_or(missing);
+            }
+        }
+    }
+    qp
+}
+
+/// An elastic QP of the SQP's real-time iteration on the car (curvature
+/// form, N = 20, from (−0.3, −0.2, 2.0)), the four terminal rows soft at
+/// ρ ≈ 582, recorded where the plain cold start ends in `NumericalError`
+/// (`recede run --model car --solver sqp --iterations-per-step 3` with the
+/// SQP's QPs started from the plain point: 71 of its elastic QPs so, each
+/// solved from Mehrotra's point). With the SQP's settings (one step length,
+/// the fixed fraction to the boundary) Mehrotra's point, which `Auto`
+/// picks for a QP with soft rows, solves it to Clarabel's solution.
+#[test]
+fn the_cars_elastic_qp_needs_mehrotras_start() {
+    let qp = stored_qp(include_str!("data/car_elastic_qp.json"));
+    qp.validate().expect("valid stored QP");
+    let reference = clarabel_reference(&qp);
+    assert_eq!(reference.status, clarabel::solver::SolverStatus::Solved);
+    let sqp_like = RiccatiSettings::default()
+        .split_step(false)
+        .fraction_rule(FractionRule::Fixed);
+    let (status, plain) = solve_with(&qp, sqp_like.clone().cold_start(ColdStart::Plain));
+    assert_eq!(status, QpStatus::NumericalError, "{:?}", plain.info());
+    for start in [ColdStart::Auto, ColdStart::Mehrotra] {
+        let (status, s) = solve_with(&qp, sqp_like.clone().cold_start(start));
+        assert_eq!(status, QpStatus::Solved, "{start:?}: {:?}", s.info());
+        let err = max_gap(&stacked(&s), &reference.x);
+        assert!(err < 1e-6, "{start:?}: max |v − v_clarabel| = {err:e}");
+        // The soft rows' cost `ρ (s_l + s_u)` with the stages'.
+        let dims = qp.dims();
+        let penalty: f64 = (0..=dims.horizon())
+            .map(|k| {
+                let (st, sol) = (qp.stage(k), s.solution(k));
+                (0..dims.ng(k))
+                    .filter(|&j| st.penalty[j].is_finite())
+                    .map(|j| st.penalty[j] * (sol.slack_lg[j] + sol.slack_ug[j]))
+                    .sum::<f64>()
+            })
+            .sum();
+        let f = objective(&qp, &per_stage(&s)) + penalty;
+        assert!(
+            (f - reference.objective).abs() <= 1e-8 * (1.0 + f.abs()),
+            "{start:?}: {f} vs Clarabel's {}",
+            reference.objective
+        );
+    }
+}
