@@ -4,7 +4,7 @@
 //!   solution check, an independent stationarity measure, an infeasible
 //!   problem, HS071 behind an evaluation hook;
 //! - [`lq`]: the discrete LQ/Riccati reference of the linear-quadratic OCP;
-//! - [`paper`] (feature `ipopt`): a backend against Ipopt on the paper's OCPs,
+//! - `paper` (with the feature `ipopt`): a backend against Ipopt on the paper's OCPs,
 //!   and `ipopt`, the Ipopt backend itself, for the crates that compare with it;
 //! - [`named`]: test problems by name, for the backends' `trace` examples;
 //! - [`alloc`]: a counting global allocator, to show a hot path allocates
