@@ -41,7 +41,7 @@ use crate::settings::{ColdStart, FractionRule, RiccatiSettings, WarmStartSetting
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
-    StageWork, Step, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
+    Row, StageWork, Step, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
     sweep_forward,
 };
 
@@ -272,7 +272,9 @@ impl RiccatiSolver {
         self.check(qp)?;
         for (k, w) in self.stages.iter_mut().enumerate() {
             w.rows.build(qp.stage(k));
-            w.weight.fill(0.0);
+            for row in w.rows.active_mut() {
+                row.weight = 0.0;
+            }
         }
         if self.backward(qp, 0.0) {
             return Ok(Some(0.0));
@@ -433,13 +435,12 @@ impl RiccatiSolver {
             scales.gradient = scales.gradient.max(inf_norm(&s.g));
             scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
             w.rows.build(s);
-            let ni = w.rows.ni;
-            scales.bounds = scales.bounds.max(inf_norm(&w.rows.bound[..ni]));
-            scales.rows += ni + w.rows.soft;
-            if w.rows.soft > 0 {
-                for i in w.rows.soft_rows() {
-                    scales.penalty = scales.penalty.max(w.rows.rho[i]);
-                }
+            for row in w.rows.active() {
+                scales.bounds = max_or_nan(scales.bounds, row.bound);
+            }
+            scales.rows += w.rows.ni + w.rows.soft;
+            for row in w.rows.soft_rows() {
+                scales.penalty = scales.penalty.max(row.rho);
             }
             if matches!(start, Start::Warm { .. }) {
                 w.v.copy_from_slice(&self.solution[k].v);
@@ -473,13 +474,14 @@ impl RiccatiSolver {
             let s = qp.stage(k);
             let w = &mut self.stages[k];
             w.constraint_values(s);
-            for r in 0..w.rows.ni {
-                let c = w.rd[r];
-                let soft = w.rows.is_soft(r);
-                match (start, soft) {
+            let previous = &self.solution[k];
+            let nb = w.rows.nb;
+            for (r, row) in w.rows.active_mut().iter_mut().enumerate() {
+                let c = row.rd;
+                match (start, row.is_soft()) {
                     (Start::Cold, false) => {
-                        w.t[r] = c.max(1.0);
-                        w.lam[r] = 1.0;
+                        row.t = c.max(1.0);
+                        row.lam = 1.0;
                     }
                     // `t − s = c` and `λ + μ = ρ`: the row's residuals
                     // start at 0. The side the start violates gets the
@@ -491,26 +493,26 @@ impl RiccatiSolver {
                     // 1e8 left a dual residual the first step could not
                     // remove).
                     (Start::Cold, true) => {
-                        let rho = w.rows.rho[r];
+                        let rho = row.rho;
                         let a = (0.5 * rho).min(1.0);
                         let (lam, mu) = if c >= 0.0 { (a, rho - a) } else { (rho - a, a) };
                         let eps = 1.0 / lam.max(mu);
-                        w.t[r] = c.max(0.0) + eps;
-                        w.s[r] = (-c).max(0.0) + eps;
-                        w.lam[r] = lam;
-                        w.mu[r] = mu;
+                        row.t = c.max(0.0) + eps;
+                        row.s = (-c).max(0.0) + eps;
+                        row.lam = lam;
+                        row.mu = mu;
                     }
                     (Start::Warm { floor }, false) => {
-                        w.t[r] = c.max(floor);
-                        w.lam[r] = previous_multiplier(&self.solution[k], w, r).max(floor);
+                        row.t = c.max(floor);
+                        row.lam = previous_multiplier(previous, row, r < nb).max(floor);
                     }
                     (Start::Warm { floor }, true) => {
-                        let rho = w.rows.rho[r];
-                        let lam = previous_multiplier(&self.solution[k], w, r);
-                        w.s[r] = previous_slack(&self.solution[k], w, r).max(floor);
-                        w.t[r] = (c + w.s[r]).max(floor);
-                        w.lam[r] = lam.clamp(floor, (rho - floor).max(floor));
-                        w.mu[r] = (rho - w.lam[r]).max(floor);
+                        let rho = row.rho;
+                        let lam = previous_multiplier(previous, row, r < nb);
+                        row.s = previous_slack(previous, row).max(floor);
+                        row.t = (c + row.s).max(floor);
+                        row.lam = lam.clamp(floor, (rho - floor).max(floor));
+                        row.mu = (rho - row.lam).max(floor);
                     }
                 }
             }
@@ -601,12 +603,12 @@ impl RiccatiSolver {
             for (pi, dpi) in w.pi.iter_mut().zip(&w.dpi) {
                 *pi += dpi;
             }
-            for r in 0..w.rows.ni {
-                w.t[r] += w.dt[r] + shift_t;
-                w.lam[r] += w.dlam[r] + shift_l;
-                if w.rows.is_soft(r) {
-                    w.s[r] += w.ds[r] + shift_t;
-                    w.mu[r] += w.dmu[r] + shift_l;
+            for row in w.rows.active_mut() {
+                row.t += row.dt + shift_t;
+                row.lam += row.dlam + shift_l;
+                if row.is_soft() {
+                    row.s += row.ds + shift_t;
+                    row.mu += row.dmu + shift_l;
                 }
             }
         }
@@ -614,7 +616,7 @@ impl RiccatiSolver {
     }
 
     /// The corrector's complementarity target from the predictor's
-    /// direction (kept as the `_aff` directions): `r_m = λ t + Δλ Δt`
+    /// direction (the last one): `r_m = λ t + Δλ Δt`
     /// (`μ s + Δμ Δs`), the centring `σμ` left to the sweeps' shift.
     /// Returns `Σ (λ + α_d Δλ)(t + α_p Δt)` over every row (with the soft
     /// rows' `(μ + α_d Δμ)(s + α_p Δs)`), the complementarity the
@@ -626,22 +628,12 @@ impl RiccatiSolver {
         } = alpha;
         let mut reached = 0.0;
         for w in &mut self.stages {
-            std::mem::swap(&mut w.dt, &mut w.dt_aff);
-            std::mem::swap(&mut w.dlam, &mut w.dlam_aff);
-            let ni = w.rows.ni;
-            let (lam, dlam) = (&w.lam[..ni], &w.dlam_aff[..ni]);
-            let (t, dt, rm) = (&w.t[..ni], &w.dt_aff[..ni], &mut w.rm[..ni]);
-            for i in 0..ni {
-                reached += (lam[i] + ad * dlam[i]) * (t[i] + ap * dt[i]);
-                rm[i] = lam[i] * t[i] + dlam[i] * dt[i];
-            }
-            if w.rows.soft > 0 {
-                std::mem::swap(&mut w.ds, &mut w.ds_aff);
-                std::mem::swap(&mut w.dmu, &mut w.dmu_aff);
-                for i in w.rows.soft_rows() {
-                    let (mu, dmu, sl, ds) = (w.mu[i], w.dmu_aff[i], w.s[i], w.ds_aff[i]);
-                    reached += (mu + ad * dmu) * (sl + ap * ds);
-                    w.rms[i] = mu * sl + dmu * ds;
+            for row in w.rows.active_mut() {
+                reached += (row.lam + ad * row.dlam) * (row.t + ap * row.dt);
+                row.rm = row.lam * row.t + row.dlam * row.dt;
+                if row.is_soft() {
+                    reached += (row.mu + ad * row.dmu) * (row.s + ap * row.ds);
+                    row.rms = row.mu * row.s + row.dmu * row.ds;
                 }
             }
         }
@@ -690,13 +682,12 @@ impl RiccatiSolver {
                     w.gg[nu + i] += w.pi[i];
                 }
             }
-            let rows = &w.rows;
-            let hard = &mut w.wni[..rows.ni];
-            for r in 0..rows.ni {
-                hard[r] = if rows.is_soft(r) { 0.0 } else { w.lam[r] };
-                c += rows.bound[r] * hard[r];
+            let hard = |row: &Row| if row.is_soft() { 0.0 } else { row.lam };
+            for row in w.rows.active() {
+                c += row.bound * hard(row);
             }
-            rows.add_transposed(Dynamic(nv), w.ng, &s.d, 1.0, hard, &mut w.gg, &mut w.tmp);
+            w.rows
+                .add_transposed(Dynamic(nv), w.ng, &s.d, 1.0, hard, &mut w.gg, &mut w.tmp);
             residual = residual.max(inf_norm(&w.gg));
         }
         c > 0.0 && residual <= tol * c
@@ -808,22 +799,22 @@ impl RiccatiSolver {
             ] {
                 v.fill(0.0);
             }
-            for r in 0..w.rows.ni {
-                let i = w.rows.index[r];
-                let target = match w.rows.kind(r) {
+            let nb = w.rows.nb;
+            for (r, row) in w.rows.active().iter().enumerate() {
+                let target = match (r < nb, row.sign > 0.0) {
                     (true, true) => &mut sol.lam_lb,
                     (true, false) => &mut sol.lam_ub,
                     (false, true) => &mut sol.lam_lg,
                     (false, false) => &mut sol.lam_ug,
                 };
-                target[i] = w.lam[r];
-                if w.rows.is_soft(r) {
-                    let slack = if w.rows.sign[r] > 0.0 {
+                target[row.index] = row.lam;
+                if row.is_soft() {
+                    let slack = if row.sign > 0.0 {
                         &mut sol.slack_lg
                     } else {
                         &mut sol.slack_ug
                     };
-                    slack[i] = w.s[r];
+                    slack[row.index] = row.s;
                 }
             }
         }
@@ -834,33 +825,37 @@ impl RiccatiSolver {
 /// Stage `w`'s slack–multiplier pairs `(t + Δt, λ + Δλ)` after a full step
 /// along the direction, each soft row's `(s + Δs, μ + Δμ)` after them.
 fn stepped_pairs(w: &StageWork) -> impl Iterator<Item = (f64, f64)> + '_ {
-    let ni = w.rows.ni;
-    let rows = (0..ni).map(|r| (w.t[r] + w.dt[r], w.lam[r] + w.dlam[r]));
-    let soft = w
-        .rows
-        .soft_rows()
-        .map(|r| (w.s[r] + w.ds[r], w.mu[r] + w.dmu[r]));
+    let rows = w.rows.active().iter().map(|r| (r.t + r.dt, r.lam + r.dlam));
+    let soft = w.rows.soft_rows().map(|r| (r.s + r.ds, r.mu + r.dmu));
     rows.chain(soft)
 }
 
-/// The violation of soft row `r` in a stored solution.
-fn previous_slack(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
-    let i = w.rows.index[r];
-    if w.rows.sign[r] > 0.0 {
-        sol.slack_lg[i]
+/// The violation of soft row `row` in a stored solution.
+fn previous_slack(sol: &StageSolution, row: &Row) -> f64 {
+    if row.sign > 0.0 {
+        sol.slack_lg[row.index]
     } else {
-        sol.slack_ug[i]
+        sol.slack_ug[row.index]
     }
 }
 
-/// The multiplier of inequality row `i` in a stored solution.
-fn previous_multiplier(sol: &StageSolution, w: &StageWork, r: usize) -> f64 {
-    let i = w.rows.index[r];
-    match w.rows.kind(r) {
-        (true, true) => sol.lam_lb[i],
-        (true, false) => sol.lam_ub[i],
-        (false, true) => sol.lam_lg[i],
-        (false, false) => sol.lam_ug[i],
+/// The multiplier of inequality row `row` (a box row if `is_box`) in a
+/// stored solution.
+fn previous_multiplier(sol: &StageSolution, row: &Row, is_box: bool) -> f64 {
+    match (is_box, row.sign > 0.0) {
+        (true, true) => sol.lam_lb[row.index],
+        (true, false) => sol.lam_ub[row.index],
+        (false, true) => sol.lam_lg[row.index],
+        (false, false) => sol.lam_ug[row.index],
+    }
+}
+
+/// `max(m, |x|)`, NaN once either is NaN.
+fn max_or_nan(m: f64, x: f64) -> f64 {
+    if m.is_nan() || x.is_nan() {
+        f64::NAN
+    } else {
+        m.max(x.abs())
     }
 }
 

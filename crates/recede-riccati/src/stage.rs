@@ -18,6 +18,84 @@ use crate::shape::Shape;
 /// diagonal entry (a few hundred units of round-off) count as not positive.
 const PIVOT_FLOOR: f64 = 1e-13;
 
+/// One inequality row in use, `σ a_rᵀ v ≥ d_r` (a finite box bound or
+/// general bound), with everything the iteration keeps of it side by side:
+/// a pass over the rows walks one slice.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Row {
+    /// The variable (box row) or the row of `C` (general row).
+    pub index: usize,
+    /// `+1` for a lower bound, `−1` for an upper one.
+    pub sign: f64,
+    /// The `d_r` of `σ_r a_rᵀ v ≥ d_r`.
+    pub bound: f64,
+    /// The l1 penalty `ρ_r` of a soft row, `+∞` for a hard one.
+    pub rho: f64,
+    /// Slack `t ≥ 0` and multiplier `λ ≥ 0`.
+    pub t: f64,
+    pub lam: f64,
+    /// A soft row's violation `s ≥ 0` and its multiplier `μ ≥ 0`.
+    pub s: f64,
+    pub mu: f64,
+    /// `σ a_rᵀ v − d_r − t (+ s)`.
+    pub rd: f64,
+    /// A soft row's `ρ − λ − μ`.
+    pub rs: f64,
+    /// The complementarity target residual: `λ t` for the predictor,
+    /// `λ t + Δλ Δt` for the corrector (the shift `σμ` apart).
+    pub rm: f64,
+    /// A soft row's, `μ s` (`+ Δμ Δs`).
+    pub rms: f64,
+    /// `1/t`, `1/λ`, a soft row's `1/s`, computed once per iteration.
+    pub tinv: f64,
+    pub laminv: f64,
+    pub sinv: f64,
+    /// The row's weight in the condensed Hessian: `λ/t` for a hard row,
+    /// `W Z / (W + Z)` with `W = λ/t`, `Z = μ/s` for a soft one (its two
+    /// barriers in series).
+    pub weight: f64,
+    /// The direction: `Δt`, `Δλ`, a soft row's `Δs`, `Δμ`.
+    pub dt: f64,
+    pub dlam: f64,
+    pub ds: f64,
+    pub dmu: f64,
+}
+
+impl Default for Row {
+    fn default() -> Self {
+        Self {
+            index: 0,
+            sign: 0.0,
+            bound: 0.0,
+            rho: f64::INFINITY,
+            t: 0.0,
+            lam: 0.0,
+            s: 0.0,
+            mu: 0.0,
+            rd: 0.0,
+            rs: 0.0,
+            rm: 0.0,
+            rms: 0.0,
+            tinv: 0.0,
+            laminv: 0.0,
+            sinv: 0.0,
+            weight: 0.0,
+            dt: 0.0,
+            dlam: 0.0,
+            ds: 0.0,
+            dmu: 0.0,
+        }
+    }
+}
+
+impl Row {
+    /// Whether the row is soft.
+    #[inline(always)]
+    pub fn is_soft(&self) -> bool {
+        self.rho.is_finite()
+    }
+}
+
 /// The inequality rows of a stage in use: one per finite bound, the box
 /// rows first, then the general ones; laid out at the start of a solve.
 #[derive(Debug, Clone)]
@@ -26,16 +104,10 @@ pub(crate) struct Rows {
     pub ni: usize,
     /// Box rows among them.
     pub nb: usize,
-    /// Per row: the variable (box) or the row of `C` (general).
-    pub index: Vec<usize>,
-    /// Per row: `+1` for a lower bound, `−1` for an upper one.
-    pub sign: Vec<f64>,
-    /// Per row: the `d_r` of `σ_r a_rᵀ v ≥ d_r`.
-    pub bound: Vec<f64>,
-    /// Per row: the l1 penalty `ρ_r` of a soft row, `+∞` for a hard one.
-    pub rho: Vec<f64>,
     /// Soft rows among them.
     pub soft: usize,
+    /// The rows, `ni` of them in use.
+    pub row: Vec<Row>,
 }
 
 impl Rows {
@@ -43,11 +115,8 @@ impl Rows {
         Self {
             ni: 0,
             nb: 0,
-            index: vec![0; capacity],
-            sign: vec![0.0; capacity],
-            bound: vec![0.0; capacity],
-            rho: vec![f64::INFINITY; capacity],
             soft: 0,
+            row: vec![Row::default(); capacity],
         }
     }
 
@@ -56,7 +125,7 @@ impl Rows {
         let r = self.push(0, &s.lb, &s.ub, None);
         self.nb = r;
         self.ni = self.push(r, &s.lg, &s.ug, Some(&s.penalty));
-        self.soft = self.rho[..self.ni].iter().filter(|p| p.is_finite()).count();
+        self.soft = self.row[..self.ni].iter().filter(|r| r.is_soft()).count();
     }
 
     /// Appends a row for each finite entry of `lower` and `upper` from row
@@ -72,10 +141,13 @@ impl Rows {
         for (i, (&l, &u)) in lower.iter().zip(upper).enumerate() {
             for (bound, sign) in [(l, 1.0), (-u, -1.0)] {
                 if bound.is_finite() {
-                    self.index[r] = i;
-                    self.sign[r] = sign;
-                    self.bound[r] = bound;
-                    self.rho[r] = penalty.map_or(f64::INFINITY, |p| p[i]);
+                    self.row[r] = Row {
+                        index: i,
+                        sign,
+                        bound,
+                        rho: penalty.map_or(f64::INFINITY, |p| p[i]),
+                        ..Row::default()
+                    };
                     r += 1;
                 }
             }
@@ -83,41 +155,33 @@ impl Rows {
         r
     }
 
-    /// Whether row `r` is soft.
+    /// The rows in use.
     #[inline(always)]
-    pub fn is_soft(&self, r: usize) -> bool {
-        self.rho[r].is_finite()
+    pub fn active(&self) -> &[Row] {
+        &self.row[..self.ni]
+    }
+
+    /// The rows in use, to change.
+    #[inline(always)]
+    pub fn active_mut(&mut self) -> &mut [Row] {
+        &mut self.row[..self.ni]
     }
 
     /// The soft rows (none, at the cost of one comparison, on a stage
     /// without any).
     #[inline(always)]
-    pub fn soft_rows(&self) -> SoftRows<'_> {
+    pub fn soft_rows(&self) -> impl Iterator<Item = &Row> {
         let end = if self.soft > 0 { self.ni } else { self.nb };
-        SoftRows {
-            rho: &self.rho[..end],
-            next: self.nb,
-        }
+        self.row[self.nb..end].iter().filter(|r| r.is_soft())
     }
 
-    /// Whether row `r` is a box row of a lower bound, a box row of an
-    /// upper one, a general row's lower bound or its upper one.
-    pub fn kind(&self, r: usize) -> (bool, bool) {
-        (r < self.nb, self.sign[r] > 0.0)
-    }
-
-    /// `σ_r a_rᵀ x` for every row, into `out` (`cx` is `C x`).
+    /// The rows in use: the box rows, and the general ones.
     #[inline(always)]
-    fn times(&self, x: &[f64], cx: &[f64], out: &mut [f64]) {
-        for r in 0..self.nb {
-            out[r] = self.sign[r] * x[self.index[r]];
-        }
-        for r in self.nb..self.ni {
-            out[r] = self.sign[r] * cx[self.index[r]];
-        }
+    pub fn split_mut(&mut self) -> (&mut [Row], &mut [Row]) {
+        self.row[..self.ni].split_at_mut(self.nb)
     }
 
-    /// `out += alpha Σ_r σ_r a_r w_r` (`alpha Dᵀ w`); `tmp` holds `ng`
+    /// `out += alpha Σ_r σ_r a_r w(row_r)` (`alpha Dᵀ w`); `tmp` holds `ng`
     /// values.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -127,46 +191,26 @@ impl Rows {
         ng: usize,
         d: &[f64],
         alpha: f64,
-        w: &[f64],
+        w: impl Fn(&Row) -> f64,
         out: &mut [f64],
         tmp: &mut [f64],
     ) {
-        for r in 0..self.nb {
-            out[self.index[r]] += alpha * self.sign[r] * w[r];
+        let (boxes, general) = self.row[..self.ni].split_at(self.nb);
+        for row in boxes {
+            out[row.index] += alpha * row.sign * w(row);
         }
-        if self.ni > self.nb {
+        if !general.is_empty() {
             tmp[..ng].fill(0.0);
-            for r in self.nb..self.ni {
-                tmp[self.index[r]] += self.sign[r] * w[r];
+            for row in general {
+                tmp[row.index] += row.sign * w(row);
             }
             gemv_t_acc(Dynamic(ng), v, alpha, d, &tmp[..ng], out);
         }
     }
 }
 
-/// The indices of a stage's soft rows, from [`Rows::soft_rows`].
-pub(crate) struct SoftRows<'a> {
-    rho: &'a [f64],
-    next: usize,
-}
-
-impl Iterator for SoftRows<'_> {
-    type Item = usize;
-
-    #[inline(always)]
-    fn next(&mut self) -> Option<usize> {
-        while self.next < self.rho.len() {
-            let r = self.next;
-            self.next += 1;
-            if self.rho[r].is_finite() {
-                return Some(r);
-            }
-        }
-        None
-    }
-}
-
-/// Per-stage memory: iterate, residuals, directions, Riccati factors.
+/// Per-stage memory: iterate, residuals, directions, Riccati factors (the
+/// inequality rows' in [`Rows`]).
 #[derive(Debug, Clone)]
 pub(crate) struct StageWork {
     pub nx: usize,
@@ -178,32 +222,13 @@ pub(crate) struct StageWork {
     // Iterate.
     pub v: Vec<f64>,
     pub pi: Vec<f64>,
-    pub t: Vec<f64>,
-    pub lam: Vec<f64>,
-    /// A soft row's violation `s ≥ 0` and its multiplier `μ ≥ 0`.
-    pub s: Vec<f64>,
-    pub mu: Vec<f64>,
     // Residuals.
     pub rv: Vec<f64>,
     pub rb: Vec<f64>,
-    pub rd: Vec<f64>,
     pub cv: Vec<f64>,
-    /// A soft row's `ρ − λ − μ`.
-    pub rs: Vec<f64>,
     // Directions.
     pub dv: Vec<f64>,
     pub dpi: Vec<f64>,
-    pub dt: Vec<f64>,
-    pub dlam: Vec<f64>,
-    pub dt_aff: Vec<f64>,
-    pub dlam_aff: Vec<f64>,
-    pub rm: Vec<f64>,
-    pub ds: Vec<f64>,
-    pub dmu: Vec<f64>,
-    pub ds_aff: Vec<f64>,
-    pub dmu_aff: Vec<f64>,
-    /// A soft row's complementarity target residual (`μ s − target`).
-    pub rms: Vec<f64>,
     // Riccati.
     pub gg: Vec<f64>,
     pub p: Vec<f64>,
@@ -217,18 +242,6 @@ pub(crate) struct StageWork {
     pub tmp: Vec<f64>,
     /// `L₀` of `P₀` when `x_0` is free.
     pub l0: Vec<f64>,
-    /// Scratch of one value per inequality row.
-    pub wni: Vec<f64>,
-    /// `1 / t`, computed once per iteration.
-    pub tinv: Vec<f64>,
-    /// `1 / λ`, computed once per iteration.
-    pub laminv: Vec<f64>,
-    /// A soft row's `1 / s`, computed once per iteration.
-    pub sinv: Vec<f64>,
-    /// Each row's weight in the condensed Hessian: `λ/t` for a hard row,
-    /// `W Z / (W + Z)` with `W = λ/t`, `Z = μ/s` for a soft one (its two
-    /// barriers in series).
-    pub weight: Vec<f64>,
 }
 
 impl StageWork {
@@ -250,27 +263,11 @@ impl StageWork {
             rows: Rows::new(ni),
             v: z(nv),
             pi: z(nx),
-            t: z(ni),
-            lam: z(ni),
-            s: z(ni),
-            mu: z(ni),
             rv: z(nv),
             rb: z(nx1),
-            rd: z(ni),
             cv: z(ng),
-            rs: z(ni),
             dv: z(nv),
             dpi: z(nx),
-            dt: z(ni),
-            dlam: z(ni),
-            dt_aff: z(ni),
-            dlam_aff: z(ni),
-            rm: z(ni),
-            ds: z(ni),
-            dmu: z(ni),
-            ds_aff: z(ni),
-            dmu_aff: z(ni),
-            rms: z(ni),
             gg: z(nv),
             p: z(nx * nx),
             pv: z(nx),
@@ -282,11 +279,6 @@ impl StageWork {
             m: z(nx1),
             tmp: z(nv.max(nx1).max(ng)),
             l0: if k == 0 { z(nx * nx) } else { Vec::new() },
-            wni: z(ni),
-            tinv: z(ni),
-            laminv: z(ni),
-            sinv: z(ni),
-            weight: z(ni),
         }
     }
 
@@ -301,9 +293,12 @@ impl StageWork {
             &mut self.cv,
             false,
         );
-        self.rows.times(&self.v, &self.cv, &mut self.rd);
-        for r in 0..self.rows.ni {
-            self.rd[r] -= self.rows.bound[r];
+        let (boxes, general) = self.rows.split_mut();
+        for row in boxes {
+            row.rd = row.sign * self.v[row.index] - row.bound;
+        }
+        for row in general {
+            row.rd = row.sign * self.cv[row.index] - row.bound;
         }
     }
 }
@@ -356,9 +351,10 @@ fn max_abs_sum(x: &[f64]) -> (f64, f64) {
         .fold((0.0, 0.0), |(m, sum), &r| (max_abs(m, r), sum + r))
 }
 
-/// The iterate moved along the direction, the primal variables and slacks
-/// by `alpha.primal`, the multipliers by `alpha.dual` (both 0: not at
-/// all).
+/// The stage's variables and dynamics multipliers moved along the
+/// direction, the variables by `alpha.primal`, the multipliers by
+/// `alpha.dual` (both 0: not at all; the rows' slacks and multipliers move
+/// in the residuals' pass).
 #[inline(always)]
 fn advance(w: &mut StageWork, nv: usize, nx: usize, alpha: Step) {
     let Step { primal, dual } = alpha;
@@ -367,15 +363,6 @@ fn advance(w: &mut StageWork, nv: usize, nx: usize, alpha: Step) {
     }
     axpy(primal, &w.dv[..nv], &mut w.v[..nv]);
     axpy(dual, &w.dpi[..nx], &mut w.pi[..nx]);
-    let ni = w.rows.ni;
-    axpy(primal, &w.dt[..ni], &mut w.t[..ni]);
-    axpy(dual, &w.dlam[..ni], &mut w.lam[..ni]);
-    if w.rows.soft > 0 {
-        for i in w.rows.soft_rows() {
-            w.s[i] += primal * w.ds[i];
-            w.mu[i] += dual * w.dmu[i];
-        }
-    }
 }
 
 /// Step lengths: the primal one (`v`, `t`, `s`) and the dual one (`π`,
@@ -414,6 +401,68 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// The rows' part of [`StageNorms`], summed row by row.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowSums {
+    dual: f64,
+    complementarity_sum: f64,
+    complementarity: f64,
+    soft_sum: f64,
+    inequality: f64,
+    inequality_sum: f64,
+    soft: f64,
+}
+
+/// A hard row's slack and multiplier advanced by `alpha` (if `moving`),
+/// then its residual `r_d` (`a = σ aᵀv`), the predictor's target
+/// `r_m = λ t`, the inverses and the weight `λ/t`.
+#[inline(always)]
+fn row_residual(row: &mut Row, a: f64, moving: bool, alpha: Step, sums: &mut RowSums) {
+    if moving {
+        row.t += alpha.primal * row.dt;
+        row.lam += alpha.dual * row.dlam;
+    }
+    let rd = a - (row.bound + row.t);
+    row.rd = rd;
+    sums.inequality = max_abs(sums.inequality, rd);
+    sums.inequality_sum += rd;
+    sums.dual = max_abs(sums.dual, row.lam);
+    let product = row.lam * row.t;
+    row.rm = product;
+    sums.complementarity_sum += product;
+    sums.complementarity = max_abs(sums.complementarity, product);
+    row.tinv = 1.0 / row.t;
+    row.laminv = 1.0 / row.lam;
+    row.weight = row.lam * row.tinv;
+}
+
+/// [`row_residual`] for a soft row: also its violation and multiplier
+/// advanced, `r_d` with `+ s`, `r_s = ρ − λ − μ`, `r_ms = μ s`, `1/s` and
+/// the two barriers' weight in series.
+#[inline(never)]
+fn soft_row_residual(row: &mut Row, a: f64, moving: bool, alpha: Step, sums: &mut RowSums) {
+    if moving {
+        row.s += alpha.primal * row.ds;
+        row.mu += alpha.dual * row.dmu;
+    }
+    // r_d as a hard row's, then + s (its norms counted here, not there).
+    let (inequality, inequality_sum) = (sums.inequality, sums.inequality_sum);
+    row_residual(row, a, moving, alpha, sums);
+    row.rd += row.s;
+    sums.inequality = max_abs(inequality, row.rd);
+    sums.inequality_sum = inequality_sum + row.rd;
+    row.rs = row.rho - row.lam - row.mu;
+    sums.soft_sum += row.rs;
+    let product = row.mu * row.s;
+    row.rms = product;
+    sums.complementarity_sum += product;
+    sums.complementarity = max_abs(sums.complementarity, product);
+    sums.soft = max_abs(sums.soft, row.rs / row.rho.max(1.0));
+    row.sinv = 1.0 / row.s;
+    let (big_w, big_z) = (row.weight, row.mu * row.sinv);
+    row.weight = big_w * big_z / (big_w + big_z);
+}
+
 /// The stage's iterate advanced by the steps `alpha` along the last
 /// direction (its successor's already is), then its residuals: `r_v = H v + g + [Bᵀ; Aᵀ] π_{k+1} − [0; π_k] − Dᵀλ`,
 /// `r_b = x_{k+1} − A x − B u − b`, `r_d = σ a_iᵀ v − d_i − t_i (+ s_i)`,
@@ -436,6 +485,33 @@ pub(crate) fn residuals<S: Shape>(
     advance(w, nv, nx, alpha);
     let mut norms = StageNorms::default();
     let wv = &w.v[..nv];
+    // The rows first (their slacks and multipliers advanced here), then
+    // the stationarity, which needs their multipliers.
+    gemv_n(Dynamic(w.ng), v, 1.0, &s.d, wv, &mut w.cv, false);
+    let mut sums = RowSums::default();
+    let moving = alpha.primal != 0.0 || alpha.dual != 0.0;
+    let (boxes, general) = w.rows.split_mut();
+    for row in boxes {
+        let a = row.sign * wv[row.index];
+        row_residual(row, a, moving, alpha, &mut sums);
+    }
+    for row in general {
+        let a = row.sign * w.cv[row.index];
+        if row.is_soft() {
+            soft_row_residual(row, a, moving, alpha, &mut sums);
+        } else {
+            row_residual(row, a, moving, alpha, &mut sums);
+        }
+    }
+    let RowSums {
+        dual,
+        complementarity_sum: sum,
+        complementarity: largest,
+        soft_sum: rs_sum,
+        inequality,
+        inequality_sum: rd_sum,
+        soft,
+    } = sums;
     let rv = &mut w.rv[..nv];
     copy(v, &s.g, rv);
     gemv_n(v, v, 1.0, &s.h, wv, rv, true);
@@ -458,48 +534,14 @@ pub(crate) fn residuals<S: Shape>(
             rv[nu + i] -= pi[i];
         }
     }
-    let (mut dual, pi_sum) = max_abs_sum(pi);
+    let (pi_max, pi_sum) = max_abs_sum(pi);
     w.rows
-        .add_transposed(v, w.ng, &s.d, -1.0, &w.lam, rv, &mut w.tmp);
+        .add_transposed(v, w.ng, &s.d, -1.0, |row| row.lam, rv, &mut w.tmp);
     let rv_sum;
     (norms.stationarity, rv_sum) = max_abs_sum(rv);
-    gemv_n(Dynamic(w.ng), v, 1.0, &s.d, wv, &mut w.cv, false);
-    w.rows.times(wv, &w.cv, &mut w.rd);
-    let ni = w.rows.ni;
-    let (rd, bound) = (&mut w.rd[..ni], &w.rows.bound[..ni]);
-    let (t, lam) = (&w.t[..ni], &w.lam[..ni]);
-    let (tinv, laminv) = (&mut w.tinv[..ni], &mut w.laminv[..ni]);
-    let (weight, rm) = (&mut w.weight[..ni], &mut w.rm[..ni]);
-    let (mut sum, mut largest, mut rs_sum) = (0.0, 0.0, 0.0);
-    for r in 0..ni {
-        rd[r] -= bound[r] + t[r];
-        dual = max_abs(dual, lam[r]);
-        let product = lam[r] * t[r];
-        rm[r] = product;
-        sum += product;
-        largest = max_abs(largest, product);
-        tinv[r] = 1.0 / t[r];
-        laminv[r] = 1.0 / lam[r];
-        weight[r] = lam[r] * tinv[r];
-    }
-    if w.rows.soft > 0 {
-        for r in w.rows.soft_rows() {
-            w.rd[r] += w.s[r];
-            w.rs[r] = w.rows.rho[r] - w.lam[r] - w.mu[r];
-            rs_sum += w.rs[r];
-            let product = w.mu[r] * w.s[r];
-            w.rms[r] = product;
-            sum += product;
-            largest = max_abs(largest, product);
-            norms.soft = max_abs(norms.soft, w.rs[r] / w.rows.rho[r].max(1.0));
-            w.sinv[r] = 1.0 / w.s[r];
-            let (big_w, big_z) = (w.weight[r], w.mu[r] * w.sinv[r]);
-            w.weight[r] = big_w * big_z / (big_w + big_z);
-        }
-    }
-    let rd_sum;
-    (norms.inequality, rd_sum) = max_abs_sum(&w.rd[..ni]);
-    norms.dual = dual;
+    norms.inequality = inequality;
+    norms.soft = soft;
+    norms.dual = max_abs(dual, pi_max);
     norms.probe += pi_sum + rv_sum + rd_sum + sum + rs_sum;
     norms.complementarity_sum = sum;
     norms.complementarity = largest;
@@ -544,23 +586,22 @@ pub(crate) fn factor<S: Shape>(
         }
         p[i * nx + i] += delta;
     }
-    let rows = &w.rows;
-    let (ni, nb) = (rows.ni, rows.nb);
-    let weight = &w.weight[..ni];
-    for (&i, wr) in rows.index[..nb].iter().zip(weight) {
+    let (boxes, general) = w.rows.active().split_at(w.rows.nb);
+    for row in boxes {
+        let i = row.index;
         if i < nu {
-            l[i * nu + i] += wr;
+            l[i * nu + i] += row.weight;
         } else {
-            p[(i - nu) * nx + i - nu] += wr;
+            p[(i - nu) * nx + i - nu] += row.weight;
         }
     }
-    if ni > nb {
+    if !general.is_empty() {
         // The general rows' weights, per row of C, into cv (free here),
         // then `Dᵀ W D` into the blocks (its lower-left block is `S̃ᵀ`'s).
         let cv = &mut w.cv[..ng];
         cv.fill(0.0);
-        for r in nb..ni {
-            cv[rows.index[r]] += weight[r];
+        for row in general {
+            cv[row.index] += row.weight;
         }
         for j in 0..ng {
             let wj = cv[j];
@@ -609,6 +650,23 @@ pub(crate) fn factor<S: Shape>(
     true
 }
 
+/// A row's term `q` of the condensed gradient `ĝ = r_v + Dᵀq` for the
+/// complementarity target `r_m − shift`: `(λ r_d + r_m − shift)/t` for a
+/// hard row; a soft row's also eliminates its `Δs`, `Δμ`:
+/// `(q Z − W (r_s + (r_ms − shift)/s)) / (W + Z)`.
+#[inline(always)]
+fn row_gradient(row: &Row, shift: f64) -> f64 {
+    let q = (row.lam * row.rd + (row.rm - shift)) * row.tinv;
+    if row.is_soft() {
+        let big_w = row.lam * row.tinv;
+        let big_z = row.mu * row.sinv;
+        let e = row.rs + (row.rms - shift) * row.sinv;
+        (q * big_z - big_w * e) / (big_w + big_z)
+    } else {
+        q
+    }
+}
+
 /// The stage's step of the backward sweep of a Newton direction for the
 /// complementarity target `r_m − shift` (`rm`, `rms` hold `r_m`):
 /// `ĝ = r_v + Dᵀq` with `q = (λ r_d + r_m − shift)/t`
@@ -625,29 +683,17 @@ pub(crate) fn sweep_backward<S: Shape>(
 ) {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv) = (u.n(), x.n(), v.n());
-    let ni = w.rows.ni;
-    let wni = &mut w.wni[..ni];
-    for (((c, l), (d, m)), t) in wni
-        .iter_mut()
-        .zip(&w.lam[..ni])
-        .zip(w.rd[..ni].iter().zip(&w.rm[..ni]))
-        .zip(&w.tinv[..ni])
-    {
-        *c = (l * d + (m - shift)) * t;
-    }
-    if w.rows.soft > 0 {
-        // A soft row: q' = (q Z − W (r_s + r_ms/s)) / (W + Z).
-        for r in w.rows.soft_rows() {
-            let big_w = w.lam[r] * w.tinv[r];
-            let big_z = w.mu[r] * w.sinv[r];
-            let e = w.rs[r] + (w.rms[r] - shift) * w.sinv[r];
-            wni[r] = (wni[r] * big_z - big_w * e) / (big_w + big_z);
-        }
-    }
     let gg = &mut w.gg[..nv];
     copy(v, &w.rv, gg);
-    w.rows
-        .add_transposed(v, w.ng, &s.d, 1.0, wni, gg, &mut w.tmp);
+    w.rows.add_transposed(
+        v,
+        w.ng,
+        &s.d,
+        1.0,
+        |row| row_gradient(row, shift),
+        gg,
+        &mut w.tmp,
+    );
     let (yv, pv) = (&mut w.yv[..nu], &mut w.pv[..nx]);
     copy(u, gg, yv);
     copy(x, &gg[nu..], pv);
@@ -662,6 +708,42 @@ pub(crate) fn sweep_backward<S: Shape>(
         solve_lower(u, &w.l, yv);
         gemv_t_acc(u, x, -1.0, &w.y, yv, pv);
     }
+}
+
+/// A row's `Δt = σ aᵀΔv + r_d` (`a` the first term, with a soft row's
+/// `Δs`) and `Δλ = −(r_m − shift + λ Δt)/t`. The largest relative
+/// decrease `−Δt/t`, `−Δλ/λ` so far (`fastest`) bounds the step at its
+/// inverse: multiplications by the stored inverses and no branch (the
+/// signs are data, mispredicted half the time).
+#[inline(always)]
+fn row_direction(row: &mut Row, a: f64, shift: f64, fastest: &mut (f64, f64)) {
+    let dt = a + row.rd;
+    row.dt = dt;
+    let dl = -((row.rm - shift) + row.lam * dt) * row.tinv;
+    row.dlam = dl;
+    fastest.0 = fastest.0.max(-dt * row.tinv);
+    fastest.1 = fastest.1.max(-dl * row.laminv);
+}
+
+/// A soft row's violation step, from `r_s`'s equation:
+/// `Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z)` (`a = σ aᵀΔv`), then
+/// `Δμ`; `alpha` shortened to keep `s`, `μ` nonnegative. Returns `Δs`.
+#[inline(never)]
+fn soft_row_direction(row: &mut Row, a: f64, shift: f64, alpha: &mut Step) -> f64 {
+    let big_w = row.lam * row.tinv;
+    let big_z = row.mu * row.sinv;
+    let rms = row.rms - shift;
+    let q = (row.rm - shift + row.lam * row.rd) * row.tinv;
+    let ds = -(row.rs + q + rms * row.sinv + big_w * a) / (big_w + big_z);
+    row.ds = ds;
+    row.dmu = -(rms + row.mu * ds) * row.sinv;
+    if ds < 0.0 {
+        alpha.primal = alpha.primal.min(-row.s / ds);
+    }
+    if row.dmu < 0.0 {
+        alpha.dual = alpha.dual.min(-row.mu / row.dmu);
+    }
+    ds
 }
 
 /// The stage's step of the forward sweep, its `Δx` already set:
@@ -705,45 +787,21 @@ pub(crate) fn sweep_forward<S: Shape>(
         gemv_n(n1, n1, 1.0, &next.p, dx1, dpi, true);
     }
     gemv_n(Dynamic(w.ng), v, 1.0, &s.d, dv, &mut w.cv, false);
-    let ni = w.rows.ni;
-    let (dt, dlam) = (&mut w.dt[..ni], &mut w.dlam[..ni]);
-    w.rows.times(dv, &w.cv, dt);
     let mut alpha = Step::both(f64::INFINITY);
-    if w.rows.soft > 0 {
-        // A soft row's violation first: from r_s's equation,
-        // Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z), then Δμ.
-        for r in w.rows.soft_rows() {
-            let big_w = w.lam[r] * w.tinv[r];
-            let big_z = w.mu[r] * w.sinv[r];
-            let rms = w.rms[r] - shift;
-            let q = (w.rm[r] - shift + w.lam[r] * w.rd[r]) * w.tinv[r];
-            let ds = -(w.rs[r] + q + rms * w.sinv[r] + big_w * dt[r]) / (big_w + big_z);
-            w.ds[r] = ds;
-            w.dmu[r] = -(rms + w.mu[r] * ds) * w.sinv[r];
-            dt[r] += ds;
-            if ds < 0.0 {
-                alpha.primal = alpha.primal.min(-w.s[r] / ds);
-            }
-            if w.dmu[r] < 0.0 {
-                alpha.dual = alpha.dual.min(-w.mu[r] / w.dmu[r]);
-            }
+    let mut fastest = (0.0f64, 0.0f64);
+    let (boxes, general) = w.rows.split_mut();
+    for row in boxes {
+        let a = row.sign * dv[row.index];
+        row_direction(row, a, shift, &mut fastest);
+    }
+    for row in general {
+        let mut a = row.sign * w.cv[row.index];
+        if row.is_soft() {
+            a += soft_row_direction(row, a, shift, &mut alpha);
         }
+        row_direction(row, a, shift, &mut fastest);
     }
-    // The largest relative decrease `−Δt/t`, `−Δλ/λ` of a hard row's slack
-    // or multiplier bounds the step at its inverse: multiplications by the
-    // stored inverses and no branch (the signs are data, mispredicted half
-    // the time).
-    let (mut fastest_t, mut fastest_l) = (0.0f64, 0.0f64);
-    let (rd, rm, lam) = (&w.rd[..ni], &w.rm[..ni], &w.lam[..ni]);
-    let (tinv, laminv) = (&w.tinv[..ni], &w.laminv[..ni]);
-    for r in 0..ni {
-        let dtr = dt[r] + rd[r];
-        dt[r] = dtr;
-        let dl = -((rm[r] - shift) + lam[r] * dtr) * tinv[r];
-        dlam[r] = dl;
-        fastest_t = fastest_t.max(-dtr * tinv[r]);
-        fastest_l = fastest_l.max(-dl * laminv[r]);
-    }
+    let (fastest_t, fastest_l) = fastest;
     if fastest_t > 0.0 {
         alpha.primal = alpha.primal.min(1.0 / fastest_t);
     }
