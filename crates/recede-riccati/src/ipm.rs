@@ -41,7 +41,7 @@ use crate::settings::{ColdStart, FractionRule, RiccatiSettings, WarmStartSetting
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
-    Row, StageWork, Step, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
+    Reach, Row, StageWork, Step, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
     sweep_forward,
 };
 
@@ -391,17 +391,18 @@ impl RiccatiSolver {
             }
             // Predictor: the affine-scaling direction, for the target
             // `r_m = λ t` the residuals' pass set.
-            let mut ratio = self.direction(qp, 0.0);
+            let mut reach = Reach::default();
+            let mut ratio = self.direction(qp, 0.0, Some(&mut reach));
             let alpha_aff = lengths(ratio, 1.0);
             if scales.rows > 0 {
-                let mu_aff = self.corrector_target(alpha_aff) / scales.rows as f64;
+                let mu_aff = reach.at(alpha_aff) / scales.rows as f64;
                 let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
                 // Never aim below a tenth of the tolerance: a smaller μ only
                 // makes Λ/T larger, and with it the rounding errors of the
                 // recovered multipliers.
                 let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
                 // Corrector: centring and the second-order term.
-                ratio = self.direction(qp, sigma_mu);
+                ratio = self.direction(qp, sigma_mu, None);
             }
             let tau = if adaptive {
                 s.fraction_to_boundary.max(1.0 - norms.mu)
@@ -573,7 +574,7 @@ impl RiccatiSolver {
         if !self.factorise(qp) {
             return false;
         }
-        self.direction(qp, 0.0);
+        self.direction(qp, 0.0, None);
         let (mut least_t, mut least_l) = (f64::INFINITY, f64::INFINITY);
         for w in &self.stages {
             for (t, l) in stepped_pairs(w) {
@@ -613,31 +614,6 @@ impl RiccatiSolver {
             }
         }
         true
-    }
-
-    /// The corrector's complementarity target from the predictor's
-    /// direction (the last one): `r_m = λ t + Δλ Δt`
-    /// (`μ s + Δμ Δs`), the centring `σμ` left to the sweeps' shift.
-    /// Returns `Σ (λ + α_d Δλ)(t + α_p Δt)` over every row (with the soft
-    /// rows' `(μ + α_d Δμ)(s + α_p Δs)`), the complementarity the
-    /// predictor's steps would reach.
-    fn corrector_target(&mut self, alpha: Step) -> f64 {
-        let Step {
-            primal: ap,
-            dual: ad,
-        } = alpha;
-        let mut reached = 0.0;
-        for w in &mut self.stages {
-            for row in w.rows.active_mut() {
-                reached += (row.lam + ad * row.dlam) * (row.t + ap * row.dt);
-                row.rm = row.lam * row.t + row.dlam * row.dt;
-                if row.is_soft() {
-                    reached += (row.mu + ad * row.dmu) * (row.s + ap * row.ds);
-                    row.rms = row.mu * row.s + row.dmu * row.ds;
-                }
-            }
-        }
-        reached
     }
 
     /// Whether the current multipliers prove the constraints inconsistent:
@@ -749,8 +725,11 @@ impl RiccatiSolver {
     /// (`r_m` in `rm`): the vector pass of the recursion, the forward
     /// sweep, then `Δt`, `Δλ`. Returns the largest primal step length that
     /// keeps every slack nonnegative and the largest dual one for the
-    /// multipliers (infinite when every length does).
-    fn direction(&mut self, qp: &OcpQp, shift: f64) -> Step {
+    /// multipliers (infinite when every length does). With `reach` (the
+    /// predictor), the sums of the complementarity its steps reach are
+    /// added to it and the corrector's target `r_m = λ t + Δλ Δt` is set
+    /// (the centring `σμ` left to the corrector's shift).
+    fn direction(&mut self, qp: &OcpQp, shift: f64, mut reach: Option<&mut Reach>) -> Step {
         let n = self.dims.horizon();
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
@@ -778,7 +757,8 @@ impl RiccatiSolver {
             let next = tail.first_mut();
             let s = qp.stage(k);
             let stage_ratio =
-                with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_forward(sh, w, next, s, shift));
+                with_shape!(sh = (w.nu, w.nx, w.nx1) =>
+                    sweep_forward(sh, w, next, s, shift, reach.as_deref_mut()));
             ratio = ratio.min_with(stage_ratio);
         }
         ratio

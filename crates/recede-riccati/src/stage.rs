@@ -710,26 +710,85 @@ pub(crate) fn sweep_backward<S: Shape>(
     }
 }
 
+/// The complementarity a predictor's steps reach, as the four sums it is
+/// made of: `Σ (λ + α_d Δλ)(t + α_p Δt)` over every pair (a soft row's
+/// `(μ, s)` one more), known before the step lengths are.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Reach {
+    /// `Σ λ t`.
+    pub now: f64,
+    /// `Σ λ Δt`.
+    pub primal: f64,
+    /// `Σ Δλ t`.
+    pub dual: f64,
+    /// `Σ Δλ Δt`.
+    pub both: f64,
+}
+
+impl Reach {
+    /// The complementarity after steps `alpha`.
+    pub fn at(self, alpha: Step) -> f64 {
+        self.now + alpha.primal * self.primal + alpha.dual * self.dual
+            + alpha.primal * alpha.dual * self.both
+    }
+
+    /// Adds `other`'s sums.
+    pub fn add(&mut self, other: Reach) {
+        self.now += other.now;
+        self.primal += other.primal;
+        self.dual += other.dual;
+        self.both += other.both;
+    }
+
+    /// Adds the pair `(λ, t)` and its step `(Δλ, Δt)`.
+    #[inline(always)]
+    fn pair(&mut self, lam: f64, t: f64, dlam: f64, dt: f64) {
+        self.now += lam * t;
+        self.primal += lam * dt;
+        self.dual += dlam * t;
+        self.both += dlam * dt;
+    }
+}
+
 /// A row's `Δt = σ aᵀΔv + r_d` (`a` the first term, with a soft row's
 /// `Δs`) and `Δλ = −(r_m − shift + λ Δt)/t`. The largest relative
 /// decrease `−Δt/t`, `−Δλ/λ` so far (`fastest`) bounds the step at its
 /// inverse: multiplications by the stored inverses and no branch (the
 /// signs are data, mispredicted half the time).
+/// With `reach` (the predictor), the pair's part of it is added and the
+/// corrector's target set: `r_m = λ t + Δλ Δt`.
 #[inline(always)]
-fn row_direction(row: &mut Row, a: f64, shift: f64, fastest: &mut (f64, f64)) {
+fn row_direction(
+    row: &mut Row,
+    a: f64,
+    shift: f64,
+    fastest: &mut (f64, f64),
+    reach: Option<&mut Reach>,
+) {
     let dt = a + row.rd;
     row.dt = dt;
     let dl = -((row.rm - shift) + row.lam * dt) * row.tinv;
     row.dlam = dl;
     fastest.0 = fastest.0.max(-dt * row.tinv);
     fastest.1 = fastest.1.max(-dl * row.laminv);
+    if let Some(reach) = reach {
+        reach.pair(row.lam, row.t, dl, dt);
+        row.rm = row.lam * row.t + dl * dt;
+    }
 }
 
 /// A soft row's violation step, from `r_s`'s equation:
 /// `Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z)` (`a = σ aᵀΔv`), then
-/// `Δμ`; `alpha` shortened to keep `s`, `μ` nonnegative. Returns `Δs`.
+/// `Δμ`; `alpha` shortened to keep `s`, `μ` nonnegative; with `reach`,
+/// as [`row_direction`] for the pair `(μ, s)`. Returns `Δs`.
 #[inline(never)]
-fn soft_row_direction(row: &mut Row, a: f64, shift: f64, alpha: &mut Step) -> f64 {
+fn soft_row_direction(
+    row: &mut Row,
+    a: f64,
+    shift: f64,
+    alpha: &mut Step,
+    reach: Option<&mut Reach>,
+) -> f64 {
     let big_w = row.lam * row.tinv;
     let big_z = row.mu * row.sinv;
     let rms = row.rms - shift;
@@ -743,6 +802,10 @@ fn soft_row_direction(row: &mut Row, a: f64, shift: f64, alpha: &mut Step) -> f6
     if row.dmu < 0.0 {
         alpha.dual = alpha.dual.min(-row.mu / row.dmu);
     }
+    if let Some(reach) = reach {
+        reach.pair(row.mu, row.s, row.dmu, ds);
+        row.rms = row.mu * row.s + row.dmu * ds;
+    }
     ds
 }
 
@@ -752,7 +815,9 @@ fn soft_row_direction(row: &mut Row, a: f64, shift: f64, alpha: &mut Step) -> f6
 /// `Δt = D Δv + r_d (+ Δs)`, `Δλ = −(r_m − shift + λ Δt)/t` (a soft row's `Δs`,
 /// `Δμ` first). Returns the largest primal `α` that keeps `t + α Δt`
 /// (and `s + α Δs`) nonnegative and the largest dual one for `λ + α Δλ`
-/// (and `μ + α Δμ`), each infinite if every length does.
+/// (and `μ + α Δμ`), each infinite if every length does. With `reach`
+/// (the predictor's sweep), the stage's part of the complementarity the
+/// steps reach is added to it and the corrector's target `r_m` set.
 #[inline(never)]
 pub(crate) fn sweep_forward<S: Shape>(
     sh: S,
@@ -760,7 +825,9 @@ pub(crate) fn sweep_forward<S: Shape>(
     next: Option<&mut StageWork>,
     s: &StageData,
     shift: f64,
+    reach: Option<&mut Reach>,
 ) -> Step {
+    let predictor = reach.is_some();
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nv) = (u.n(), v.n());
     let dv = &mut w.dv[..nv];
@@ -789,17 +856,21 @@ pub(crate) fn sweep_forward<S: Shape>(
     gemv_n(Dynamic(w.ng), v, 1.0, &s.d, dv, &mut w.cv, false);
     let mut alpha = Step::both(f64::INFINITY);
     let mut fastest = (0.0f64, 0.0f64);
+    let mut sums = Reach::default();
     let (boxes, general) = w.rows.split_mut();
     for row in boxes {
         let a = row.sign * dv[row.index];
-        row_direction(row, a, shift, &mut fastest);
+        row_direction(row, a, shift, &mut fastest, predictor.then_some(&mut sums));
     }
     for row in general {
         let mut a = row.sign * w.cv[row.index];
         if row.is_soft() {
-            a += soft_row_direction(row, a, shift, &mut alpha);
+            a += soft_row_direction(row, a, shift, &mut alpha, predictor.then_some(&mut sums));
         }
-        row_direction(row, a, shift, &mut fastest);
+        row_direction(row, a, shift, &mut fastest, predictor.then_some(&mut sums));
+    }
+    if let Some(reach) = reach {
+        reach.add(sums);
     }
     let (fastest_t, fastest_l) = fastest;
     if fastest_t > 0.0 {
