@@ -38,6 +38,21 @@ impl Dim for Dynamic {
     }
 }
 
+/// `Σ_l x(l) y(l)` over `l < k`, from the first product on (no `0 +`:
+/// it is an instruction per product the compiler must keep, for the sign
+/// of a zero).
+#[inline(always)]
+fn dot(k: usize, mut term: impl FnMut(usize) -> f64) -> f64 {
+    if k == 0 {
+        return 0.0;
+    }
+    let mut s = term(0);
+    for l in 1..k {
+        s += term(l);
+    }
+    s
+}
+
 /// `dst[..n] = src[..n]`.
 #[inline(always)]
 pub fn copy<N: Dim>(n: N, src: &[f64], dst: &mut [f64]) {
@@ -61,11 +76,12 @@ pub fn gemm_nn<M: Dim, N: Dim, K: Dim>(
     let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
     for i in 0..m {
         for j in 0..n {
-            let mut s = if accumulate { c[i * n + j] } else { 0.0 };
-            for l in 0..k {
-                s += a[i * k + l] * b[l * n + j];
-            }
-            c[i * n + j] = s;
+            let term = |l: usize| a[i * k + l] * b[l * n + j];
+            c[i * n + j] = if accumulate {
+                (0..k).fold(c[i * n + j], |s, l| s + term(l))
+            } else {
+                dot(k, term)
+            };
         }
     }
 }
@@ -85,10 +101,7 @@ pub fn gemm_tn_acc<M: Dim, N: Dim, K: Dim>(
     let (a, b, c) = (&a[..k * m], &b[..k * n], &mut c[..m * n]);
     for i in 0..m {
         for j in 0..n {
-            let mut s = 0.0;
-            for l in 0..k {
-                s += a[l * m + i] * b[l * n + j];
-            }
+            let s = dot(k, |l| a[l * m + i] * b[l * n + j]);
             c[i * n + j] += alpha * s;
         }
     }
@@ -110,10 +123,7 @@ pub fn gemm_tn_sym_acc<M: Dim, K: Dim>(
     let (a, b, c) = (&a[..k * m], &b[..k * m], &mut c[..m * m]);
     for i in 0..m {
         for j in 0..=i {
-            let mut s = 0.0;
-            for l in 0..k {
-                s += a[l * m + i] * b[l * m + j];
-            }
+            let s = dot(k, |l| a[l * m + i] * b[l * m + j]);
             c[i * m + j] += alpha * s;
         }
     }
@@ -138,10 +148,7 @@ pub fn gemv_n<M: Dim, N: Dim>(
     let (m, n) = (m.n(), n.n());
     let (a, x, y) = (&a[..m * n], &x[..n], &mut y[..m]);
     for i in 0..m {
-        let mut s = 0.0;
-        for j in 0..n {
-            s += a[i * n + j] * x[j];
-        }
+        let s = dot(n, |j| a[i * n + j] * x[j]);
         y[i] = if accumulate {
             y[i] + alpha * s
         } else {
@@ -156,10 +163,7 @@ pub fn gemv_t_acc<M: Dim, N: Dim>(m: M, n: N, alpha: f64, a: &[f64], x: &[f64], 
     let (m, n) = (m.n(), n.n());
     let (a, x, y) = (&a[..m * n], &x[..m], &mut y[..n]);
     for j in 0..n {
-        let mut s = 0.0;
-        for i in 0..m {
-            s += a[i * n + j] * x[i];
-        }
+        let s = dot(m, |i| a[i * n + j] * x[i]);
         y[j] += alpha * s;
     }
 }
