@@ -33,6 +33,7 @@
 //! Memory is sized once from the dimensions ([`RiccatiSolver::new`]); a
 //! solve allocates nothing.
 
+use crate::block::{link, parts};
 use crate::dense::{Dynamic, gemv_t_acc, solve_lower, solve_lower_transposed};
 use crate::dims::OcpQpDims;
 use crate::error::QpError;
@@ -41,7 +42,7 @@ use crate::settings::{ColdStart, FractionRule, RiccatiSettings, WarmStartSetting
 use crate::shape::with_shape;
 use crate::solution::{QpInfo, QpStatus, StageSolution};
 use crate::stage::{
-    Reach, Row, StageWork, Step, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
+    Row, StageWork, Step, factor, max_abs, residuals as stage_residuals, rollout, sweep_backward,
     sweep_forward,
 };
 
@@ -271,7 +272,7 @@ impl RiccatiSolver {
     pub fn convexity_shift(&mut self, qp: &OcpQp, previous: f64) -> Result<Option<f64>, QpError> {
         self.check(qp)?;
         for (k, w) in self.stages.iter_mut().enumerate() {
-            w.rows.build(qp.stage(k));
+            w.load(qp.stage(k));
             for row in w.rows.active_mut() {
                 row.weight = 0.0;
             }
@@ -391,18 +392,17 @@ impl RiccatiSolver {
             }
             // Predictor: the affine-scaling direction, for the target
             // `r_m = λ t` the residuals' pass set.
-            let mut reach = Reach::default();
-            let mut ratio = self.direction(qp, 0.0, Some(&mut reach));
+            let mut ratio = self.direction(qp, 0.0, true);
             let alpha_aff = lengths(ratio, 1.0);
             if scales.rows > 0 {
-                let mu_aff = reach.at(alpha_aff) / scales.rows as f64;
+                let mu_aff = self.predicted_complementarity(alpha_aff) / scales.rows as f64;
                 let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
                 // Never aim below a tenth of the tolerance: a smaller μ only
                 // makes Λ/T larger, and with it the rounding errors of the
                 // recovered multipliers.
                 let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
                 // Corrector: centring and the second-order term.
-                ratio = self.direction(qp, sigma_mu, None);
+                ratio = self.direction(qp, sigma_mu, false);
             }
             let tau = if adaptive {
                 s.fraction_to_boundary.max(1.0 - norms.mu)
@@ -435,7 +435,7 @@ impl RiccatiSolver {
             let w = &mut self.stages[k];
             scales.gradient = scales.gradient.max(inf_norm(&s.g));
             scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
-            w.rows.build(s);
+            w.load(s);
             for row in w.rows.active() {
                 scales.bounds = max_or_nan(scales.bounds, row.bound);
             }
@@ -443,32 +443,30 @@ impl RiccatiSolver {
             for row in w.rows.soft_rows() {
                 scales.penalty = scales.penalty.max(row.rho);
             }
+            let nu = w.nu;
+            let p = w.parts();
             if matches!(start, Start::Warm { .. }) {
-                w.v.copy_from_slice(&self.solution[k].v);
+                p.v.copy_from_slice(&self.solution[k].v);
                 if k > 0 {
-                    w.pi.copy_from_slice(&self.solution[k].pi);
+                    p.pi.copy_from_slice(&self.solution[k].pi);
                 }
                 continue;
             }
-            let nu = w.nu;
             // Controls (and a free x_0) at the box point nearest 0.
-            for i in 0..nu {
-                w.v[i] = 0.0f64.clamp(s.lb[i], s.ub[i]);
+            let free = if k == 0 { p.v.len() } else { nu };
+            for i in 0..free {
+                p.v[i] = 0.0f64.clamp(s.lb[i], s.ub[i]);
             }
-            if k == 0 {
-                for i in nu..w.nv {
-                    w.v[i] = 0.0f64.clamp(s.lb[i], s.ub[i]);
-                }
-            }
-            w.pi.fill(0.0);
+            p.pi.fill(0.0);
         }
         if start == Start::Cold {
             // States rolled out: the dynamics hold from the start.
             for k in 0..n {
                 let (head, tail) = self.stages.split_at_mut(k + 1);
-                let (w, next) = (&head[k], &mut tail[0]);
-                let x1 = &mut next.v[next.nu..];
-                with_shape!(sh = (w.nu, w.nx, w.nx1) => rollout(sh, w, qp.stage(k), x1));
+                let (w, next) = (&mut head[k], &mut tail[0]);
+                let nu1 = next.nu;
+                let x1 = &mut next.parts().v[nu1..];
+                with_shape!(sh = (w.nu, w.nx, w.nx1) => rollout(sh, w, x1));
             }
         }
         for k in 0..=n {
@@ -574,7 +572,7 @@ impl RiccatiSolver {
         if !self.factorise(qp) {
             return false;
         }
-        self.direction(qp, 0.0, None);
+        self.direction(qp, 0.0, false);
         let (mut least_t, mut least_l) = (f64::INFINITY, f64::INFINITY);
         for w in &self.stages {
             for (t, l) in stepped_pairs(w) {
@@ -598,10 +596,11 @@ impl RiccatiSolver {
             return false;
         }
         for w in &mut self.stages {
-            for (v, dv) in w.v.iter_mut().zip(&w.dv) {
+            let p = w.parts();
+            for (v, dv) in p.v.iter_mut().zip(&*p.dv) {
                 *v += dv;
             }
-            for (pi, dpi) in w.pi.iter_mut().zip(&w.dpi) {
+            for (pi, dpi) in p.pi.iter_mut().zip(&*p.dpi) {
                 *pi += dpi;
             }
             for row in w.rows.active_mut() {
@@ -614,6 +613,23 @@ impl RiccatiSolver {
             }
         }
         true
+    }
+
+    /// `Σ (λ + α_d Δλ)(t + α_p Δt)` over every row, with each soft row's
+    /// `(μ + α_d Δμ)(s + α_p Δs)` after its own: the complementarity the
+    /// predictor's steps `alpha` reach (its direction the last one).
+    fn predicted_complementarity(&self, alpha: Step) -> f64 {
+        let (ap, ad) = (alpha.primal, alpha.dual);
+        let mut reached = 0.0;
+        for w in &self.stages {
+            for row in w.rows.active() {
+                reached += (row.lam + ad * row.dlam) * (row.t + ap * row.dt);
+                if row.is_soft() {
+                    reached += (row.mu + ad * row.dmu) * (row.s + ap * row.ds);
+                }
+            }
+        }
+        reached
     }
 
     /// Whether the current multipliers prove the constraints inconsistent:
@@ -630,32 +646,21 @@ impl RiccatiSolver {
             let next = tail.first();
             let s = qp.stage(k);
             let (nu, nx, nx1, nv) = (w.nu, w.nx, w.nx1, w.nv);
+            let p = parts(w.shape(), &mut w.block);
+            let gg = p.gg;
             // Eᵀπ on (u_k, x_k): [−Bᵀπ_{k+1}; π_k − Aᵀπ_{k+1}]; here into gg.
-            w.gg.fill(0.0);
+            gg.fill(0.0);
             if let Some(next) = next {
+                let pi1 = link(Dynamic(nx1), next.nu, &next.block).pi;
                 for i in 0..nx1 {
-                    c += s.c[i] * next.pi[i];
+                    c += p.c[i] * pi1[i];
                 }
-                gemv_t_acc(
-                    Dynamic(nx1),
-                    Dynamic(nu),
-                    -1.0,
-                    &s.b,
-                    &next.pi,
-                    &mut w.gg[..nu],
-                );
-                gemv_t_acc(
-                    Dynamic(nx1),
-                    Dynamic(nx),
-                    -1.0,
-                    &s.a,
-                    &next.pi,
-                    &mut w.gg[nu..],
-                );
+                gemv_t_acc(Dynamic(nx1), Dynamic(nu), -1.0, p.b, pi1, &mut gg[..nu]);
+                gemv_t_acc(Dynamic(nx1), Dynamic(nx), -1.0, p.a, pi1, &mut gg[nu..]);
             }
             if k > 0 {
                 for i in 0..nx {
-                    w.gg[nu + i] += w.pi[i];
+                    gg[nu + i] += p.pi[i];
                 }
             }
             let hard = |row: &Row| if row.is_soft() { 0.0 } else { row.lam };
@@ -663,8 +668,8 @@ impl RiccatiSolver {
                 c += row.bound * hard(row);
             }
             w.rows
-                .add_transposed(Dynamic(nv), w.ng, &s.d, 1.0, hard, &mut w.gg, &mut w.tmp);
-            residual = residual.max(inf_norm(&w.gg));
+                .add_transposed(Dynamic(nv), w.ng, &s.d, 1.0, hard, gg, &mut w.tmp);
+            residual = residual.max(inf_norm(gg));
         }
         c > 0.0 && residual <= tol * c
     }
@@ -710,10 +715,10 @@ impl RiccatiSolver {
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
-            let next_p = tail.first().map(|next| &next.p[..]);
+            let next = tail.first();
             let s = qp.stage(k);
             let positive = with_shape!(sh = (w.nu, w.nx, w.nx1) =>
-                factor(sh, w, next_p, s, delta, k == 0));
+                factor(sh, w, next, s, delta, k == 0));
             if !positive {
                 return false;
             }
@@ -725,11 +730,10 @@ impl RiccatiSolver {
     /// (`r_m` in `rm`): the vector pass of the recursion, the forward
     /// sweep, then `Δt`, `Δλ`. Returns the largest primal step length that
     /// keeps every slack nonnegative and the largest dual one for the
-    /// multipliers (infinite when every length does). With `reach` (the
-    /// predictor), the sums of the complementarity its steps reach are
-    /// added to it and the corrector's target `r_m = λ t + Δλ Δt` is set
-    /// (the centring `σμ` left to the corrector's shift).
-    fn direction(&mut self, qp: &OcpQp, shift: f64, mut reach: Option<&mut Reach>) -> Step {
+    /// multipliers (infinite when every length does). With `predictor`,
+    /// the corrector's target `r_m = λ t + Δλ Δt` is set as well (the
+    /// centring `σμ` left to the corrector's shift).
+    fn direction(&mut self, qp: &OcpQp, shift: f64, predictor: bool) -> Step {
         let n = self.dims.horizon();
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
@@ -743,11 +747,13 @@ impl RiccatiSolver {
             let w = &mut self.stages[0];
             let (nu, nx) = (w.nu, w.nx);
             if nx > 0 {
+                let p = parts(w.shape(), &mut w.block);
+                let dx = &mut p.dv[nu..];
                 for i in 0..nx {
-                    w.dv[nu + i] = -w.pv[i];
+                    dx[i] = -p.pv[i];
                 }
-                solve_lower(Dynamic(nx), &w.l0, &mut w.dv[nu..]);
-                solve_lower_transposed(Dynamic(nx), &w.l0, &mut w.dv[nu..]);
+                solve_lower(Dynamic(nx), &w.l0, dx);
+                solve_lower_transposed(Dynamic(nx), &w.l0, dx);
             }
         }
         let mut ratio = Step::both(f64::INFINITY);
@@ -756,19 +762,19 @@ impl RiccatiSolver {
             let w = &mut head[k];
             let next = tail.first_mut();
             let s = qp.stage(k);
-            let stage_ratio =
-                with_shape!(sh = (w.nu, w.nx, w.nx1) =>
-                    sweep_forward(sh, w, next, s, shift, reach.as_deref_mut()));
+            let stage_ratio = with_shape!(sh = (w.nu, w.nx, w.nx1) =>
+                    sweep_forward(sh, w, next, s, shift, predictor));
             ratio = ratio.min_with(stage_ratio);
         }
         ratio
     }
 
     fn store_solution(&mut self) {
-        for (w, sol) in self.stages.iter().zip(&mut self.solution) {
-            sol.v.copy_from_slice(&w.v);
+        for (w, sol) in self.stages.iter_mut().zip(&mut self.solution) {
+            let p = parts(w.shape(), &mut w.block);
+            sol.v.copy_from_slice(p.v);
             let npi = sol.pi.len();
-            sol.pi.copy_from_slice(&w.pi[..npi]);
+            sol.pi.copy_from_slice(&p.pi[..npi]);
             for v in [
                 &mut sol.lam_lb,
                 &mut sol.lam_ub,

@@ -60,6 +60,7 @@
 // implement; iterator chains over four slices would not.
 #![allow(clippy::needless_range_loop)]
 
+mod block;
 mod dense;
 mod dims;
 mod error;

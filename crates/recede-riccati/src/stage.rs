@@ -6,13 +6,14 @@
 //! shape (not inlined into its callers: one call a stage costs nothing
 //! beside its hundreds of flops, and each copy is compiled once).
 
+use crate::block::{Parts, block_len, link, link_mut, parts};
 use crate::dense::{
     Dim, Dynamic, cholesky, copy, gemm_nn, gemm_tn_acc, gemm_tn_sym_acc, gemv_n, gemv_t_acc,
     solve_lower, solve_lower_matrix, solve_lower_transposed,
 };
 use crate::dims::OcpQpDims;
 use crate::qp::StageData;
-use crate::shape::Shape;
+use crate::shape::{DynamicShape, Shape};
 
 /// Pivots of a Cholesky factorisation at or below this fraction of their
 /// diagonal entry (a few hundred units of round-off) count as not positive.
@@ -209,8 +210,9 @@ impl Rows {
     }
 }
 
-/// Per-stage memory: iterate, residuals, directions, Riccati factors (the
-/// inequality rows' in [`Rows`]).
+/// Per-stage memory: iterate, residuals, directions, Riccati factors and
+/// a copy of the stage's QP data in one block ([`crate::block`]), the
+/// inequality rows' in [`Rows`].
 #[derive(Debug, Clone)]
 pub(crate) struct StageWork {
     pub nx: usize,
@@ -219,26 +221,11 @@ pub(crate) struct StageWork {
     pub ng: usize,
     pub nx1: usize,
     pub rows: Rows,
-    // Iterate.
-    pub v: Vec<f64>,
-    pub pi: Vec<f64>,
-    // Residuals.
-    pub rv: Vec<f64>,
-    pub rb: Vec<f64>,
+    /// The parts of [`crate::block::Parts`].
+    pub block: Vec<f64>,
+    /// `C v` (or `C Δv`), and scratch of `ng` values.
     pub cv: Vec<f64>,
-    // Directions.
-    pub dv: Vec<f64>,
-    pub dpi: Vec<f64>,
-    // Riccati.
-    pub gg: Vec<f64>,
-    pub p: Vec<f64>,
-    pub pv: Vec<f64>,
-    l: Vec<f64>,
-    y: Vec<f64>,
-    yv: Vec<f64>,
-    pa: Vec<f64>,
-    pb: Vec<f64>,
-    m: Vec<f64>,
+    /// Scratch of `max(nv, nx1, ng)` values.
     pub tmp: Vec<f64>,
     /// `L₀` of `P₀` when `x_0` is free.
     pub l0: Vec<f64>,
@@ -253,7 +240,6 @@ impl StageWork {
             0
         };
         let ni = 2 * nv + 2 * ng;
-        let z = |len: usize| vec![0.0; len];
         Self {
             nx,
             nu,
@@ -261,41 +247,51 @@ impl StageWork {
             ng,
             nx1,
             rows: Rows::new(ni),
-            v: z(nv),
-            pi: z(nx),
-            rv: z(nv),
-            rb: z(nx1),
-            cv: z(ng),
-            dv: z(nv),
-            dpi: z(nx),
-            gg: z(nv),
-            p: z(nx * nx),
-            pv: z(nx),
-            l: z(nu * nu),
-            y: z(nu * nx),
-            yv: z(nu),
-            pa: z(nx1 * nx),
-            pb: z(nx1 * nu),
-            m: z(nx1),
-            tmp: z(nv.max(nx1).max(ng)),
-            l0: if k == 0 { z(nx * nx) } else { Vec::new() },
+            block: vec![0.0; block_len(nu, nx, nx1)],
+            cv: vec![0.0; ng],
+            tmp: vec![0.0; nv.max(nx1).max(ng)],
+            l0: if k == 0 {
+                vec![0.0; nx * nx]
+            } else {
+                Vec::new()
+            },
         }
+    }
+
+    /// The stage's shape with its sizes at run time (for the code outside
+    /// the passes).
+    pub fn shape(&self) -> DynamicShape {
+        DynamicShape {
+            u: self.nu,
+            x: self.nx,
+            x1: self.nx1,
+        }
+    }
+
+    /// The block's parts, the sizes at run time.
+    pub fn parts(&mut self) -> Parts<'_> {
+        parts(self.shape(), &mut self.block)
+    }
+
+    /// The stage's QP data copied into the block, and its rows laid out.
+    pub fn load(&mut self, s: &StageData) {
+        let p = self.parts();
+        p.h.copy_from_slice(&s.h);
+        p.g.copy_from_slice(&s.g);
+        p.a.copy_from_slice(&s.a);
+        p.b.copy_from_slice(&s.b);
+        p.c.copy_from_slice(&s.c);
+        self.rows.build(s);
     }
 
     /// `σ_r a_rᵀ v − d_r` for every row at the current iterate, into `rd`.
     pub fn constraint_values(&mut self, s: &StageData) {
-        gemv_n(
-            Dynamic(self.ng),
-            Dynamic(self.nv),
-            1.0,
-            &s.d,
-            &self.v,
-            &mut self.cv,
-            false,
-        );
+        let (ng, nv) = (self.ng, self.nv);
+        let v = &*parts(self.shape(), &mut self.block).v;
+        gemv_n(Dynamic(ng), Dynamic(nv), 1.0, &s.d, v, &mut self.cv, false);
         let (boxes, general) = self.rows.split_mut();
         for row in boxes {
-            row.rd = row.sign * self.v[row.index] - row.bound;
+            row.rd = row.sign * v[row.index] - row.bound;
         }
         for row in general {
             row.rd = row.sign * self.cv[row.index] - row.bound;
@@ -305,13 +301,13 @@ impl StageWork {
 
 /// `x_{k+1} = A x + B u + b` from stage `w`'s iterate, into `x1`.
 #[inline(never)]
-pub(crate) fn rollout<S: Shape>(sh: S, w: &StageWork, s: &StageData, x1: &mut [f64]) {
-    let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
+pub(crate) fn rollout<S: Shape>(sh: S, w: &mut StageWork, x1: &mut [f64]) {
+    let (u, x, n1) = (sh.u(), sh.x(), sh.x1());
     let nu = u.n();
-    let wv = &w.v[..v.n()];
-    copy(n1, &s.c, x1);
-    gemv_n(n1, x, 1.0, &s.a, &wv[nu..], x1, true);
-    gemv_n(n1, u, 1.0, &s.b, &wv[..nu], x1, true);
+    let p = parts(sh, &mut w.block);
+    copy(n1, p.c, x1);
+    gemv_n(n1, x, 1.0, p.a, &p.v[nu..], x1, true);
+    gemv_n(n1, u, 1.0, p.b, &p.v[..nu], x1, true);
 }
 
 /// A stage's part of the residual norms ([`residuals`]).
@@ -356,13 +352,13 @@ fn max_abs_sum(x: &[f64]) -> (f64, f64) {
 /// `alpha.dual` (both 0: not at all; the rows' slacks and multipliers move
 /// in the residuals' pass).
 #[inline(always)]
-fn advance(w: &mut StageWork, nv: usize, nx: usize, alpha: Step) {
+fn advance(p: &mut Parts<'_>, alpha: Step) {
     let Step { primal, dual } = alpha;
     if primal == 0.0 && dual == 0.0 {
         return;
     }
-    axpy(primal, &w.dv[..nv], &mut w.v[..nv]);
-    axpy(dual, &w.dpi[..nx], &mut w.pi[..nx]);
+    axpy(primal, p.dv, p.v);
+    axpy(dual, p.dpi, p.pi);
 }
 
 /// Step lengths: the primal one (`v`, `t`, `s`) and the dual one (`π`,
@@ -481,10 +477,11 @@ pub(crate) fn residuals<S: Shape>(
     alpha: Step,
 ) -> StageNorms {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
-    let (nu, nx, nv) = (u.n(), x.n(), v.n());
-    advance(w, nv, nx, alpha);
+    let (nu, nx) = (u.n(), x.n());
+    let mut p = parts(sh, &mut w.block);
+    advance(&mut p, alpha);
     let mut norms = StageNorms::default();
-    let wv = &w.v[..nv];
+    let wv = &*p.v;
     // The rows first (their slacks and multipliers advanced here), then
     // the stationarity, which needs their multipliers.
     gemv_n(Dynamic(w.ng), v, 1.0, &s.d, wv, &mut w.cv, false);
@@ -512,23 +509,22 @@ pub(crate) fn residuals<S: Shape>(
         inequality_sum: rd_sum,
         soft,
     } = sums;
-    let rv = &mut w.rv[..nv];
-    copy(v, &s.g, rv);
-    gemv_n(v, v, 1.0, &s.h, wv, rv, true);
+    let rv = &mut *p.rv;
+    copy(v, p.g, rv);
+    gemv_n(v, v, 1.0, p.h, wv, rv, true);
     if let Some(next) = next {
-        let pi1 = &next.pi[..n1.n()];
-        gemv_t_acc(n1, u, 1.0, &s.b, pi1, &mut rv[..nu]);
-        gemv_t_acc(n1, x, 1.0, &s.a, pi1, &mut rv[nu..]);
-        let rb = &mut w.rb[..n1.n()];
-        let (x1, c) = (&next.v[next.nu..next.nu + n1.n()], &s.c[..n1.n()]);
+        let next = link(n1, next.nu, &next.block);
+        gemv_t_acc(n1, u, 1.0, p.b, next.pi, &mut rv[..nu]);
+        gemv_t_acc(n1, x, 1.0, p.a, next.pi, &mut rv[nu..]);
+        let rb = &mut *p.rb;
         for i in 0..n1.n() {
-            rb[i] = x1[i] - c[i];
+            rb[i] = next.x[i] - p.c[i];
         }
-        gemv_n(n1, x, -1.0, &s.a, &wv[nu..], rb, true);
-        gemv_n(n1, u, -1.0, &s.b, &wv[..nu], rb, true);
+        gemv_n(n1, x, -1.0, p.a, &wv[nu..], rb, true);
+        gemv_n(n1, u, -1.0, p.b, &wv[..nu], rb, true);
         (norms.equality, norms.probe) = max_abs_sum(rb);
     }
-    let pi = &w.pi[..nx];
+    let pi = &*p.pi;
     if has_pi {
         for i in 0..nx {
             rv[nu + i] -= pi[i];
@@ -556,21 +552,17 @@ pub(crate) fn residuals<S: Shape>(
 pub(crate) fn factor<S: Shape>(
     sh: S,
     w: &mut StageWork,
-    next_p: Option<&[f64]>,
+    next: Option<&StageWork>,
     s: &StageData,
     delta: f64,
     first: bool,
 ) -> bool {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
     let (nu, nx, nv, ng) = (u.n(), x.n(), v.n(), w.ng);
+    let parts = parts(sh, &mut w.block);
     // R̃ into l, S̃ into y, Q̃ into p: the blocks of H, the shift on the
     // diagonal, then the rows' weights.
-    let (l, y, p) = (
-        &mut w.l[..nu * nu],
-        &mut w.y[..nu * nx],
-        &mut w.p[..nx * nx],
-    );
-    let h = &s.h[..nv * nv];
+    let (l, y, p, h) = (parts.l, parts.y, parts.p, &*parts.h);
     for i in 0..nu {
         for j in 0..nu {
             l[i * nu + j] = h[i * nv + j];
@@ -626,13 +618,14 @@ pub(crate) fn factor<S: Shape>(
             }
         }
     }
-    if let Some(pn) = next_p {
-        let (pa, pb) = (&mut w.pa[..], &mut w.pb[..]);
-        gemm_nn(n1, x, n1, pn, &s.a, pa, false);
-        gemm_nn(n1, u, n1, pn, &s.b, pb, false);
-        gemm_tn_acc(u, u, n1, 1.0, &s.b, pb, l);
-        gemm_tn_acc(u, x, n1, 1.0, &s.b, pa, y);
-        gemm_tn_sym_acc(x, n1, 1.0, &s.a, pa, p);
+    if let Some(next) = next {
+        let pn = link(n1, next.nu, &next.block).p;
+        let (a, b, pa, pb) = (&*parts.a, &*parts.b, parts.pa, parts.pb);
+        gemm_nn(n1, x, n1, pn, a, pa, false);
+        gemm_nn(n1, u, n1, pn, b, pb, false);
+        gemm_tn_acc(u, u, n1, 1.0, b, pb, l);
+        gemm_tn_acc(u, x, n1, 1.0, b, pa, y);
+        gemm_tn_sym_acc(x, n1, 1.0, a, pa, p);
     }
     if nu > 0 {
         if !cholesky(u, l, PIVOT_FLOOR) {
@@ -682,9 +675,10 @@ pub(crate) fn sweep_backward<S: Shape>(
     shift: f64,
 ) {
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
-    let (nu, nx, nv) = (u.n(), x.n(), v.n());
-    let gg = &mut w.gg[..nv];
-    copy(v, &w.rv, gg);
+    let nu = u.n();
+    let p = parts(sh, &mut w.block);
+    let gg = p.gg;
+    copy(v, p.rv, gg);
     w.rows.add_transposed(
         v,
         w.ng,
@@ -694,59 +688,20 @@ pub(crate) fn sweep_backward<S: Shape>(
         gg,
         &mut w.tmp,
     );
-    let (yv, pv) = (&mut w.yv[..nu], &mut w.pv[..nx]);
+    let (yv, pv) = (p.yv, p.pv);
     copy(u, gg, yv);
     copy(x, &gg[nu..], pv);
     if let Some(next) = next {
-        let m = &mut w.m[..n1.n()];
-        copy(n1, &next.pv, m);
-        gemv_n(n1, n1, -1.0, &next.p, &w.rb, m, true);
-        gemv_t_acc(n1, u, 1.0, &s.b, m, yv);
-        gemv_t_acc(n1, x, 1.0, &s.a, m, pv);
+        let next = link(n1, next.nu, &next.block);
+        let m = p.m;
+        copy(n1, next.pv, m);
+        gemv_n(n1, n1, -1.0, next.p, p.rb, m, true);
+        gemv_t_acc(n1, u, 1.0, p.b, m, yv);
+        gemv_t_acc(n1, x, 1.0, p.a, m, pv);
     }
     if nu > 0 {
-        solve_lower(u, &w.l, yv);
-        gemv_t_acc(u, x, -1.0, &w.y, yv, pv);
-    }
-}
-
-/// The complementarity a predictor's steps reach, as the four sums it is
-/// made of: `Σ (λ + α_d Δλ)(t + α_p Δt)` over every pair (a soft row's
-/// `(μ, s)` one more), known before the step lengths are.
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Reach {
-    /// `Σ λ t`.
-    pub now: f64,
-    /// `Σ λ Δt`.
-    pub primal: f64,
-    /// `Σ Δλ t`.
-    pub dual: f64,
-    /// `Σ Δλ Δt`.
-    pub both: f64,
-}
-
-impl Reach {
-    /// The complementarity after steps `alpha`.
-    pub fn at(self, alpha: Step) -> f64 {
-        self.now + alpha.primal * self.primal + alpha.dual * self.dual
-            + alpha.primal * alpha.dual * self.both
-    }
-
-    /// Adds `other`'s sums.
-    pub fn add(&mut self, other: Reach) {
-        self.now += other.now;
-        self.primal += other.primal;
-        self.dual += other.dual;
-        self.both += other.both;
-    }
-
-    /// Adds the pair `(λ, t)` and its step `(Δλ, Δt)`.
-    #[inline(always)]
-    fn pair(&mut self, lam: f64, t: f64, dlam: f64, dt: f64) {
-        self.now += lam * t;
-        self.primal += lam * dt;
-        self.dual += dlam * t;
-        self.both += dlam * dt;
+        solve_lower(u, p.l, yv);
+        gemv_t_acc(u, x, -1.0, p.y, yv, pv);
     }
 }
 
@@ -755,40 +710,27 @@ impl Reach {
 /// decrease `−Δt/t`, `−Δλ/λ` so far (`fastest`) bounds the step at its
 /// inverse: multiplications by the stored inverses and no branch (the
 /// signs are data, mispredicted half the time).
-/// With `reach` (the predictor), the pair's part of it is added and the
-/// corrector's target set: `r_m = λ t + Δλ Δt`.
+/// With `predictor`, the corrector's target is set: `r_m = λ t + Δλ Δt`.
 #[inline(always)]
-fn row_direction(
-    row: &mut Row,
-    a: f64,
-    shift: f64,
-    fastest: &mut (f64, f64),
-    reach: Option<&mut Reach>,
-) {
+fn row_direction(row: &mut Row, a: f64, shift: f64, fastest: &mut (f64, f64), predictor: bool) {
     let dt = a + row.rd;
     row.dt = dt;
     let dl = -((row.rm - shift) + row.lam * dt) * row.tinv;
     row.dlam = dl;
     fastest.0 = fastest.0.max(-dt * row.tinv);
     fastest.1 = fastest.1.max(-dl * row.laminv);
-    if let Some(reach) = reach {
-        reach.pair(row.lam, row.t, dl, dt);
+    if predictor {
         row.rm = row.lam * row.t + dl * dt;
     }
 }
 
 /// A soft row's violation step, from `r_s`'s equation:
 /// `Δs = −(r_s + q + r_ms/s + W σaᵀΔv) / (W + Z)` (`a = σ aᵀΔv`), then
-/// `Δμ`; `alpha` shortened to keep `s`, `μ` nonnegative; with `reach`,
-/// as [`row_direction`] for the pair `(μ, s)`. Returns `Δs`.
+/// `Δμ`; `alpha` shortened to keep `s`, `μ` nonnegative; with
+/// `predictor`, the corrector's target `r_ms = μ s + Δμ Δs` set. Returns
+/// `Δs`.
 #[inline(never)]
-fn soft_row_direction(
-    row: &mut Row,
-    a: f64,
-    shift: f64,
-    alpha: &mut Step,
-    reach: Option<&mut Reach>,
-) -> f64 {
+fn soft_row_direction(row: &mut Row, a: f64, shift: f64, alpha: &mut Step, predictor: bool) -> f64 {
     let big_w = row.lam * row.tinv;
     let big_z = row.mu * row.sinv;
     let rms = row.rms - shift;
@@ -802,8 +744,7 @@ fn soft_row_direction(
     if row.dmu < 0.0 {
         alpha.dual = alpha.dual.min(-row.mu / row.dmu);
     }
-    if let Some(reach) = reach {
-        reach.pair(row.mu, row.s, row.dmu, ds);
+    if predictor {
         row.rms = row.mu * row.s + row.dmu * ds;
     }
     ds
@@ -815,9 +756,8 @@ fn soft_row_direction(
 /// `Δt = D Δv + r_d (+ Δs)`, `Δλ = −(r_m − shift + λ Δt)/t` (a soft row's `Δs`,
 /// `Δμ` first). Returns the largest primal `α` that keeps `t + α Δt`
 /// (and `s + α Δs`) nonnegative and the largest dual one for `λ + α Δλ`
-/// (and `μ + α Δμ`), each infinite if every length does. With `reach`
-/// (the predictor's sweep), the stage's part of the complementarity the
-/// steps reach is added to it and the corrector's target `r_m` set.
+/// (and `μ + α Δμ`), each infinite if every length does. With
+/// `predictor`, the corrector's target `r_m = λ t + Δλ Δt` is set.
 #[inline(never)]
 pub(crate) fn sweep_forward<S: Shape>(
     sh: S,
@@ -825,52 +765,46 @@ pub(crate) fn sweep_forward<S: Shape>(
     next: Option<&mut StageWork>,
     s: &StageData,
     shift: f64,
-    reach: Option<&mut Reach>,
+    predictor: bool,
 ) -> Step {
-    let predictor = reach.is_some();
     let (u, x, n1, v) = (sh.u(), sh.x(), sh.x1(), sh.v());
-    let (nu, nv) = (u.n(), v.n());
-    let dv = &mut w.dv[..nv];
+    let nu = u.n();
+    let p = parts(sh, &mut w.block);
+    let dv = p.dv;
     if nu > 0 {
         let (du, dx) = dv.split_at_mut(nu);
-        copy(u, &w.yv, du);
-        gemv_n(u, x, 1.0, &w.y, dx, du, true);
+        copy(u, p.yv, du);
+        gemv_n(u, x, 1.0, p.y, dx, du, true);
         for d in du.iter_mut() {
             *d = -*d;
         }
-        solve_lower_transposed(u, &w.l, du);
+        solve_lower_transposed(u, p.l, du);
     }
     if let Some(next) = next {
-        let nnu = next.nu;
-        let dx1 = &mut next.dv[nnu..nnu + n1.n()];
-        let rb = &w.rb[..n1.n()];
+        let next = link_mut(n1, next.nu, &mut next.block);
+        let dx1 = next.dx;
         for i in 0..n1.n() {
-            dx1[i] = -rb[i];
+            dx1[i] = -p.rb[i];
         }
-        gemv_n(n1, x, 1.0, &s.a, &dv[nu..], dx1, true);
-        gemv_n(n1, u, 1.0, &s.b, &dv[..nu], dx1, true);
-        let dpi = &mut next.dpi[..n1.n()];
-        copy(n1, &next.pv, dpi);
-        gemv_n(n1, n1, 1.0, &next.p, dx1, dpi, true);
+        gemv_n(n1, x, 1.0, p.a, &dv[nu..], dx1, true);
+        gemv_n(n1, u, 1.0, p.b, &dv[..nu], dx1, true);
+        copy(n1, next.pv, next.dpi);
+        gemv_n(n1, n1, 1.0, next.p, dx1, next.dpi, true);
     }
     gemv_n(Dynamic(w.ng), v, 1.0, &s.d, dv, &mut w.cv, false);
     let mut alpha = Step::both(f64::INFINITY);
     let mut fastest = (0.0f64, 0.0f64);
-    let mut sums = Reach::default();
     let (boxes, general) = w.rows.split_mut();
     for row in boxes {
         let a = row.sign * dv[row.index];
-        row_direction(row, a, shift, &mut fastest, predictor.then_some(&mut sums));
+        row_direction(row, a, shift, &mut fastest, predictor);
     }
     for row in general {
         let mut a = row.sign * w.cv[row.index];
         if row.is_soft() {
-            a += soft_row_direction(row, a, shift, &mut alpha, predictor.then_some(&mut sums));
+            a += soft_row_direction(row, a, shift, &mut alpha, predictor);
         }
-        row_direction(row, a, shift, &mut fastest, predictor.then_some(&mut sums));
-    }
-    if let Some(reach) = reach {
-        reach.add(sums);
+        row_direction(row, a, shift, &mut fastest, predictor);
     }
     let (fastest_t, fastest_l) = fastest;
     if fastest_t > 0.0 {
