@@ -615,18 +615,20 @@ impl RiccatiSolver {
         true
     }
 
-    /// `Σ (λ + α_d Δλ)(t + α_p Δt)` over every row, with each soft row's
-    /// `(μ + α_d Δμ)(s + α_p Δs)` after its own: the complementarity the
-    /// predictor's steps `alpha` reach (its direction the last one).
+    /// `Σ (λ + α_d Δλ)(t + α_p Δt)` over a stage's rows, then its soft
+    /// rows' `(μ + α_d Δμ)(s + α_p Δs)`, stage by stage: the
+    /// complementarity the predictor's steps `alpha` reach (its direction
+    /// the last one). Summed in this order, which the iteration's path
+    /// depends on through σ.
     fn predicted_complementarity(&self, alpha: Step) -> f64 {
         let (ap, ad) = (alpha.primal, alpha.dual);
         let mut reached = 0.0;
         for w in &self.stages {
             for row in w.rows.active() {
                 reached += (row.lam + ad * row.dlam) * (row.t + ap * row.dt);
-                if row.is_soft() {
-                    reached += (row.mu + ad * row.dmu) * (row.s + ap * row.ds);
-                }
+            }
+            for row in w.rows.soft_rows() {
+                reached += (row.mu + ad * row.dmu) * (row.s + ap * row.ds);
             }
         }
         reached

@@ -449,9 +449,10 @@ fn soft_row_residual(row: &mut Row, a: f64, moving: bool, alpha: Step, sums: &mu
     sums.inequality_sum = inequality_sum + row.rd;
     row.rs = row.rho - row.lam - row.mu;
     sums.soft_sum += row.rs;
+    // `μ s` joins the complementarity sum after every row's `λ t`
+    // ([`residuals`]).
     let product = row.mu * row.s;
     row.rms = product;
-    sums.complementarity_sum += product;
     sums.complementarity = max_abs(sums.complementarity, product);
     sums.soft = max_abs(sums.soft, row.rs / row.rho.max(1.0));
     row.sinv = 1.0 / row.s;
@@ -498,6 +499,13 @@ pub(crate) fn residuals<S: Shape>(
             soft_row_residual(row, a, moving, alpha, &mut sums);
         } else {
             row_residual(row, a, moving, alpha, &mut sums);
+        }
+    }
+    // The soft rows' `μ s` after every row's `λ t`: the sum's order is the
+    // iteration's (its rounding moves σ, and the SQP's path with it).
+    if w.rows.soft > 0 {
+        for row in w.rows.soft_rows() {
+            sums.complementarity_sum += row.rms;
         }
     }
     let RowSums {
