@@ -409,6 +409,15 @@ struct RowSums {
     soft: f64,
 }
 
+impl RowSums {
+    /// A row's `r_d` into the inequality norm and sum.
+    #[inline(always)]
+    fn add_inequality(&mut self, rd: f64) {
+        self.inequality = max_abs(self.inequality, rd);
+        self.inequality_sum += rd;
+    }
+}
+
 /// A hard row's slack and multiplier advanced by `alpha` (if `moving`),
 /// then its residual `r_d` (`a = σ aᵀv`), the predictor's target
 /// `r_m = λ t`, the inverses and the weight `λ/t`.
@@ -418,10 +427,7 @@ fn row_residual(row: &mut Row, a: f64, moving: bool, alpha: Step, sums: &mut Row
         row.t += alpha.primal * row.dt;
         row.lam += alpha.dual * row.dlam;
     }
-    let rd = a - (row.bound + row.t);
-    row.rd = rd;
-    sums.inequality = max_abs(sums.inequality, rd);
-    sums.inequality_sum += rd;
+    row.rd = a - (row.bound + row.t);
     sums.dual = max_abs(sums.dual, row.lam);
     let product = row.lam * row.t;
     row.rm = product;
@@ -441,12 +447,8 @@ fn soft_row_residual(row: &mut Row, a: f64, moving: bool, alpha: Step, sums: &mu
         row.s += alpha.primal * row.ds;
         row.mu += alpha.dual * row.dmu;
     }
-    // r_d as a hard row's, then + s (its norms counted here, not there).
-    let (inequality, inequality_sum) = (sums.inequality, sums.inequality_sum);
     row_residual(row, a, moving, alpha, sums);
     row.rd += row.s;
-    sums.inequality = max_abs(inequality, row.rd);
-    sums.inequality_sum = inequality_sum + row.rd;
     row.rs = row.rho - row.lam - row.mu;
     sums.soft_sum += row.rs;
     // `μ s` joins the complementarity sum after every row's `λ t`
@@ -492,6 +494,7 @@ pub(crate) fn residuals<S: Shape>(
     for row in boxes {
         let a = row.sign * wv[row.index];
         row_residual(row, a, moving, alpha, &mut sums);
+        sums.add_inequality(row.rd);
     }
     for row in general {
         let a = row.sign * w.cv[row.index];
@@ -500,13 +503,12 @@ pub(crate) fn residuals<S: Shape>(
         } else {
             row_residual(row, a, moving, alpha, &mut sums);
         }
+        sums.add_inequality(row.rd);
     }
     // The soft rows' `μ s` after every row's `λ t`: the sum's order is the
     // iteration's (its rounding moves σ, and the SQP's path with it).
-    if w.rows.soft > 0 {
-        for row in w.rows.soft_rows() {
-            sums.complementarity_sum += row.rms;
-        }
+    for row in w.rows.soft_rows() {
+        sums.complementarity_sum += row.rms;
     }
     let RowSums {
         dual,
