@@ -277,7 +277,7 @@ impl RiccatiSolver {
                 row.weight = 0.0;
             }
         }
-        if self.backward(qp, 0.0) {
+        if self.backward(qp, 0.0, false) {
             return Ok(Some(0.0));
         }
         let (mut delta, growth) = if previous > 0.0 {
@@ -286,7 +286,7 @@ impl RiccatiSolver {
             (self.settings.regularisation, 100.0)
         };
         while delta <= 1e40 {
-            if self.backward(qp, delta) {
+            if self.backward(qp, delta, false) {
                 return Ok(Some(delta));
             }
             delta *= growth;
@@ -386,13 +386,13 @@ impl RiccatiSolver {
                 break;
             }
             iterations += 1;
-            if !self.factorise(qp) {
+            if !self.factorise(qp, true) {
                 status = QpStatus::Indefinite;
                 break;
             }
             // Predictor: the affine-scaling direction, for the target
             // `r_m = λ t` the residuals' pass set.
-            let mut ratio = self.direction(qp, 0.0, true);
+            let mut ratio = self.direction(qp, 0.0, true, true);
             let alpha_aff = lengths(ratio, 1.0);
             if scales.rows > 0 {
                 let mu_aff = self.predicted_complementarity(alpha_aff) / scales.rows as f64;
@@ -402,7 +402,7 @@ impl RiccatiSolver {
                 // recovered multipliers.
                 let sigma_mu = (sigma * norms.mu).max(0.1 * s.tolerance);
                 // Corrector: centring and the second-order term.
-                ratio = self.direction(qp, sigma_mu, false);
+                ratio = self.direction(qp, sigma_mu, false, false);
             }
             let tau = if adaptive {
                 s.fraction_to_boundary.max(1.0 - norms.mu)
@@ -569,10 +569,10 @@ impl RiccatiSolver {
     /// are not finite.
     fn mehrotra_start(&mut self, qp: &OcpQp) -> bool {
         self.residuals(qp, Step::default());
-        if !self.factorise(qp) {
+        if !self.factorise(qp, true) {
             return false;
         }
-        self.direction(qp, 0.0, false);
+        self.direction(qp, 0.0, false, true);
         let (mut least_t, mut least_l) = (f64::INFINITY, f64::INFINITY);
         for w in &self.stages {
             for (t, l) in stepped_pairs(w) {
@@ -681,9 +681,11 @@ impl RiccatiSolver {
     /// recursion run again, `δ` chosen as Ipopt's inertia correction does
     /// (first 1e-4 or a third of the last `δ`, then ×100 or ×8 until it
     /// factors). `false` when a stage is not positive definite and
-    /// regularisation is off, or no `δ` up to 1e40 helps.
-    fn factorise(&mut self, qp: &OcpQp) -> bool {
-        if self.backward(qp, 0.0) {
+    /// regularisation is off, or no `δ` up to 1e40 helps. With `predictor`,
+    /// each stage's part of the predictor's backward sweep follows its
+    /// factorisation in the same pass ([`RiccatiSolver::backward`]).
+    fn factorise(&mut self, qp: &OcpQp, predictor: bool) -> bool {
+        if self.backward(qp, 0.0, predictor) {
             self.delta = 0.0;
             return true;
         }
@@ -698,7 +700,7 @@ impl RiccatiSolver {
         };
         let growth = if self.last_delta == 0.0 { 100.0 } else { 8.0 };
         while delta <= 1e40 {
-            if self.backward(qp, delta) {
+            if self.backward(qp, delta, predictor) {
                 self.delta = delta;
                 self.last_delta = delta;
                 self.info.max_regularisation = self.info.max_regularisation.max(delta);
@@ -712,15 +714,23 @@ impl RiccatiSolver {
     /// `Ĥ_k = H_k + δ I + Dᵀ(Λ/T)D` and the backward Riccati recursion on
     /// the matrices: `P_k`, the Cholesky factor `L_k` of `R̃_k` and
     /// `Y_k = L_k⁻¹ S̃_k`. `false` at the first stage not positive definite.
-    fn backward(&mut self, qp: &OcpQp, delta: f64) -> bool {
+    /// With `predictor`, each stage's step of the predictor's backward
+    /// sweep (the target `r_m`, no shift) right after its factorisation:
+    /// one pass over the stages fewer, the same values.
+    fn backward(&mut self, qp: &OcpQp, delta: f64, predictor: bool) -> bool {
         let n = self.dims.horizon();
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let w = &mut head[k];
             let next = tail.first();
             let s = qp.stage(k);
-            let positive = with_shape!(sh = (w.nu, w.nx, w.nx1) =>
-                factor(sh, w, next, s, delta, k == 0));
+            let positive = with_shape!(sh = (w.nu, w.nx, w.nx1) => {
+                let positive = factor(sh, w, next, s, delta, k == 0);
+                if positive && predictor {
+                    sweep_backward(sh, w, next, s, 0.0);
+                }
+                positive
+            });
             if !positive {
                 return false;
             }
@@ -729,20 +739,23 @@ impl RiccatiSolver {
     }
 
     /// The Newton direction for the complementarity target `r_m − shift`
-    /// (`r_m` in `rm`): the vector pass of the recursion, the forward
-    /// sweep, then `Δt`, `Δλ`. Returns the largest primal step length that
-    /// keeps every slack nonnegative and the largest dual one for the
-    /// multipliers (infinite when every length does). With `predictor`,
-    /// the corrector's target `r_m = λ t + Δλ Δt` is set as well (the
-    /// centring `σμ` left to the corrector's shift).
-    fn direction(&mut self, qp: &OcpQp, shift: f64, predictor: bool) -> Step {
+    /// (`r_m` in `rm`): the vector pass of the recursion (unless `swept`:
+    /// the factorisation's pass made it), the forward sweep, then `Δt`,
+    /// `Δλ`. Returns the largest primal step length that keeps every slack
+    /// nonnegative and the largest dual one for the multipliers (infinite
+    /// when every length does). With `predictor`, the corrector's target
+    /// `r_m = λ t + Δλ Δt` is set as well (the centring `σμ` left to the
+    /// corrector's shift).
+    fn direction(&mut self, qp: &OcpQp, shift: f64, predictor: bool, swept: bool) -> Step {
         let n = self.dims.horizon();
-        for k in (0..=n).rev() {
-            let (head, tail) = self.stages.split_at_mut(k + 1);
-            let w = &mut head[k];
-            let next = tail.first();
-            let s = qp.stage(k);
-            with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_backward(sh, w, next, s, shift));
+        if !swept {
+            for k in (0..=n).rev() {
+                let (head, tail) = self.stages.split_at_mut(k + 1);
+                let w = &mut head[k];
+                let next = tail.first();
+                let s = qp.stage(k);
+                with_shape!(sh = (w.nu, w.nx, w.nx1) => sweep_backward(sh, w, next, s, shift));
+            }
         }
         {
             // A free x_0: Δx_0 = −P₀⁻¹ p₀.
