@@ -437,7 +437,7 @@ impl RiccatiSolver {
             scales.dynamics = scales.dynamics.max(inf_norm(&s.c));
             w.load(s);
             for row in w.rows.active() {
-                scales.bounds = max_or_nan(scales.bounds, row.bound);
+                scales.bounds = scales.bounds.max(row.bound.abs());
             }
             scales.rows += w.rows.ni + w.rows.soft;
             for row in w.rows.soft_rows() {
@@ -848,15 +848,6 @@ fn previous_multiplier(sol: &StageSolution, row: &Row, is_box: bool) -> f64 {
         (true, false) => sol.lam_ub[row.index],
         (false, true) => sol.lam_lg[row.index],
         (false, false) => sol.lam_ug[row.index],
-    }
-}
-
-/// `max(m, |x|)`, NaN once either is NaN.
-fn max_or_nan(m: f64, x: f64) -> f64 {
-    if m.is_nan() || x.is_nan() {
-        f64::NAN
-    } else {
-        m.max(x.abs())
     }
 }
 
