@@ -66,3 +66,95 @@ pub fn unicycle_qp(n: usize) -> OcpQp {
     }
     qp
 }
+
+/// Writes `qp` as text for programs outside Rust (the HPIPM comparison,
+/// `benches/hpipm`): a header line `recede-ocp-qp 1`, the horizon `N`, a
+/// line `nx nu ng` per stage, then per stage its data in the order and
+/// layout of [`recede_riccati::StageData`] (row-major, `v = (u, x)`): `A`,
+/// `B`, `b`, `H`, `g`, `C`, `lg`, `ug`, `lb`, `ub`, the penalties; each
+/// number in Rust's shortest round-trip form (`inf`, `-inf` for infinite
+/// bounds), then, with `solution`, a line `solution` and each stage's
+/// `v_k`.
+pub fn write_text(
+    qp: &OcpQp,
+    solution: Option<&[Vec<f64>]>,
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
+    let dims = qp.dims();
+    let n = dims.horizon();
+    writeln!(out, "recede-ocp-qp 1")?;
+    writeln!(out, "{n}")?;
+    for k in 0..=n {
+        writeln!(out, "{} {} {}", dims.nx(k), dims.nu(k), dims.ng(k))?;
+    }
+    let line = |out: &mut dyn std::io::Write, values: &[f64]| -> std::io::Result<()> {
+        let text: Vec<String> = values.iter().map(|x| format!("{x:e}")).collect();
+        writeln!(out, "{}", text.join(" "))
+    };
+    for k in 0..=n {
+        let s = qp.stage(k);
+        for values in [
+            &s.a, &s.b, &s.c, &s.h, &s.g, &s.d, &s.lg, &s.ug, &s.lb, &s.ub, &s.penalty,
+        ] {
+            line(out, values)?;
+        }
+    }
+    if let Some(v) = solution {
+        writeln!(out, "solution")?;
+        for vk in v {
+            line(out, vk)?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The text holds every number of the QP in the documented order, and
+    /// each reads back to the same `f64`.
+    #[test]
+    fn the_text_form_reads_back_to_the_same_numbers() {
+        let qp = unicycle_qp(4);
+        let solution = vec![vec![0.25, -1.0 / 3.0]; 5];
+        let mut text = Vec::new();
+        write_text(&qp, Some(&solution), &mut text).expect("write");
+        let text = String::from_utf8(text).expect("utf-8");
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("recede-ocp-qp 1"));
+        assert_eq!(lines.next(), Some("4"));
+        let dims: Vec<&str> = lines.by_ref().take(5).collect();
+        assert_eq!(dims, ["0 2 0", "3 2 0", "3 2 0", "3 2 0", "3 0 2"]);
+        let mut expected = Vec::new();
+        for k in 0..=4 {
+            let s = qp.stage(k);
+            for values in [
+                &s.a, &s.b, &s.c, &s.h, &s.g, &s.d, &s.lg, &s.ug, &s.lb, &s.ub, &s.penalty,
+            ] {
+                expected.push(values.clone());
+            }
+        }
+        expected.push(Vec::new());
+        expected.extend(solution);
+        let read: Vec<Vec<f64>> = lines
+            .map(|l| {
+                if l == "solution" {
+                    Vec::new()
+                } else {
+                    l.split_whitespace()
+                        .map(|x| x.parse().expect("a number"))
+                        .collect()
+                }
+            })
+            .collect();
+        assert_eq!(read.len(), expected.len());
+        for (r, e) in read.iter().zip(&expected) {
+            assert_eq!(r.len(), e.len());
+            for (a, b) in r.iter().zip(e) {
+                assert!(a == b, "{a} read back, {b} written");
+            }
+        }
+        assert!(text.contains("-inf") && text.contains(" inf"));
+    }
+}

@@ -11,6 +11,7 @@ use std::process::{Command, ExitCode};
 use anyhow::{Context, Result, bail};
 
 mod docs;
+mod hpipm;
 mod python;
 mod reliability;
 mod system;
@@ -22,6 +23,7 @@ fn main() -> ExitCode {
         Some("paper") => paper(&args[1..]),
         Some("bench") => bench(&args[1..]),
         Some("python-bench") => python::bench(&args[1..]),
+        Some("hpipm-bench") => hpipm_bench(&args[1..]),
         Some("docs") => docs::build(args.iter().any(|a| a == "--check")),
         Some("fuzz") => reliability::FuzzOptions::parse(&args[1..])
             .and_then(|o| reliability::fuzz(&o))
@@ -62,9 +64,11 @@ fn print_help() {
          closed loop) into docs/src/results: results.json, results.md, SVG plots; then OpEn\n          \
          (PANOC, ALM and penalty forms) on the like-for-like closed loop into open-comparison.md, and CasADi + Ipopt\n          \
          (pip-installed into target/casadi-venv; skipped with a note without it) into\n          \
-         casadi-comparison.md, with our Ipopt backend built against CasADi's Ipopt beside it\n          \
+         casadi-comparison.md, with our Ipopt backend built against CasADi's Ipopt beside it, and\n          \
+         HPIPM (CasADi's build) on the Riccati bench's QP into hpipm-comparison.md\n          \
          --quick: the representative subset (well under a minute)\n          \
          --models, --solvers, --transcriptions: comma-separated filters; --out DIR; --repeat K\n  \
+         hpipm-bench  the HPIPM comparison alone (--quick: N = 20 only; --out DIR)\n  \
          python-bench  the Python binding from a release build: the per-step overhead of Controller.step\n          \
          called from Python (--repeat K, --solver NAME) and the docs' closed-loop picture\n  \
          docs    the docs site: mdBook (docs/) into docs/book, the API reference (rustdoc) into\n          \
@@ -295,6 +299,13 @@ fn bench(args: &[String]) -> Result<()> {
     casadi_comparison(quick, &out)
 }
 
+/// `cargo xtask hpipm-bench`: the HPIPM comparison alone.
+fn hpipm_bench(args: &[String]) -> Result<()> {
+    let python = casadi_venv().map_err(|why| anyhow::anyhow!("HPIPM comparison: {why}"))?;
+    let quick = args.iter().any(|a| a == "--quick");
+    hpipm_comparison(&python, "cargo xtask hpipm-bench", quick, &bench_out(args))
+}
+
 /// The bench's `--out` directory (`--out DIR` or `--out=DIR`), where the
 /// comparison pages go beside its results.
 fn bench_out(args: &[String]) -> std::path::PathBuf {
@@ -344,34 +355,75 @@ fn short_commit() -> String {
 /// goes to `casadi-comparison.md` in the bench's output directory. Without
 /// Python's `venv` or PyPI it is skipped with a note.
 fn casadi_comparison(quick: bool, out: &std::path::Path) -> Result<()> {
-    let venv = std::path::Path::new("target/casadi-venv");
-    let python = venv.join("bin/python");
-    let skip = |why: &str| {
-        eprintln!("xtask: CasADi comparison skipped: {why}");
-        Ok(())
-    };
-    if !python.exists() {
-        let made = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(venv)
-            .status();
-        if !made.is_ok_and(|s| s.success()) {
-            return skip("python3 -m venv failed (apt-get install python3-venv)");
+    let python = match casadi_venv() {
+        Ok(python) => python,
+        Err(why) => {
+            eprintln!("xtask: CasADi and HPIPM comparisons skipped: {why}");
+            return Ok(());
         }
-    }
-    let installed = Command::new(&python)
-        .args(["-m", "pip", "install", "--quiet", "casadi"])
-        .status();
-    if !installed.is_ok_and(|s| s.success()) {
-        return skip("pip could not install casadi");
-    }
+    };
     let mut cmd = Command::new(&python);
     cmd.arg("benches/casadi/closed_loop.py");
     let page = out.join("casadi-comparison.md");
     if comparison("CasADi", cmd, &page, quick)? {
         ipopt_on_casadis_build(&python, &page)?;
     }
-    Ok(())
+    hpipm_comparison(&python, "cargo xtask bench", quick, out)
+}
+
+/// HPIPM on the Riccati bench's QP against our solver ([`hpipm`]), on its
+/// own (`cargo xtask hpipm-bench [--quick] [--out DIR]`) or after CasADi.
+fn hpipm_comparison(
+    python: &std::path::Path,
+    command: &str,
+    quick: bool,
+    out: &std::path::Path,
+) -> Result<()> {
+    match casadi_dir(python) {
+        Some(dir) => hpipm::comparison(python, &dir, command, quick, out),
+        None => {
+            eprintln!("xtask: HPIPM comparison skipped: casadi's directory not found");
+            Ok(())
+        }
+    }
+}
+
+/// The Python of `target/casadi-venv`, made when missing, with `casadi`
+/// from PyPI installed; or why not.
+fn casadi_venv() -> std::result::Result<std::path::PathBuf, &'static str> {
+    let venv = std::path::Path::new("target/casadi-venv");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        let made = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(venv)
+            .status();
+        if !made.is_ok_and(|s| s.success()) {
+            return Err("python3 -m venv failed (apt-get install python3-venv)");
+        }
+    }
+    let installed = Command::new(&python)
+        .args(["-m", "pip", "install", "--quiet", "casadi"])
+        .status();
+    if !installed.is_ok_and(|s| s.success()) {
+        return Err("pip could not install casadi");
+    }
+    Ok(python)
+}
+
+/// The directory of the `casadi` package that `python` imports.
+fn casadi_dir(python: &std::path::Path) -> Option<std::path::PathBuf> {
+    let found = Command::new(python)
+        .args([
+            "-c",
+            "import casadi, os; print(os.path.dirname(casadi.__file__))",
+        ])
+        .output()
+        .ok()?;
+    found
+        .status
+        .success()
+        .then(|| std::path::PathBuf::from(String::from_utf8_lossy(&found.stdout).trim()))
 }
 
 /// Our Ipopt backend on the like-for-like rows again, built against the
@@ -384,17 +436,8 @@ fn ipopt_on_casadis_build(python: &std::path::Path, page: &std::path::Path) -> R
         eprintln!("xtask: our Ipopt on CasADi's build skipped: {why}");
         Ok(())
     };
-    let found = Command::new(python)
-        .args([
-            "-c",
-            "import casadi, os; print(os.path.dirname(casadi.__file__))",
-        ])
-        .output();
-    let dir = match found {
-        Ok(o) if o.status.success() => {
-            std::path::PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())
-        }
-        _ => return skip("casadi's directory not found".into()),
+    let Some(dir) = casadi_dir(python) else {
+        return skip("casadi's directory not found".into());
     };
     let version = std::fs::read_dir(&dir).ok().and_then(|entries| {
         entries
