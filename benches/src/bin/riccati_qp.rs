@@ -6,6 +6,7 @@
 //!
 //! `cargo run --release -p recede-benches --bin riccati_qp -- [N] [solves] [--batches B] [--write-qp FILE] [--tsv]`
 
+use std::io::Write;
 use std::time::Instant;
 
 use clap::Parser;
@@ -74,6 +75,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
         write_text(&qp, Some(&reference), &mut file)?;
     }
+    // Written with `?`: a closed pipe (`| head`) ends the program with an
+    // error instead of a panic.
+    let mut out = std::io::stdout().lock();
     for warm in [false, true] {
         let mut best = f64::INFINITY;
         let mut status = None;
@@ -96,11 +100,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let error = (0..=n)
                 .flat_map(|k| solver.solution(k).v.iter().zip(&reference[k]))
                 .fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
-            println!("recede\t{n}\t{start}\t{status}\t{iterations}\t{best:.3}\t{error:.3e}");
+            writeln!(
+                out,
+                "recede\t{n}\t{start}\t{status}\t{iterations}\t{best:.3}\t{error:.3e}"
+            )?;
         } else {
-            println!(
+            writeln!(
+                out,
                 "N = {n} {start}: {status:?} in {iterations} iterations, {best:.1} µs per solve"
-            );
+            )?;
         }
     }
     Ok(())
