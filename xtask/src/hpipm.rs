@@ -42,8 +42,7 @@ struct Row {
 /// Runs the comparison with the virtual environment's `python` and
 /// CasADi's package directory `casadi` (the one holding `libhpipm.so`);
 /// skipped with a note when the library, its headers or a C compiler is
-/// missing.
-/// `command` names what ran it, for the page.
+/// missing. `command` names what ran it, for the page.
 pub fn comparison(
     python: &Path,
     casadi: &Path,

@@ -4,7 +4,7 @@
 //! our side of the HPIPM comparison (`cargo xtask bench`), which reads
 //! the QP and our solution from `--write-qp` and the times from `--tsv`.
 //!
-//! `cargo run --release -p recede-benches --bin riccati_qp -- [N] [solves] [--batches B] [--write-qp FILE] [--tsv]`
+//! `cargo run --release -p recede-benches --bin riccati_qp -- [N] [solves] [--batches B] [--tolerance T] [--write-qp FILE] [--tsv]`
 
 use std::io::Write;
 use std::time::Instant;
@@ -51,7 +51,7 @@ fn solution(
     qp: &OcpQp,
     settings: RiccatiSettings,
 ) -> Result<Vec<Vec<f64>>, Box<dyn std::error::Error>> {
-    let mut solver = RiccatiSolver::new(qp.dims(), settings.clone())?;
+    let mut solver = RiccatiSolver::new(qp.dims(), settings)?;
     let status = solver.solve(qp)?;
     if status != QpStatus::Solved {
         return Err(format!("the reference solve ended {status:?}").into());
@@ -70,7 +70,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         settings = settings.tolerance(tolerance);
     }
     let mut solver = RiccatiSolver::new(qp.dims(), settings.clone())?;
-    let reference = solution(&qp, settings.clone().tolerance(REFERENCE_TOLERANCE))?;
+    // Solved only when asked for: a profile of the plain workload stays
+    // the timed solves alone.
+    let reference = if args.tsv || args.write_qp.is_some() {
+        solution(&qp, settings.clone().tolerance(REFERENCE_TOLERANCE))?
+    } else {
+        Vec::new()
+    };
     if let Some(path) = &args.write_qp {
         let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
         write_text(&qp, Some(&reference), &mut file)?;
